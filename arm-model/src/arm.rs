@@ -1,0 +1,283 @@
+//! Lagrangian dynamics of the arm (MODEL.md §2), derived from the energies, not transcribed
+//! from the thesis's expanded formulas.
+//!
+//! In absolute link angles φ = S θ the kinetic energy is T = ½ φ̇ᵀ H(φ) φ̇ with
+//! H_ij = h_ij cos(φ_i − φ_j) and constant couplings
+//! h_ii = I_i + m_i a_i² + l_i² Σ_{k>i} m_k,  h_ij = l_i (m_j a_j + l_j Σ_{k>j} m_k) (i < j),
+//! and the potential energy is V = −Σ_j γ_j cos φ_j with γ_j = g (m_j a_j + l_j Σ_{k>j} m_k).
+//! Lagrange's equations give in joint coordinates
+//! M = Sᵀ H S,  C = Sᵀ C_φ S with (C_φ)_ij = h_ij sin(φ_i − φ_j) φ̇_j,  G = Sᵀ (γ_j sin φ_j),
+//! and D_μ = Sᵀ diag(μ) S from the Rayleigh function ½ Σ μ_k φ̇_k² (thesis 2.58–2.61).
+//! With this C, Ṁ − 2C is skew-symmetric. The motors' reflected rotor inertia and friction
+//! (MODEL.md §3) are added on the diagonals of M and D.
+
+use crate::params::{ArmParams, MotorParams};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// S: absolute link angles from relative joint angles, φ = S θ.
+fn s_matrix() -> Matrix3<f64> {
+    Matrix3::new(1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
+}
+
+/// Absolute link angles φ = S θ (MODEL.md §1).
+pub fn absolute_angles(theta: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        theta[0],
+        theta[0] + theta[1],
+        theta[0] + theta[1] + theta[2],
+    )
+}
+
+/// The arm's constant coefficients, precomputed from the parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ArmDynamics {
+    /// Kinetic couplings h_ij (symmetric).
+    h: Matrix3<f64>,
+    /// Gravity coefficients γ_j [N m].
+    gamma: Vector3<f64>,
+    /// D_μ + reflected rotor friction.
+    damping: Matrix3<f64>,
+    /// Reflected rotor inertia N² J_m per joint (zero for the bare arm).
+    rotor_inertia: Vector3<f64>,
+}
+
+impl ArmDynamics {
+    /// The bare arm, driven by ideal joint torques.
+    pub fn bare(arm: &ArmParams) -> Self {
+        Self::with_rotors(arm, Vector3::zeros(), Vector3::zeros())
+    }
+
+    /// The arm with a gearmotor on every joint: reflected rotor inertia and friction added.
+    pub fn with_motors(arm: &ArmParams, motors: &[MotorParams; 3]) -> Self {
+        Self::with_rotors(
+            arm,
+            Vector3::from_fn(|k, _| motors[k].reflected_inertia()),
+            Vector3::from_fn(|k, _| motors[k].reflected_friction()),
+        )
+    }
+
+    fn with_rotors(
+        arm: &ArmParams,
+        rotor_inertia: Vector3<f64>,
+        rotor_friction: Vector3<f64>,
+    ) -> Self {
+        let a = Vector3::from_fn(|k, _| arm.cm[k] * arm.l[k]);
+        // Mass carried beyond joint j+1 (links after link j).
+        let outboard = |j: usize| arm.m[j + 1..].iter().sum::<f64>();
+        // First moment of link j and everything beyond it about joint j.
+        let moment = |j: usize| arm.m[j] * a[j] + arm.l[j] * outboard(j);
+        let h = Matrix3::from_fn(|i, j| match i.cmp(&j) {
+            std::cmp::Ordering::Equal => {
+                arm.inertia[i] + arm.m[i] * a[i] * a[i] + arm.l[i] * arm.l[i] * outboard(i)
+            }
+            std::cmp::Ordering::Less => arm.l[i] * moment(j),
+            std::cmp::Ordering::Greater => arm.l[j] * moment(i),
+        });
+        let gamma = Vector3::from_fn(|j, _| arm.g * moment(j));
+        let s = s_matrix();
+        let damping = s.transpose() * Matrix3::from_diagonal(&Vector3::from(arm.mu)) * s
+            + Matrix3::from_diagonal(&rotor_friction);
+        ArmDynamics {
+            h,
+            gamma,
+            damping,
+            rotor_inertia,
+        }
+    }
+
+    /// M(θ), symmetric positive definite, rotor inertia included.
+    pub fn mass_matrix(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
+        let phi = absolute_angles(theta);
+        let h_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * (phi[i] - phi[j]).cos());
+        let s = s_matrix();
+        s.transpose() * h_phi * s + Matrix3::from_diagonal(&self.rotor_inertia)
+    }
+
+    /// C(θ, θ̇), the Christoffel-consistent choice for which Ṁ − 2C is skew-symmetric.
+    pub fn coriolis_matrix(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> Matrix3<f64> {
+        let phi = absolute_angles(theta);
+        let phi_dot = absolute_angles(omega);
+        let c_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * (phi[i] - phi[j]).sin() * phi_dot[j]);
+        let s = s_matrix();
+        s.transpose() * c_phi * s
+    }
+
+    /// G(θ) = ∂V/∂θ.
+    pub fn gravity(&self, theta: &Vector3<f64>) -> Vector3<f64> {
+        let phi = absolute_angles(theta);
+        let g_phi = Vector3::from_fn(|j, _| self.gamma[j] * phi[j].sin());
+        s_matrix().transpose() * g_phi
+    }
+
+    /// G̃(θ) with G(θ) = G̃(θ) θ exactly (MODEL.md §8): Sᵀ diag(γ_j sin φ_j / φ_j) S, which is
+    /// ∫₀¹ ∂G/∂θ(sθ) ds for this gravity model. Finite everywhere (sin x / x → 1 at 0).
+    pub fn gravity_sdc(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
+        let phi = absolute_angles(theta);
+        let sinc = |x: f64| {
+            if x.abs() < 1e-4 {
+                1.0 - x * x / 6.0
+            } else {
+                x.sin() / x
+            }
+        };
+        let diag = Vector3::from_fn(|j, _| self.gamma[j] * sinc(phi[j]));
+        let s = s_matrix();
+        s.transpose() * Matrix3::from_diagonal(&diag) * s
+    }
+
+    /// D: joint dissipation plus reflected rotor friction (constant).
+    pub fn damping_matrix(&self) -> Matrix3<f64> {
+        self.damping
+    }
+
+    /// Kinetic energy ½ θ̇ᵀ M θ̇ (the rotors' share included when they are modelled).
+    pub fn kinetic_energy(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> f64 {
+        0.5 * omega.dot(&(self.mass_matrix(theta) * omega))
+    }
+
+    /// Potential energy V = Σ m_k g (c_k)_y, zero at the height of the base.
+    pub fn potential_energy(&self, theta: &Vector3<f64>) -> f64 {
+        let phi = absolute_angles(theta);
+        -(0..3).map(|j| self.gamma[j] * phi[j].cos()).sum::<f64>()
+    }
+
+    /// θ̈ from M θ̈ = τ − C θ̇ − G − D θ̇. M is positive definite for physical parameters, so
+    /// the Cholesky factorisation cannot fail for a validated model; `None` means it did.
+    pub fn acceleration(
+        &self,
+        theta: &Vector3<f64>,
+        omega: &Vector3<f64>,
+        tau: &Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
+        let rhs = tau
+            - self.coriolis_matrix(theta, omega) * omega
+            - self.gravity(theta)
+            - self.damping * omega;
+        self.mass_matrix(theta).cholesky().map(|c| c.solve(&rhs))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::PlantParams;
+    use std::f64::consts::PI;
+
+    fn arm() -> ArmDynamics {
+        ArmDynamics::bare(&ArmParams::default())
+    }
+
+    fn states() -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        // A fixed, spread-out set of states (deterministic, no RNG needed).
+        (0..50)
+            .map(|n| {
+                let x = n as f64;
+                (
+                    Vector3::new(
+                        (1.3 * x).sin() * 3.0,
+                        (0.7 * x).cos() * 2.5,
+                        (2.1 * x).sin() * 3.1,
+                    ),
+                    Vector3::new(
+                        (0.4 * x).cos() * 5.0,
+                        (1.9 * x).sin() * 4.0,
+                        (x).cos() * 6.0,
+                    ),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn static_gravity_torque_matches_model_md() {
+        let g = arm().gravity(&Vector3::new(PI / 2.0, 0.0, 0.0));
+        let expected = [1.9060, 0.8471, 0.2118];
+        for k in 0..3 {
+            assert!((g[k] - expected[k]).abs() < 5e-5, "G[{k}] = {}", g[k]);
+        }
+    }
+
+    #[test]
+    fn gravity_is_the_gradient_of_the_potential() {
+        let a = arm();
+        for (q, _) in states() {
+            let eps = 1e-6;
+            for k in 0..3 {
+                let mut qp = q;
+                let mut qm = q;
+                qp[k] += eps;
+                qm[k] -= eps;
+                let fd = (a.potential_energy(&qp) - a.potential_energy(&qm)) / (2.0 * eps);
+                assert!((fd - a.gravity(&q)[k]).abs() < 1e-8);
+            }
+        }
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite() {
+        let p = PlantParams::default();
+        for dynamics in [arm(), ArmDynamics::with_motors(&p.arm, &p.motors)] {
+            for (q, _) in states() {
+                let m = dynamics.mass_matrix(&q);
+                assert!((m - m.transpose()).norm() < 1e-15);
+                let eig = m.symmetric_eigenvalues();
+                assert!(eig.min() > 0.0, "eigenvalues {eig}");
+            }
+        }
+    }
+
+    #[test]
+    fn mdot_minus_two_c_is_skew_symmetric() {
+        let a = arm();
+        for (q, qd) in states() {
+            let eps = 1e-6;
+            let mdot =
+                (a.mass_matrix(&(q + qd * eps)) - a.mass_matrix(&(q - qd * eps))) / (2.0 * eps);
+            let n = mdot - 2.0 * a.coriolis_matrix(&q, &qd);
+            assert!(
+                (n + n.transpose()).norm() < 1e-7,
+                "{}",
+                (n + n.transpose()).norm()
+            );
+        }
+    }
+
+    #[test]
+    fn coriolis_matches_the_lagrangian_by_finite_differences() {
+        // C θ̇ = Ṁ θ̇ − ½ ∂(θ̇ᵀ M θ̇)/∂θ, computed independently from M alone.
+        let a = arm();
+        for (q, qd) in states() {
+            let eps = 1e-6;
+            let mdot =
+                (a.mass_matrix(&(q + qd * eps)) - a.mass_matrix(&(q - qd * eps))) / (2.0 * eps);
+            let grad = Vector3::from_fn(|k, _| {
+                let mut e = Vector3::zeros();
+                e[k] = eps;
+                (a.kinetic_energy(&(q + e), &qd) - a.kinetic_energy(&(q - e), &qd)) / (2.0 * eps)
+            });
+            let expected = mdot * qd - grad;
+            let got = a.coriolis_matrix(&q, &qd) * qd;
+            assert!((expected - got).norm() < 1e-6 * (1.0 + got.norm()));
+        }
+    }
+
+    #[test]
+    fn gravity_sdc_factorises_gravity_exactly() {
+        let a = arm();
+        for (q, _) in states() {
+            let diff = a.gravity_sdc(&q) * q - a.gravity(&q);
+            assert!(diff.norm() < 1e-13, "{diff}");
+        }
+        let tiny = Vector3::new(1e-9, -2e-9, 0.0);
+        assert!((a.gravity_sdc(&tiny) * tiny - a.gravity(&tiny)).norm() < 1e-20);
+    }
+
+    #[test]
+    fn hanging_arm_is_an_equilibrium() {
+        let acc = arm()
+            .acceleration(&Vector3::zeros(), &Vector3::zeros(), &Vector3::zeros())
+            .unwrap();
+        assert!(acc.norm() < 1e-15);
+    }
+}

@@ -1,0 +1,217 @@
+//! The complete plant: arm plus (optionally) three gearmotors, as one first-order ODE.
+//!
+//! State x = [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3, i1, i2, i3] (this internal order groups the vectors; the
+//! thesis order [θ1, θ̇1, θ2, …] is used only at the controller's interface). With ideal torque
+//! input the currents stay zero and the rotors are not modelled (MODEL.md §3, last item).
+
+use crate::arm::ArmDynamics;
+use crate::kinematics::{tip_pose, TipPose};
+use crate::params::{ParamError, PlantParams};
+use nalgebra::{SVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+pub const STATE_LEN: usize = 9;
+pub type PlantState = SVector<f64, STATE_LEN>;
+
+/// What drives the joints (INTERFACE.md `actuator_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Actuation {
+    /// DC gearmotors driven by terminal voltages (`actuator_mode` = 0).
+    Motors,
+    /// Ideal joint torques (`actuator_mode` = 1).
+    Torques,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plant {
+    params: PlantParams,
+    dynamics: ArmDynamics,
+    actuation: Actuation,
+}
+
+pub fn theta(x: &PlantState) -> Vector3<f64> {
+    x.fixed_rows::<3>(0).into_owned()
+}
+
+pub fn omega(x: &PlantState) -> Vector3<f64> {
+    x.fixed_rows::<3>(3).into_owned()
+}
+
+pub fn current(x: &PlantState) -> Vector3<f64> {
+    x.fixed_rows::<3>(6).into_owned()
+}
+
+/// The state at rest-free initial conditions: given angles and speeds, zero currents.
+pub fn initial_state(theta0: &Vector3<f64>, omega0: &Vector3<f64>) -> PlantState {
+    let mut x = PlantState::zeros();
+    x.fixed_rows_mut::<3>(0).copy_from(theta0);
+    x.fixed_rows_mut::<3>(3).copy_from(omega0);
+    x
+}
+
+impl Plant {
+    /// Validates the parameters and precomputes the dynamics.
+    pub fn new(params: PlantParams, actuation: Actuation) -> Result<Self, ParamError> {
+        params.validate()?;
+        let dynamics = match actuation {
+            Actuation::Motors => ArmDynamics::with_motors(&params.arm, &params.motors),
+            Actuation::Torques => ArmDynamics::bare(&params.arm),
+        };
+        Ok(Plant {
+            params,
+            dynamics,
+            actuation,
+        })
+    }
+
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    pub fn dynamics(&self) -> &ArmDynamics {
+        &self.dynamics
+    }
+
+    pub fn actuation(&self) -> Actuation {
+        self.actuation
+    }
+
+    /// Terminal voltages after saturation (zero when the motors are not modelled).
+    pub fn applied_voltage(&self, input: &Vector3<f64>) -> Vector3<f64> {
+        match self.actuation {
+            Actuation::Motors => Vector3::from_fn(|k, _| self.params.motors[k].saturate(input[k])),
+            Actuation::Torques => Vector3::zeros(),
+        }
+    }
+
+    /// Torque delivered to the joints: N K_m i from the motors, or the torque input itself.
+    pub fn joint_torque(&self, x: &PlantState, input: &Vector3<f64>) -> Vector3<f64> {
+        match self.actuation {
+            Actuation::Motors => {
+                Vector3::from_fn(|k, _| self.params.motors[k].joint_torque(x[6 + k]))
+            }
+            Actuation::Torques => *input,
+        }
+    }
+
+    /// ẋ for a constant input: the voltages V (saturated here) or the joint torques τ. Returns
+    /// NaN entries only if M is not positive definite, which validated parameters exclude.
+    pub fn derivative(&self, x: &PlantState, input: &Vector3<f64>) -> PlantState {
+        let (q, w) = (theta(x), omega(x));
+        let tau = self.joint_torque(x, input);
+        let acc = self
+            .dynamics
+            .acceleration(&q, &w, &tau)
+            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
+        let mut dx = PlantState::zeros();
+        dx.fixed_rows_mut::<3>(0).copy_from(&w);
+        dx.fixed_rows_mut::<3>(3).copy_from(&acc);
+        if self.actuation == Actuation::Motors {
+            let v = self.applied_voltage(input);
+            for k in 0..3 {
+                dx[6 + k] = self.params.motors[k].current_rate(v[k], x[6 + k], w[k]);
+            }
+        }
+        dx
+    }
+
+    /// Total mechanical energy T + V [J], the rotors' kinetic energy included when modelled.
+    pub fn energy(&self, x: &PlantState) -> f64 {
+        let q = theta(x);
+        self.dynamics.kinetic_energy(&q, &omega(x)) + self.dynamics.potential_energy(&q)
+    }
+
+    pub fn tip(&self, x: &PlantState) -> TipPose {
+        tip_pose(&self.params.arm, &theta(x))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ode::{Dopri5, Tolerance};
+
+    const TIGHT: Tolerance = Tolerance {
+        rel: 1e-12,
+        abs: 1e-13,
+        max_steps: 10_000_000,
+    };
+
+    fn swing(plant: &Plant, x: &mut PlantState, seconds: f64) {
+        let f = |_t: f64, x: &PlantState| plant.derivative(x, &Vector3::zeros());
+        Dopri5::default()
+            .integrate(f, 0.0, x, seconds, &TIGHT)
+            .unwrap();
+    }
+
+    #[test]
+    fn energy_is_conserved_without_dissipation() {
+        let mut p = PlantParams::default();
+        p.arm.mu = [0.0; 3];
+        let plant = Plant::new(p, Actuation::Torques).unwrap();
+        let mut x = initial_state(&Vector3::new(0.4, -0.9, 1.3), &Vector3::new(1.0, 0.0, -2.0));
+        let e0 = plant.energy(&x);
+        swing(&plant, &mut x, 5.0);
+        let drift = ((plant.energy(&x) - e0) / e0.abs()).abs();
+        println!("relative energy drift over 5 s: {drift:e}");
+        assert!(drift <= 1e-8, "relative energy drift {drift:e}");
+    }
+
+    #[test]
+    fn energy_decays_with_dissipation() {
+        let p = PlantParams::default();
+        for actuation in [Actuation::Torques, Actuation::Motors] {
+            let plant = Plant::new(p, actuation).unwrap();
+            let mut x = initial_state(
+                &Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_6),
+                &Vector3::zeros(),
+            );
+            let mut e = plant.energy(&x);
+            for _ in 0..50 {
+                swing(&plant, &mut x, 0.02);
+                let e_new = plant.energy(&x);
+                assert!(e_new <= e + 1e-12, "energy rose from {e} to {e_new}");
+                e = e_new;
+            }
+        }
+    }
+
+    #[test]
+    fn motor_power_balance() {
+        // d/dt (T + V + ½ L i²) = Σ V_k i_k − R_a i² − θ̇ᵀ D θ̇ − (gear losses none): with μ = b_v = 0
+        // and a constant voltage, electrical energy in equals stored plus Joule heat.
+        let mut p = PlantParams::default();
+        p.arm.mu = [0.0; 3];
+        for m in p.motors.iter_mut() {
+            m.b_v = 0.0;
+        }
+        let plant = Plant::new(p, Actuation::Motors).unwrap();
+        let v = Vector3::new(3.0, -2.0, 1.5);
+        let mut x = initial_state(&Vector3::new(0.3, 0.2, 0.1), &Vector3::zeros());
+        let x0 = x;
+        // Augment with the integrals of the power in and the Joule loss.
+        let f = |_t: f64, z: &SVector<f64, 11>| {
+            let xs = PlantState::from_fn(|i, _| z[i]);
+            let dx = plant.derivative(&xs, &v);
+            let i = current(&xs);
+            let mut dz = SVector::<f64, 11>::zeros();
+            dz.fixed_rows_mut::<9>(0).copy_from(&dx);
+            dz[9] = v.dot(&i);
+            dz[10] = p.motors[0].r_a * i.norm_squared();
+            dz
+        };
+        let mut z = SVector::<f64, 11>::zeros();
+        z.fixed_rows_mut::<9>(0).copy_from(&x);
+        Dopri5::default()
+            .integrate(f, 0.0, &mut z, 0.5, &TIGHT)
+            .unwrap();
+        x.copy_from(&z.fixed_rows::<9>(0));
+        let magnetic = |x: &PlantState| 0.5 * p.motors[0].l_a * current(x).norm_squared();
+        let stored = plant.energy(&x) + magnetic(&x) - plant.energy(&x0) - magnetic(&x0);
+        let balance = z[9] - z[10] - stored;
+        assert!(
+            balance.abs() < 1e-9 * z[9].abs().max(1.0),
+            "power balance off by {balance}"
+        );
+    }
+}
