@@ -1,0 +1,312 @@
+//! One FMU instance and the FMI 2.0 Co-Simulation state machine, in safe Rust.
+//!
+//! The C entry points in [`crate::api`] turn raw pointers into slices and call these methods.
+//! Two kinds of failure are kept apart, so that bad input loses nothing:
+//! - a *refused call* (illegal in the current state, bad arguments, NaN input, non-physical
+//!   parameters at fmi2ExitInitializationMode) returns fmi2Error with a message and leaves the
+//!   instance exactly as it was, so the master can correct the call and go on;
+//! - a *failed computation* (the model cannot complete a step) moves the instance to
+//!   StepFailed (fmi2Discard: the state is valid at the last successful time) or Error.
+//! States StepInProgress and StepCanceled never occur: fmi2DoStep is synchronous.
+
+use crate::logger::Logger;
+use crate::model::{Experiment, Model, StepFailure};
+use crate::status::{Failure, FmiResult, Status};
+use crate::variables::{Causality, Kind, Layout, Phase, Values};
+use crate::refuse;
+use serde::{Deserialize, Serialize};
+use std::path::PathBuf;
+
+/// States of the FMI 2.0 CS state machine (FMI 2.0 §4.2.4), as bits for the call masks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    Instantiated = 1,
+    InitializationMode = 2,
+    StepComplete = 4,
+    StepFailed = 8,
+    Terminated = 16,
+    Error = 32,
+    Fatal = 64,
+}
+
+/// Which states each call is allowed in (the tables of FMI 2.0 §4.2.4).
+pub mod masks {
+    use super::Mode::*;
+    pub const ANY: u32 = ALL_BUT_FATAL | Fatal as u32;
+    pub const ALL_BUT_FATAL: u32 = Instantiated as u32
+        | InitializationMode as u32
+        | StepComplete as u32
+        | StepFailed as u32
+        | Terminated as u32
+        | Error as u32;
+    pub const SETUP: u32 = Instantiated as u32;
+    pub const EXIT_INIT: u32 = InitializationMode as u32;
+    pub const TERMINATE: u32 = StepComplete as u32 | StepFailed as u32;
+    pub const GET: u32 = InitializationMode as u32
+        | StepComplete as u32
+        | StepFailed as u32
+        | Terminated as u32
+        | Error as u32;
+    pub const SET: u32 = Instantiated as u32 | InitializationMode as u32 | StepComplete as u32;
+    pub const OUTPUT_DERIVATIVES: u32 =
+        StepComplete as u32 | StepFailed as u32 | Terminated as u32 | Error as u32;
+    pub const DO_STEP: u32 = StepComplete as u32;
+    /// StepInProgress only, which this synchronous layer never enters.
+    pub const CANCEL_STEP: u32 = 0;
+    pub const STATUS: u32 = StepComplete as u32 | StepFailed as u32 | Terminated as u32;
+}
+
+/// Everything an FMU state holds: explicit fields, encoded by [`crate::fmu_state`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "M: Model")]
+pub struct Core<M: Model> {
+    pub mode: Mode,
+    pub time: f64,
+    pub experiment: Experiment,
+    pub values: Values,
+    pub model: Option<M>,
+    /// Inputs or parameters changed since the outputs were last computed.
+    pub dirty: bool,
+}
+
+pub(crate) const INSTANCE_MAGIC: u64 = 0x4652_4d32_494e_5354; // "FRM2INST"
+
+#[repr(C)]
+pub struct Instance<M: Model> {
+    /// First field, so a pointer that is not one of ours is recognised before anything else.
+    pub(crate) magic: u64,
+    pub logger: Logger,
+    pub layout: Layout,
+    pub core: Core<M>,
+    pub resource_dir: Option<PathBuf>,
+}
+
+/// Relative tolerance of the check that fmi2DoStep's currentCommunicationPoint is our time.
+const TIME_MATCH: f64 = 1e-9;
+
+impl<M: Model> Instance<M> {
+    pub fn new(logger: Logger, resource_dir: Option<PathBuf>) -> Self {
+        let layout = Layout::new(M::INFO.variables);
+        let values = layout.start_values();
+        Instance {
+            magic: INSTANCE_MAGIC,
+            logger,
+            layout,
+            core: Core {
+                mode: Mode::Instantiated,
+                time: 0.0,
+                experiment: Experiment::default(),
+                values,
+                model: None,
+                dirty: true,
+            },
+            resource_dir,
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.core.mode
+    }
+
+    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
+        if !start.is_finite() {
+            refuse!("startTime = {start} is not finite");
+        }
+        if let Some(stop) = stop {
+            if !(stop >= start) {
+                refuse!("stopTime = {stop} is before startTime = {start}");
+            }
+        }
+        if let Some(tol) = tolerance {
+            if !(tol > 0.0 && tol.is_finite()) {
+                refuse!("tolerance = {tol} must be finite and > 0");
+            }
+        }
+        self.core.experiment = Experiment {
+            start_time: start,
+            tolerance,
+            stop_time: stop,
+        };
+        self.core.time = start;
+        Ok(Status::Ok)
+    }
+
+    pub fn enter_initialization(&mut self) -> FmiResult {
+        self.core.mode = Mode::InitializationMode;
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    /// Generic checks of the values before the model sees them: every Real finite, and every
+    /// parameter within its declared min/max.
+    fn check_values(&self) -> FmiResult<()> {
+        let values = &self.core.values;
+        for def in self.layout.table() {
+            if def.causality == Causality::Output {
+                continue;
+            }
+            for k in 0..def.var.len {
+                let x = values.number(def, k);
+                let name = def.element_name(k);
+                if !x.is_finite() {
+                    refuse!("{name} = {x} is not finite");
+                }
+                if def.min.is_some_and(|m| x < m) || def.max.is_some_and(|m| x > m) {
+                    refuse!(
+                        "{name} = {x} is outside its range [{}, {}]",
+                        def.min.unwrap_or(f64::NEG_INFINITY),
+                        def.max.unwrap_or(f64::INFINITY)
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Brings the outputs up to date with the parameters and inputs set since the last update.
+    fn refresh_outputs(&mut self) -> FmiResult<()> {
+        if !self.core.dirty {
+            return Ok(());
+        }
+        match self.core.mode {
+            Mode::InitializationMode => {
+                self.check_values()?;
+                let model = M::initialize(&mut self.core.values, &self.core.experiment)
+                    .map_err(|e| Failure::error(format!("cannot compute the initial outputs: {e}")))?;
+                self.core.model = Some(model);
+            }
+            _ => {
+                if let Some(model) = self.core.model.as_mut() {
+                    model.update_outputs(&mut self.core.values);
+                }
+            }
+        }
+        self.core.dirty = false;
+        Ok(())
+    }
+
+    pub fn exit_initialization(&mut self) -> FmiResult {
+        self.core.dirty = true;
+        self.refresh_outputs()?;
+        self.core.mode = Mode::StepComplete;
+        self.core.time = self.core.experiment.start_time;
+        self.logger.log(
+            Status::Ok,
+            &format!("initialized at t = {}", self.core.time),
+        );
+        Ok(Status::Ok)
+    }
+
+    pub fn terminate(&mut self) -> FmiResult {
+        self.core.mode = Mode::Terminated;
+        Ok(Status::Ok)
+    }
+
+    pub fn reset(&mut self) -> FmiResult {
+        self.core = Core {
+            mode: Mode::Instantiated,
+            time: 0.0,
+            experiment: Experiment::default(),
+            values: self.layout.start_values(),
+            model: None,
+            dirty: true,
+        };
+        Ok(Status::Ok)
+    }
+
+    /// fmi2GetReal/Integer/Boolean: all references are checked before anything is written.
+    pub fn get<T>(&mut self, kind: Kind, vrs: &[u32], out: &mut [T], convert: impl Fn(f64) -> T) -> FmiResult {
+        let slots = vrs
+            .iter()
+            .map(|&vr| self.layout.lookup(vr, kind))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(Failure::error)?;
+        if matches!(self.core.mode, Mode::InitializationMode | Mode::StepComplete) {
+            self.refresh_outputs()?;
+        }
+        for (o, (def, k)) in out.iter_mut().zip(slots) {
+            *o = convert(self.core.values.number(def, k));
+        }
+        Ok(Status::Ok)
+    }
+
+    /// fmi2SetReal/Integer/Boolean with values as numbers: every reference, its causality
+    /// and variability and every value are checked first, so a refused call changes nothing.
+    pub fn set(&mut self, kind: Kind, vrs: &[u32], input: &[f64]) -> FmiResult {
+        let phase = match self.core.mode {
+            Mode::Instantiated => Phase::Instantiated,
+            Mode::InitializationMode => Phase::Initialization,
+            _ => Phase::Stepping,
+        };
+        let mut targets = Vec::with_capacity(vrs.len());
+        for (&vr, &x) in vrs.iter().zip(input) {
+            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
+            let name = def.element_name(k);
+            if !def.settable(phase) {
+                refuse!(
+                    "{name} ({:?}, {:?}) cannot be set in state {:?}",
+                    def.causality,
+                    def.variability,
+                    self.core.mode
+                );
+            }
+            if def.causality == Causality::Input && !x.is_finite() {
+                refuse!("input {name} = {x} is not finite; the value was not set");
+            }
+            targets.push((def.var.slot + k, x));
+        }
+        let values = &mut self.core.values;
+        for (i, x) in targets {
+            match kind {
+                Kind::Real => values.real[i] = x,
+                Kind::Integer => values.integer[i] = x as i32,
+                Kind::Boolean => values.boolean[i] = x != 0.0,
+            }
+        }
+        if !vrs.is_empty() {
+            self.core.dirty = true;
+        }
+        Ok(Status::Ok)
+    }
+
+    pub fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
+        let now = self.core.time;
+        if !t.is_finite() || !h.is_finite() {
+            refuse!("currentCommunicationPoint = {t} and communicationStepSize = {h} must be finite");
+        }
+        if h <= 0.0 {
+            refuse!("communicationStepSize = {h} must be > 0");
+        }
+        if (t - now).abs() > TIME_MATCH * now.abs().max(1.0) {
+            refuse!("currentCommunicationPoint = {t} does not match the FMU's time {now}");
+        }
+        let Some(model) = self.core.model.as_mut() else {
+            refuse!("no model: the instance was not initialized");
+        };
+        match model.do_step(&mut self.core.values, t, h) {
+            Ok(()) => {
+                self.core.time = t + h;
+                self.core.dirty = false;
+                Ok(Status::Ok)
+            }
+            Err(StepFailure::Discard { reached, message }) => {
+                self.core.time = reached;
+                self.core.mode = Mode::StepFailed;
+                Err(Failure::discard(message))
+            }
+            Err(StepFailure::Error(message)) => {
+                self.core.mode = Mode::Error;
+                Err(Failure::error(message))
+            }
+        }
+    }
+
+    /// fmi2SetFMUstate: restores a state taken from an instance of the same FMU.
+    pub fn restore(&mut self, core: &Core<M>) -> FmiResult {
+        if !self.layout.fits(&core.values) {
+            refuse!("the FMU state does not fit this FMU's variables");
+        }
+        self.core = core.clone();
+        Ok(Status::Ok)
+    }
+}

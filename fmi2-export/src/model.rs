@@ -1,0 +1,63 @@
+//! What a model provides to the generic layer: a description and four operations.
+
+use crate::variables::{Values, VarDef};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// Static facts about an FMU, written into modelDescription.xml and the documentation.
+pub struct ModelInfo {
+    pub model_name: &'static str,
+    /// Also the name of the shared object in `binaries/linux64/`.
+    pub model_identifier: &'static str,
+    /// The instantiation token, checked by fmi2Instantiate; the XML is written from it too.
+    pub guid: &'static str,
+    pub description: &'static str,
+    pub version: &'static str,
+    pub author: &'static str,
+    pub default_experiment: DefaultExperiment,
+    /// The body of documentation/index.html before the generated variable table (HTML).
+    pub documentation: &'static str,
+    pub variables: &'static [VarDef],
+}
+
+pub struct DefaultExperiment {
+    pub start_time: f64,
+    pub stop_time: f64,
+    pub step_size: f64,
+}
+
+/// What fmi2SetupExperiment told the FMU.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct Experiment {
+    pub start_time: f64,
+    pub tolerance: Option<f64>,
+    pub stop_time: Option<f64>,
+}
+
+/// How a step ended, when it did not succeed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepFailure {
+    /// Only part of the step was computed: the state is valid at `reached` (fmi2Discard).
+    Discard { reached: f64, message: String },
+    /// The model cannot go on (fmi2Error).
+    Error(String),
+}
+
+/// An FMU model. The generic layer owns the variable values and calls these operations at the
+/// points of the FMI 2.0 state machine; it handles every check of state, arguments and
+/// causality itself. The model is stored in FMU states, so its fields must be explicit data.
+pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
+    const INFO: ModelInfo;
+
+    /// Builds the model from the parameters and start values (refusing non-physical ones with
+    /// a message that names the parameter) and writes the initial outputs. Called on every
+    /// fmi2GetXXX in Initialization Mode after a change and at fmi2ExitInitializationMode, so
+    /// it must be deterministic.
+    fn initialize(values: &mut Values, experiment: &Experiment) -> Result<Self, String>;
+
+    /// Recomputes the outputs that depend directly on inputs, after inputs were set.
+    fn update_outputs(&mut self, values: &mut Values);
+
+    /// Advances from `t` to `t + h` with the inputs held, and writes the outputs at `t + h`.
+    fn do_step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), StepFailure>;
+}

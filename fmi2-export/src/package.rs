@@ -1,0 +1,54 @@
+//! Packaging: the `.fmu` archive (FMI 2.0 §2.3) from the built shared object.
+
+use crate::model::Model;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use zip::write::SimpleFileOptions;
+
+/// Writes `<out_dir>/<modelIdentifier>.fmu` with modelDescription.xml,
+/// binaries/linux64/<modelIdentifier>.so and documentation/index.html.
+pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathBuf, String> {
+    let id = M::INFO.model_identifier;
+    let binary = fs::read(shared_object)
+        .map_err(|e| format!("cannot read {}: {e} (build it with cargo build --release)", shared_object.display()))?;
+    let xml = crate::xml::model_description::<M>()?;
+    let html = crate::doc::index_html::<M>();
+    fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
+    let path = out_dir.join(format!("{id}.fmu"));
+    let file = fs::File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let mut zip = zip::ZipWriter::new(file);
+    let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
+    let entries: [(String, &[u8], u32); 3] = [
+        ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
+        (format!("binaries/linux64/{id}.so"), &binary, 0o755),
+        ("documentation/index.html".into(), html.as_bytes(), 0o644),
+    ];
+    for (name, data, mode) in entries {
+        zip.start_file(name.as_str(), options.unix_permissions(mode))
+            .and_then(|_| zip.write_all(data).map_err(Into::into))
+            .map_err(|e| format!("cannot write {name} into {}: {e}", path.display()))?;
+    }
+    zip.finish().map_err(|e| format!("cannot finish {}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// Entry point of an FMU crate's packaging binary: the cdylib `lib_file` is looked up beside
+/// the running executable (the same target profile directory) and the FMU is written to
+/// `<target>/fmu/`.
+pub fn main<M: Model>(lib_file: &str) {
+    let result = std::env::current_exe()
+        .map_err(|e| e.to_string())
+        .and_then(|exe| {
+            let profile_dir = exe.parent().ok_or("no executable directory")?.to_path_buf();
+            let target_dir = profile_dir.parent().ok_or("no target directory")?.to_path_buf();
+            write_fmu::<M>(&profile_dir.join(lib_file), &target_dir.join("fmu"))
+        });
+    match result {
+        Ok(path) => println!("wrote {}", path.display()),
+        Err(e) => {
+            eprintln!("error: packaging {} failed: {e}", M::INFO.model_identifier);
+            std::process::exit(1);
+        }
+    }
+}

@@ -1,0 +1,364 @@
+//! The variable table: the one place where an FMU's variables are defined.
+//!
+//! A model declares its variables once with [`variables!`](crate::variables). From that table
+//! come the value references, the storage the FMI layer gets and sets, the checks of causality
+//! and variability, modelDescription.xml and the documentation. A vector `q` of length 3 becomes
+//! the scalar variables `q[1]`, `q[2]`, `q[3]` (FMI structured naming), with consecutive value
+//! references. Value references are global: vr = position of the scalar in the table.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    Integer,
+    Boolean,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Causality {
+    Parameter,
+    Input,
+    Output,
+    Local,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variability {
+    Fixed,
+    Tunable,
+    Discrete,
+    Continuous,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Initial {
+    Exact,
+    Calculated,
+}
+
+/// A start value: one value for every element, or one per element.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Start {
+    None,
+    Real(f64),
+    Reals(&'static [f64]),
+    Integer(i32),
+    Boolean(bool),
+}
+
+/// A handle on one (vector) variable: where its elements live. Made by `variables!`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Var {
+    /// Position in the table.
+    pub index: usize,
+    pub kind: Kind,
+    pub len: usize,
+    /// First global value reference.
+    pub vr: u32,
+    /// First slot in the storage of its kind.
+    pub slot: usize,
+}
+
+impl Var {
+    /// Computes the handle of entry `index` from the kinds and lengths of the table's entries.
+    pub const fn of(shapes: &[(Kind, usize)], index: usize) -> Var {
+        let (kind, len) = shapes[index];
+        let mut vr = 0;
+        let mut slot = 0;
+        let mut i = 0;
+        while i < index {
+            vr += shapes[i].1;
+            if shapes[i].0 as u8 == kind as u8 {
+                slot += shapes[i].1;
+            }
+            i += 1;
+        }
+        Var {
+            index,
+            kind,
+            len,
+            vr: vr as u32,
+            slot,
+        }
+    }
+}
+
+/// A dependency of an output (or initial unknown) on a known variable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Dep {
+    /// Element k depends on element k of the known (all elements if the known is scalar).
+    Same(Var),
+    /// Every element depends on every element of the known.
+    All(Var),
+}
+
+/// One entry of the variable table.
+#[derive(Clone, Copy, Debug)]
+pub struct VarDef {
+    pub var: Var,
+    /// Base name; a vector's elements are `name[k]`.
+    pub name: &'static str,
+    /// Description; `{k}` is replaced by the element number for vectors.
+    pub description: &'static str,
+    pub causality: Causality,
+    pub variability: Variability,
+    /// `None` leaves the attribute out (required for inputs).
+    pub initial: Option<Initial>,
+    pub start: Start,
+    pub unit: Option<&'static str>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    /// Outputs: the inputs this output depends on directly (ModelStructure/Outputs).
+    pub depends: &'static [Dep],
+    /// Initial unknowns: the parameters and inputs they are computed from.
+    pub initial_depends: &'static [Dep],
+    /// Where the default comes from (documentation).
+    pub source: &'static str,
+}
+
+impl VarDef {
+    /// Field defaults for `variables!`: everything optional left out.
+    pub const DEFAULT: VarDef = VarDef {
+        var: Var {
+            index: 0,
+            kind: Kind::Real,
+            len: 1,
+            vr: 0,
+            slot: 0,
+        },
+        name: "",
+        description: "",
+        causality: Causality::Local,
+        variability: Variability::Continuous,
+        initial: None,
+        start: Start::None,
+        unit: None,
+        min: None,
+        max: None,
+        depends: &[],
+        initial_depends: &[],
+        source: "",
+    };
+
+    /// Name of element `k` (0-based).
+    pub fn element_name(&self, k: usize) -> String {
+        if self.var.len == 1 {
+            self.name.to_string()
+        } else {
+            format!("{}[{}]", self.name, k + 1)
+        }
+    }
+
+    pub fn element_description(&self, k: usize) -> String {
+        self.description.replace("{k}", &(k + 1).to_string())
+    }
+
+    /// The start value of element `k` as a number (booleans as 0/1).
+    pub fn start_value(&self, k: usize) -> Option<f64> {
+        match self.start {
+            Start::None => None,
+            Start::Real(v) => Some(v),
+            Start::Reals(v) => Some(v[k]),
+            Start::Integer(v) => Some(v as f64),
+            Start::Boolean(v) => Some(v as u8 as f64),
+        }
+    }
+
+    /// Whether fmi2SetXXX may change this variable in a given phase (FMI 2.0 §2.2.7 and the
+    /// state tables of §4.2.4).
+    pub fn settable(&self, phase: Phase) -> bool {
+        let exact = self.initial == Some(Initial::Exact);
+        match self.causality {
+            Causality::Input => true,
+            Causality::Parameter => match phase {
+                Phase::Instantiated | Phase::Initialization => exact,
+                Phase::Stepping => self.variability == Variability::Tunable,
+            },
+            Causality::Output | Causality::Local => false,
+        }
+    }
+}
+
+/// The phases that decide what may be set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    Instantiated,
+    Initialization,
+    Stepping,
+}
+
+/// Declares a variable table `TABLE` and one [`Var`] constant per entry, in the current module.
+///
+/// ```ignore
+/// fmi2_export::variables! {
+///     V: Real[3] { name: "V", causality: Causality::Input, .. }
+/// }
+/// ```
+/// Every field of [`VarDef`] except `var` can be given; the rest take [`VarDef::DEFAULT`].
+#[macro_export]
+macro_rules! variables {
+    ($( $(#[$meta:meta])* $id:ident : $kind:ident [$len:expr] { $($field:ident : $value:expr),* $(,)? } )*) => {
+        #[allow(non_camel_case_types, clippy::upper_case_acronyms, dead_code)]
+        #[repr(usize)]
+        enum VarIndex { $($id,)* }
+        const SHAPES: &[($crate::Kind, usize)] = &[$(($crate::Kind::$kind, $len)),*];
+        $(
+            $(#[$meta])*
+            pub const $id: $crate::Var = $crate::Var::of(SHAPES, VarIndex::$id as usize);
+        )*
+        /// The variable table: the single definition of this FMU's interface.
+        pub const TABLE: &[$crate::VarDef] = &[
+            $( $crate::VarDef { var: $id, $($field: $value,)* ..$crate::VarDef::DEFAULT } ),*
+        ];
+    };
+}
+
+/// What a value reference points to.
+#[derive(Clone, Copy, Debug)]
+pub struct Slot {
+    pub def: usize,
+    pub element: usize,
+}
+
+/// Maps value references to table entries; built once per instance.
+#[derive(Clone, Debug)]
+pub struct Layout {
+    table: &'static [VarDef],
+    by_vr: Vec<Slot>,
+    counts: [usize; 3],
+}
+
+impl Layout {
+    pub fn new(table: &'static [VarDef]) -> Self {
+        let mut by_vr = Vec::new();
+        let mut counts = [0; 3];
+        for (def, d) in table.iter().enumerate() {
+            counts[d.var.kind as usize] += d.var.len;
+            for element in 0..d.var.len {
+                by_vr.push(Slot { def, element });
+            }
+        }
+        Layout {
+            table,
+            by_vr,
+            counts,
+        }
+    }
+
+    pub fn table(&self) -> &'static [VarDef] {
+        self.table
+    }
+
+    /// The table entry and element of a value reference, if it is one of `kind`.
+    pub fn lookup(&self, vr: u32, kind: Kind) -> Result<(&'static VarDef, usize), String> {
+        let slot = self
+            .by_vr
+            .get(vr as usize)
+            .ok_or_else(|| format!("unknown value reference {vr}"))?;
+        let def = &self.table[slot.def];
+        if def.var.kind != kind {
+            return Err(format!(
+                "value reference {vr} ({}) is a {:?} variable, not a {kind:?}",
+                def.element_name(slot.element),
+                def.var.kind
+            ));
+        }
+        Ok((def, slot.element))
+    }
+
+    pub fn start_values(&self) -> Values {
+        let mut v = Values {
+            real: vec![0.0; self.counts[Kind::Real as usize]],
+            integer: vec![0; self.counts[Kind::Integer as usize]],
+            boolean: vec![false; self.counts[Kind::Boolean as usize]],
+        };
+        for d in self.table {
+            for k in 0..d.var.len {
+                let s = d.start_value(k).unwrap_or(0.0);
+                let i = d.var.slot + k;
+                match d.var.kind {
+                    Kind::Real => v.real[i] = s,
+                    Kind::Integer => v.integer[i] = s as i32,
+                    Kind::Boolean => v.boolean[i] = s != 0.0,
+                }
+            }
+        }
+        v
+    }
+
+    /// True if the stored vectors have the lengths this table needs (checked on restore).
+    pub fn fits(&self, v: &Values) -> bool {
+        v.real.len() == self.counts[0]
+            && v.integer.len() == self.counts[1]
+            && v.boolean.len() == self.counts[2]
+    }
+}
+
+/// The values of all variables, by kind. Models read parameters and inputs and write outputs
+/// through the [`Var`] handles of their table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Values {
+    pub real: Vec<f64>,
+    pub integer: Vec<i32>,
+    pub boolean: Vec<bool>,
+}
+
+impl Values {
+    pub fn reals(&self, v: Var) -> &[f64] {
+        debug_assert_eq!(v.kind, Kind::Real);
+        &self.real[v.slot..v.slot + v.len]
+    }
+
+    pub fn reals_mut(&mut self, v: Var) -> &mut [f64] {
+        debug_assert_eq!(v.kind, Kind::Real);
+        &mut self.real[v.slot..v.slot + v.len]
+    }
+
+    /// A vector variable as a fixed-size array (panics if the length differs: a table bug).
+    pub fn array<const N: usize>(&self, v: Var) -> [f64; N] {
+        self.reals(v).try_into().expect("variable length")
+    }
+
+    pub fn set_array<const N: usize>(&mut self, v: Var, x: [f64; N]) {
+        self.reals_mut(v).copy_from_slice(&x);
+    }
+
+    pub fn real(&self, v: Var) -> f64 {
+        self.reals(v)[0]
+    }
+
+    pub fn set_real(&mut self, v: Var, x: f64) {
+        self.reals_mut(v)[0] = x;
+    }
+
+    pub fn integer(&self, v: Var) -> i32 {
+        debug_assert_eq!(v.kind, Kind::Integer);
+        self.integer[v.slot]
+    }
+
+    pub fn boolean(&self, v: Var) -> bool {
+        debug_assert_eq!(v.kind, Kind::Boolean);
+        self.boolean[v.slot]
+    }
+
+    pub fn booleans(&self, v: Var) -> &[bool] {
+        debug_assert_eq!(v.kind, Kind::Boolean);
+        &self.boolean[v.slot..v.slot + v.len]
+    }
+
+    pub fn set_boolean(&mut self, v: Var, x: bool) {
+        debug_assert_eq!(v.kind, Kind::Boolean);
+        self.boolean[v.slot] = x;
+    }
+
+    /// Element `k` of a variable as a number, whatever its kind (for checks and messages).
+    pub fn number(&self, def: &VarDef, k: usize) -> f64 {
+        let i = def.var.slot + k;
+        match def.var.kind {
+            Kind::Real => self.real[i],
+            Kind::Integer => self.integer[i] as f64,
+            Kind::Boolean => self.boolean[i] as u8 as f64,
+        }
+    }
+}
