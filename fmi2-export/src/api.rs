@@ -16,10 +16,10 @@ use crate::fmu_state::{decode, encode, Snapshot, SNAPSHOT_MAGIC};
 use crate::instance::{masks, Instance, Mode, INSTANCE_MAGIC};
 use crate::logger::Logger;
 use crate::model::Model;
+use crate::refuse;
 use crate::resource::resource_dir;
 use crate::status::{Failure, FmiResult, Status};
 use crate::variables::Kind;
-use crate::refuse;
 use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
@@ -62,7 +62,11 @@ unsafe fn call<M: Model>(
     };
     let mode = inst.mode();
     if mode as u32 & mask == 0 {
-        let status = if mode == Mode::Fatal { Status::Fatal } else { Status::Error };
+        let status = if mode == Mode::Fatal {
+            Status::Fatal
+        } else {
+            Status::Error
+        };
         inst.logger.log(
             status,
             &format!("{function}: illegal call in state {mode:?}"),
@@ -73,7 +77,9 @@ unsafe fn call<M: Model>(
     match catch_unwind(AssertUnwindSafe(|| body(&mut *inst_ptr))) {
         Ok(Ok(status)) => status.code(),
         Ok(Err(Failure { status, message })) => {
-            (*inst_ptr).logger.log(status, &format!("{function}: {message}"));
+            (*inst_ptr)
+                .logger
+                .log(status, &format!("{function}: {message}"));
             status.code()
         }
         Err(payload) => {
@@ -81,7 +87,10 @@ unsafe fn call<M: Model>(
             inst.core.mode = Mode::Fatal;
             inst.logger.log(
                 Status::Fatal,
-                &format!("{function}: internal error (panic: {}); the instance can only be freed", panic_message(&*payload)),
+                &format!(
+                    "{function}: internal error (panic: {}); the instance can only be freed",
+                    panic_message(&*payload)
+                ),
             );
             Status::Fatal.code()
         }
@@ -205,7 +214,9 @@ pub unsafe fn set_debug_logging<M: Model>(
             .map(|&p| c_str(p, "a category").map(str::to_string))
             .collect::<Result<Vec<_>, _>>()
             .map_err(Failure::error)?;
-        inst.logger.configure(logging_on != 0, &cats).map_err(Failure::error)?;
+        inst.logger
+            .configure(logging_on != 0, &cats)
+            .map_err(Failure::error)?;
         Ok(Status::Ok)
     })
 }
@@ -228,11 +239,15 @@ pub unsafe fn setup_experiment<M: Model>(
 }
 
 pub unsafe fn enter_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2EnterInitializationMode", masks::SETUP, |i| i.enter_initialization())
+    call::<M>(c, "fmi2EnterInitializationMode", masks::SETUP, |i| {
+        i.enter_initialization()
+    })
 }
 
 pub unsafe fn exit_initialization_mode<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2ExitInitializationMode", masks::EXIT_INIT, |i| i.exit_initialization())
+    call::<M>(c, "fmi2ExitInitializationMode", masks::EXIT_INIT, |i| {
+        i.exit_initialization()
+    })
 }
 
 pub unsafe fn terminate<M: Model>(c: fmi2Component) -> fmi2Status {
@@ -243,62 +258,131 @@ pub unsafe fn reset<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2Reset", masks::ALL_BUT_FATAL, |i| i.reset())
 }
 
-pub unsafe fn get_real<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe fn get_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetReal", masks::GET, |inst| {
-        inst.get(Kind::Real, slice(vr, n, "vr[]")?, slice_mut(value, n, "value[]")?, |x| x)
+        inst.get(
+            Kind::Real,
+            slice(vr, n, "vr[]")?,
+            slice_mut(value, n, "value[]")?,
+            |x| x,
+        )
     })
 }
 
-pub unsafe fn get_integer<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *mut fmi2Integer) -> fmi2Status {
+pub unsafe fn get_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetInteger", masks::GET, |inst| {
-        inst.get(Kind::Integer, slice(vr, n, "vr[]")?, slice_mut(value, n, "value[]")?, |x| x as fmi2Integer)
+        inst.get(
+            Kind::Integer,
+            slice(vr, n, "vr[]")?,
+            slice_mut(value, n, "value[]")?,
+            |x| x as fmi2Integer,
+        )
     })
 }
 
-pub unsafe fn get_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe fn get_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetBoolean", masks::GET, |inst| {
-        inst.get(Kind::Boolean, slice(vr, n, "vr[]")?, slice_mut(value, n, "value[]")?, |x| x as fmi2Boolean)
+        inst.get(
+            Kind::Boolean,
+            slice(vr, n, "vr[]")?,
+            slice_mut(value, n, "value[]")?,
+            |x| x as fmi2Boolean,
+        )
     })
 }
 
 /// Neither FMU has String variables: every reference is refused, after the usual checks.
-pub unsafe fn get_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *mut fmi2String) -> fmi2Status {
+pub unsafe fn get_string<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetString", masks::GET, |_| {
         let vrs = slice(vr, n, "vr[]")?;
         slice_mut(value, n, "value[]")?;
         match vrs.first() {
-            Some(vr) => refuse!("value reference {vr} is not a String variable (this FMU has none)"),
+            Some(vr) => {
+                refuse!("value reference {vr} is not a String variable (this FMU has none)")
+            }
             None => Ok(Status::Ok),
         }
     })
 }
 
-pub unsafe fn set_real<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *const fmi2Real) -> fmi2Status {
+pub unsafe fn set_real<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
     call::<M>(c, "fmi2SetReal", masks::SET, |inst| {
-        inst.set(Kind::Real, slice(vr, n, "vr[]")?, slice(value, n, "value[]")?)
+        inst.set(
+            Kind::Real,
+            slice(vr, n, "vr[]")?,
+            slice(value, n, "value[]")?,
+        )
     })
 }
 
-pub unsafe fn set_integer<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *const fmi2Integer) -> fmi2Status {
+pub unsafe fn set_integer<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
     call::<M>(c, "fmi2SetInteger", masks::SET, |inst| {
-        let v: Vec<f64> = slice(value, n, "value[]")?.iter().map(|&x| x as f64).collect();
+        let v: Vec<f64> = slice(value, n, "value[]")?
+            .iter()
+            .map(|&x| x as f64)
+            .collect();
         inst.set(Kind::Integer, slice(vr, n, "vr[]")?, &v)
     })
 }
 
-pub unsafe fn set_boolean<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *const fmi2Boolean) -> fmi2Status {
+pub unsafe fn set_boolean<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
     call::<M>(c, "fmi2SetBoolean", masks::SET, |inst| {
-        let v: Vec<f64> = slice(value, n, "value[]")?.iter().map(|&x| (x != 0) as u8 as f64).collect();
+        let v: Vec<f64> = slice(value, n, "value[]")?
+            .iter()
+            .map(|&x| (x != 0) as u8 as f64)
+            .collect();
         inst.set(Kind::Boolean, slice(vr, n, "vr[]")?, &v)
     })
 }
 
-pub unsafe fn set_string<M: Model>(c: fmi2Component, vr: *const fmi2ValueReference, n: usize, value: *const fmi2String) -> fmi2Status {
+pub unsafe fn set_string<M: Model>(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    n: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
     call::<M>(c, "fmi2SetString", masks::SET, |_| {
         let vrs = slice(vr, n, "vr[]")?;
         slice(value, n, "value[]")?;
         match vrs.first() {
-            Some(vr) => refuse!("value reference {vr} is not a String variable (this FMU has none)"),
+            Some(vr) => {
+                refuse!("value reference {vr} is not a String variable (this FMU has none)")
+            }
             None => Ok(Status::Ok),
         }
     })
@@ -331,7 +415,9 @@ unsafe fn store<M: Model>(state: *mut fmi2FMUstate, core: crate::instance::Core<
 }
 
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    call::<M>(c, "fmi2GetFMUstate", masks::ALL_BUT_FATAL, |inst| store(state, inst.core.clone()))
+    call::<M>(c, "fmi2GetFMUstate", masks::ALL_BUT_FATAL, |inst| {
+        store(state, inst.core.clone())
+    })
 }
 
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
@@ -357,21 +443,40 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
     })
 }
 
-pub unsafe fn serialized_fmu_state_size<M: Model>(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
-    call::<M>(c, "fmi2SerializedFMUstateSize", masks::ALL_BUT_FATAL, |_| {
-        if size.is_null() {
-            refuse!("size is NULL");
-        }
-        *size = encode(&snapshot::<M>(state)?.core).map_err(Failure::error)?.len();
-        Ok(Status::Ok)
-    })
+pub unsafe fn serialized_fmu_state_size<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    call::<M>(
+        c,
+        "fmi2SerializedFMUstateSize",
+        masks::ALL_BUT_FATAL,
+        |_| {
+            if size.is_null() {
+                refuse!("size is NULL");
+            }
+            *size = encode(&snapshot::<M>(state)?.core)
+                .map_err(Failure::error)?
+                .len();
+            Ok(Status::Ok)
+        },
+    )
 }
 
-pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate, bytes: *mut fmi2Byte, size: usize) -> fmi2Status {
+pub unsafe fn serialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    bytes: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
     call::<M>(c, "fmi2SerializeFMUstate", masks::ALL_BUT_FATAL, |_| {
         let data = encode(&snapshot::<M>(state)?.core).map_err(Failure::error)?;
         if size < data.len() {
-            refuse!("the buffer holds {size} bytes but the state needs {}", data.len());
+            refuse!(
+                "the buffer holds {size} bytes but the state needs {}",
+                data.len()
+            );
         }
         let out = slice_mut(bytes as *mut u8, data.len(), "serializedState")?;
         out.copy_from_slice(&data);
@@ -379,7 +484,12 @@ pub unsafe fn serialize_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstat
     })
 }
 
-pub unsafe fn deserialize_fmu_state<M: Model>(c: fmi2Component, bytes: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe fn deserialize_fmu_state<M: Model>(
+    c: fmi2Component,
+    bytes: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
     call::<M>(c, "fmi2DeSerializeFMUstate", masks::ALL_BUT_FATAL, |inst| {
         let data = slice(bytes as *const u8, size, "serializedState")?;
         let core = decode::<M>(data).map_err(Failure::error)?;
@@ -403,12 +513,20 @@ pub unsafe fn set_real_input_derivatives<M: Model>(c: fmi2Component) -> fmi2Stat
 }
 
 pub unsafe fn get_real_output_derivatives<M: Model>(c: fmi2Component) -> fmi2Status {
-    call::<M>(c, "fmi2GetRealOutputDerivatives", masks::OUTPUT_DERIVATIVES, |_| {
-        refuse!("not supported (maxOutputDerivativeOrder = 0)")
-    })
+    call::<M>(
+        c,
+        "fmi2GetRealOutputDerivatives",
+        masks::OUTPUT_DERIVATIVES,
+        |_| refuse!("not supported (maxOutputDerivativeOrder = 0)"),
+    )
 }
 
-pub unsafe fn do_step<M: Model>(c: fmi2Component, t: fmi2Real, h: fmi2Real, _no_set_prior: fmi2Boolean) -> fmi2Status {
+pub unsafe fn do_step<M: Model>(
+    c: fmi2Component,
+    t: fmi2Real,
+    h: fmi2Real,
+    _no_set_prior: fmi2Boolean,
+) -> fmi2Status {
     call::<M>(c, "fmi2DoStep", masks::DO_STEP, |inst| inst.do_step(t, h))
 }
 
@@ -416,7 +534,11 @@ pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
     call::<M>(c, "fmi2CancelStep", masks::CANCEL_STEP, |_| Ok(Status::Ok))
 }
 
-pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Status) -> fmi2Status {
+pub unsafe fn get_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetStatus", masks::STATUS, |_| {
         if value.is_null() {
             refuse!("value is NULL");
@@ -429,7 +551,11 @@ pub unsafe fn get_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value
     })
 }
 
-pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe fn get_real_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetRealStatus", masks::STATUS, |inst| {
         if value.is_null() {
             refuse!("value is NULL");
@@ -439,25 +565,37 @@ pub unsafe fn get_real_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, 
                 *value = inst.core.time;
                 Ok(Status::Ok)
             }
-            fmi2DoStepStatus | fmi2PendingStatus | fmi2Terminated => Err(Failure::discard(format!("status kind {kind} is not a Real status"))),
+            fmi2DoStepStatus | fmi2PendingStatus | fmi2Terminated => Err(Failure::discard(
+                format!("status kind {kind} is not a Real status"),
+            )),
             _ => refuse!("unknown status kind {kind}"),
         }
     })
 }
 
-pub unsafe fn get_integer_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Integer) -> fmi2Status {
+pub unsafe fn get_integer_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetIntegerStatus", masks::STATUS, |_| {
         if value.is_null() {
             refuse!("value is NULL");
         }
         match kind {
-            fmi2DoStepStatus..=fmi2Terminated => Err(Failure::discard(format!("status kind {kind} is not an Integer status"))),
+            fmi2DoStepStatus..=fmi2Terminated => Err(Failure::discard(format!(
+                "status kind {kind} is not an Integer status"
+            ))),
             _ => refuse!("unknown status kind {kind}"),
         }
     })
 }
 
-pub unsafe fn get_boolean_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe fn get_boolean_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetBooleanStatus", masks::STATUS, |_| {
         if value.is_null() {
             refuse!("value is NULL");
@@ -468,19 +606,27 @@ pub unsafe fn get_boolean_status<M: Model>(c: fmi2Component, kind: fmi2StatusKin
                 *value = fmi2False;
                 Ok(Status::Ok)
             }
-            fmi2DoStepStatus | fmi2PendingStatus | fmi2LastSuccessfulTime => Err(Failure::discard(format!("status kind {kind} is not a Boolean status"))),
+            fmi2DoStepStatus | fmi2PendingStatus | fmi2LastSuccessfulTime => Err(Failure::discard(
+                format!("status kind {kind} is not a Boolean status"),
+            )),
             _ => refuse!("unknown status kind {kind}"),
         }
     })
 }
 
-pub unsafe fn get_string_status<M: Model>(c: fmi2Component, kind: fmi2StatusKind, value: *mut fmi2String) -> fmi2Status {
+pub unsafe fn get_string_status<M: Model>(
+    c: fmi2Component,
+    kind: fmi2StatusKind,
+    value: *mut fmi2String,
+) -> fmi2Status {
     call::<M>(c, "fmi2GetStringStatus", masks::STATUS, |_| {
         if value.is_null() {
             refuse!("value is NULL");
         }
         match kind {
-            fmi2DoStepStatus..=fmi2Terminated => Err(Failure::discard(format!("status kind {kind}: no string status (no asynchronous step)"))),
+            fmi2DoStepStatus..=fmi2Terminated => Err(Failure::discard(format!(
+                "status kind {kind}: no string status (no asynchronous step)"
+            ))),
             _ => refuse!("unknown status kind {kind}"),
         }
     })

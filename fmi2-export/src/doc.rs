@@ -5,7 +5,10 @@ use crate::variables::Causality;
 use crate::xml::fmt_real;
 
 fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 fn section(title: &str, causality: Causality, table: &[crate::VarDef]) -> String {
@@ -16,9 +19,16 @@ fn section(title: &str, causality: Causality, table: &[crate::VarDef]) -> String
         } else {
             format!("{}[1..{}]", d.name, d.var.len)
         };
-        let start = match (0..d.var.len).map(|k| d.start_value(k)).collect::<Option<Vec<_>>>() {
+        let start = match (0..d.var.len)
+            .map(|k| d.start_value(k))
+            .collect::<Option<Vec<_>>>()
+        {
             Some(v) if v.windows(2).all(|w| w[0] == w[1]) => fmt_real(v[0]),
-            Some(v) => v.iter().map(|x| fmt_real(*x)).collect::<Vec<_>>().join(", "),
+            Some(v) => v
+                .iter()
+                .map(|x| fmt_real(*x))
+                .collect::<Vec<_>>()
+                .join(", "),
             None => String::new(),
         };
         let range = match (d.min, d.max) {

@@ -34,7 +34,8 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 pub fn encode<M: Model>(core: &Core<M>) -> Result<Vec<u8>, String> {
-    let payload = postcard::to_stdvec(core).map_err(|e| format!("cannot encode the FMU state: {e}"))?;
+    let payload =
+        postcard::to_stdvec(core).map_err(|e| format!("cannot encode the FMU state: {e}"))?;
     let guid = M::INFO.guid.as_bytes();
     let mut out = Vec::with_capacity(payload.len() + guid.len() + 40);
     out.extend_from_slice(MAGIC);
@@ -96,7 +97,10 @@ pub fn decode<M: Model>(bytes: &[u8]) -> Result<Core<M>, String> {
     let checked = bytes.len() - r.0.len();
     let sum = r.u64()?;
     if !r.0.is_empty() {
-        return Err(format!("{} unexpected bytes after the serialized FMU state", r.0.len()));
+        return Err(format!(
+            "{} unexpected bytes after the serialized FMU state",
+            r.0.len()
+        ));
     }
     if sum != fnv1a(&bytes[..checked]) {
         return Err("the serialized FMU state is corrupted (checksum mismatch)".into());

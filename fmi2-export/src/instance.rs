@@ -11,9 +11,9 @@
 
 use crate::logger::Logger;
 use crate::model::{Experiment, Model, StepFailure};
+use crate::refuse;
 use crate::status::{Failure, FmiResult, Status};
 use crate::variables::{Causality, Kind, Layout, Phase, Values};
-use crate::refuse;
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -108,7 +108,12 @@ impl<M: Model> Instance<M> {
         self.core.mode
     }
 
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> FmiResult {
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> FmiResult {
         if !start.is_finite() {
             refuse!("startTime = {start} is not finite");
         }
@@ -171,8 +176,10 @@ impl<M: Model> Instance<M> {
         match self.core.mode {
             Mode::InitializationMode => {
                 self.check_values()?;
-                let model = M::initialize(&mut self.core.values, &self.core.experiment)
-                    .map_err(|e| Failure::error(format!("cannot compute the initial outputs: {e}")))?;
+                let model =
+                    M::initialize(&mut self.core.values, &self.core.experiment).map_err(|e| {
+                        Failure::error(format!("cannot compute the initial outputs: {e}"))
+                    })?;
                 self.core.model = Some(model);
             }
             _ => {
@@ -215,13 +222,22 @@ impl<M: Model> Instance<M> {
     }
 
     /// fmi2GetReal/Integer/Boolean: all references are checked before anything is written.
-    pub fn get<T>(&mut self, kind: Kind, vrs: &[u32], out: &mut [T], convert: impl Fn(f64) -> T) -> FmiResult {
+    pub fn get<T>(
+        &mut self,
+        kind: Kind,
+        vrs: &[u32],
+        out: &mut [T],
+        convert: impl Fn(f64) -> T,
+    ) -> FmiResult {
         let slots = vrs
             .iter()
             .map(|&vr| self.layout.lookup(vr, kind))
             .collect::<Result<Vec<_>, _>>()
             .map_err(Failure::error)?;
-        if matches!(self.core.mode, Mode::InitializationMode | Mode::StepComplete) {
+        if matches!(
+            self.core.mode,
+            Mode::InitializationMode | Mode::StepComplete
+        ) {
             self.refresh_outputs()?;
         }
         for (o, (def, k)) in out.iter_mut().zip(slots) {
@@ -272,7 +288,9 @@ impl<M: Model> Instance<M> {
     pub fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
         let now = self.core.time;
         if !t.is_finite() || !h.is_finite() {
-            refuse!("currentCommunicationPoint = {t} and communicationStepSize = {h} must be finite");
+            refuse!(
+                "currentCommunicationPoint = {t} and communicationStepSize = {h} must be finite"
+            );
         }
         if h <= 0.0 {
             refuse!("communicationStepSize = {h} must be > 0");

@@ -6,7 +6,10 @@ use std::ffi::CString;
 
 /// The categories declared in every modelDescription.xml this layer writes.
 pub const CATEGORIES: &[(&str, &str)] = &[
-    ("logEvents", "Initialization, parameter values and other events"),
+    (
+        "logEvents",
+        "Initialization, parameter values and other events",
+    ),
     ("logStatusWarning", "Messages that come with fmi2Warning"),
     ("logStatusDiscard", "Messages that come with fmi2Discard"),
     ("logStatusError", "Messages that come with fmi2Error"),
@@ -63,7 +66,10 @@ impl Logger {
                 .position(|(c, _)| c == name)
                 .ok_or_else(|| {
                     let known: Vec<_> = CATEGORIES.iter().map(|c| c.0).collect();
-                    format!("unknown log category '{name}' (known: {})", known.join(", "))
+                    format!(
+                        "unknown log category '{name}' (known: {})",
+                        known.join(", ")
+                    )
                 })?;
             enabled[i] = on;
         }

@@ -10,13 +10,18 @@ use zip::write::SimpleFileOptions;
 /// binaries/linux64/<modelIdentifier>.so and documentation/index.html.
 pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathBuf, String> {
     let id = M::INFO.model_identifier;
-    let binary = fs::read(shared_object)
-        .map_err(|e| format!("cannot read {}: {e} (build it with cargo build --release)", shared_object.display()))?;
+    let binary = fs::read(shared_object).map_err(|e| {
+        format!(
+            "cannot read {}: {e} (build it with cargo build --release)",
+            shared_object.display()
+        )
+    })?;
     let xml = crate::xml::model_description::<M>()?;
     let html = crate::doc::index_html::<M>();
     fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
     let path = out_dir.join(format!("{id}.fmu"));
-    let file = fs::File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+    let file =
+        fs::File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
     let entries: [(String, &[u8], u32); 3] = [
@@ -29,7 +34,8 @@ pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathB
             .and_then(|_| zip.write_all(data).map_err(Into::into))
             .map_err(|e| format!("cannot write {name} into {}: {e}", path.display()))?;
     }
-    zip.finish().map_err(|e| format!("cannot finish {}: {e}", path.display()))?;
+    zip.finish()
+        .map_err(|e| format!("cannot finish {}: {e}", path.display()))?;
     Ok(path)
 }
 
@@ -41,7 +47,10 @@ pub fn main<M: Model>(lib_file: &str) {
         .map_err(|e| e.to_string())
         .and_then(|exe| {
             let profile_dir = exe.parent().ok_or("no executable directory")?.to_path_buf();
-            let target_dir = profile_dir.parent().ok_or("no target directory")?.to_path_buf();
+            let target_dir = profile_dir
+                .parent()
+                .ok_or("no target directory")?
+                .to_path_buf();
             write_fmu::<M>(&profile_dir.join(lib_file), &target_dir.join("fmu"))
         });
     match result {

@@ -50,7 +50,9 @@ pub fn resource_dir(location: &str) -> Result<Option<PathBuf>, String> {
         rest
     };
     if !path.starts_with('/') {
-        return Err(format!("fmuResourceLocation '{location}' has no absolute path"));
+        return Err(format!(
+            "fmuResourceLocation '{location}' has no absolute path"
+        ));
     }
     Ok(Some(PathBuf::from(percent_decode(path)?)))
 }

@@ -192,13 +192,15 @@ pub enum Phase {
 ///
 /// ```ignore
 /// fmi2_export::variables! {
-///     V: Real[3] { name: "V", causality: Causality::Input, .. }
+///     V: Real[3] { name: "V", causality: Causality::Input, start: Start::Real(0.0) }
+///     Q: Real[3] as OUTPUT { name: "q", unit: Some("rad") }
 /// }
 /// ```
-/// Every field of [`VarDef`] except `var` can be given; the rest take [`VarDef::DEFAULT`].
+/// Every field of [`VarDef`] except `var` can be given; the rest come from the base named
+/// after `as` (a `const VarDef`), or from [`VarDef::DEFAULT`].
 #[macro_export]
 macro_rules! variables {
-    ($( $(#[$meta:meta])* $id:ident : $kind:ident [$len:expr] { $($field:ident : $value:expr),* $(,)? } )*) => {
+    ($( $(#[$meta:meta])* $id:ident : $kind:ident [$len:expr] $(as $base:ident)? { $($field:ident : $value:expr),* $(,)? } )*) => {
         #[allow(non_camel_case_types, clippy::upper_case_acronyms, dead_code)]
         #[repr(usize)]
         enum VarIndex { $($id,)* }
@@ -209,8 +211,20 @@ macro_rules! variables {
         )*
         /// The variable table: the single definition of this FMU's interface.
         pub const TABLE: &[$crate::VarDef] = &[
-            $( $crate::VarDef { var: $id, $($field: $value,)* ..$crate::VarDef::DEFAULT } ),*
+            $( $crate::VarDef { var: $id, $($field: $value,)* ..$crate::variable_base!($($base)?) } ),*
         ];
+    };
+}
+
+/// The base of a `variables!` entry (internal).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! variable_base {
+    () => {
+        $crate::VarDef::DEFAULT
+    };
+    ($base:ident) => {
+        $base
     };
 }
 

@@ -54,7 +54,11 @@ fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<String, St
             Dep::All(v) => set.extend((0..v.len).map(|j| index_of(v, j))),
         }
     }
-    Ok(set.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(" "))
+    Ok(set
+        .iter()
+        .map(|i| i.to_string())
+        .collect::<Vec<_>>()
+        .join(" "))
 }
 
 /// The FMI 2.0 combination rules this layer relies on.
@@ -62,7 +66,10 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
     let mut problems = Vec::new();
     for (i, d) in table.iter().enumerate() {
         if d.var.index != i {
-            problems.push(format!("{}: handle index {} at position {i}", d.name, d.var.index));
+            problems.push(format!(
+                "{}: handle index {} at position {i}",
+                d.name, d.var.index
+            ));
         }
         if d.description.is_empty() {
             problems.push(format!("{}: no description", d.name));
@@ -76,7 +83,10 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
         match d.causality {
             Causality::Parameter => {
                 if d.initial != Some(Initial::Exact) || !has_start {
-                    problems.push(format!("{}: a parameter needs initial=exact and a start", d.name));
+                    problems.push(format!(
+                        "{}: a parameter needs initial=exact and a start",
+                        d.name
+                    ));
                 }
                 if !matches!(d.variability, Variability::Fixed | Variability::Tunable) {
                     problems.push(format!("{}: a parameter must be fixed or tunable", d.name));
@@ -89,11 +99,17 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
             }
             Causality::Output | Causality::Local => {
                 if d.initial != Some(Initial::Calculated) || has_start {
-                    problems.push(format!("{}: outputs are initial=calculated, without start", d.name));
+                    problems.push(format!(
+                        "{}: outputs are initial=calculated, without start",
+                        d.name
+                    ));
                 }
             }
         }
-        if d.var.kind == Kind::Real && d.variability == Variability::Discrete && d.causality == Causality::Input {
+        if d.var.kind == Kind::Real
+            && d.variability == Variability::Discrete
+            && d.causality == Causality::Input
+        {
             problems.push(format!("{}: Real inputs are continuous here", d.name));
         }
         let knowns_ok = |deps: &[Dep], allow_params: bool| {
@@ -107,9 +123,14 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
             problems.push(format!("{}: output dependencies must be inputs", d.name));
         }
         if !knowns_ok(d.initial_depends, true) {
-            problems.push(format!("{}: initial dependencies must be inputs or parameters", d.name));
+            problems.push(format!(
+                "{}: initial dependencies must be inputs or parameters",
+                d.name
+            ));
         }
-        if d.causality != Causality::Output && !(d.depends.is_empty() && d.initial_depends.is_empty()) {
+        if d.causality != Causality::Output
+            && !(d.depends.is_empty() && d.initial_depends.is_empty())
+        {
             problems.push(format!("{}: only outputs have dependencies", d.name));
         }
     }
@@ -181,7 +202,10 @@ fn write_unknowns(
     let mut rows = Vec::new();
     for d in table.iter().filter(|d| d.causality == Causality::Output) {
         for k in 0..d.var.len {
-            rows.push((index_of(d.var, k).to_string(), dependency_indices(d, k, deps(d))?));
+            rows.push((
+                index_of(d.var, k).to_string(),
+                dependency_indices(d, k, deps(d))?,
+            ));
         }
     }
     w.create_element(tag)
@@ -235,28 +259,29 @@ pub fn model_description<M: Model>() -> Result<String, String> {
             .with_attribute(("canSerializeFMUstate", "true"))
             .with_attribute(("providesDirectionalDerivative", "false"))
             .write_empty()?;
-        w.create_element("UnitDefinitions").write_inner_content(|w| {
-            for name in &used_units {
-                let exps = units::lookup(name).expect("checked");
-                w.create_element("Unit")
-                    .with_attribute(("name", *name))
-                    .write_inner_content(|w| {
-                        let mut base = w.create_element("BaseUnit");
-                        let texts: Vec<(usize, String)> = exps
-                            .iter()
-                            .enumerate()
-                            .filter(|(_, e)| **e != 0)
-                            .map(|(i, e)| (i, e.to_string()))
-                            .collect();
-                        for (i, e) in &texts {
-                            base = base.with_attribute((units::BASE_NAMES[*i], e.as_str()));
-                        }
-                        base.write_empty()?;
-                        Ok::<(), io::Error>(())
-                    })?;
-            }
-            Ok::<(), io::Error>(())
-        })?;
+        w.create_element("UnitDefinitions")
+            .write_inner_content(|w| {
+                for name in &used_units {
+                    let exps = units::lookup(name).expect("checked");
+                    w.create_element("Unit")
+                        .with_attribute(("name", *name))
+                        .write_inner_content(|w| {
+                            let mut base = w.create_element("BaseUnit");
+                            let texts: Vec<(usize, String)> = exps
+                                .iter()
+                                .enumerate()
+                                .filter(|(_, e)| **e != 0)
+                                .map(|(i, e)| (i, e.to_string()))
+                                .collect();
+                            for (i, e) in &texts {
+                                base = base.with_attribute((units::BASE_NAMES[*i], e.as_str()));
+                            }
+                            base.write_empty()?;
+                            Ok::<(), io::Error>(())
+                        })?;
+                }
+                Ok::<(), io::Error>(())
+            })?;
         w.create_element("LogCategories").write_inner_content(|w| {
             for (name, description) in CATEGORIES {
                 w.create_element("Category")
@@ -272,19 +297,23 @@ pub fn model_description<M: Model>() -> Result<String, String> {
             .with_attribute(("stopTime", fmt_real(de.stop_time).as_str()))
             .with_attribute(("stepSize", fmt_real(de.step_size).as_str()))
             .write_empty()?;
-        w.create_element("ModelVariables").write_inner_content(|w| {
-            for d in table {
-                for k in 0..d.var.len {
-                    write_variable(w, d, k)?;
+        w.create_element("ModelVariables")
+            .write_inner_content(|w| {
+                for d in table {
+                    for k in 0..d.var.len {
+                        write_variable(w, d, k)?;
+                    }
                 }
-            }
-            Ok::<(), io::Error>(())
-        })?;
-        w.create_element("ModelStructure").write_inner_content(|w| {
-            structure_error = write_unknowns(w, "Outputs", table, |d| d.depends)
-                .and_then(|_| write_unknowns(w, "InitialUnknowns", table, |d| d.initial_depends));
-            Ok::<(), io::Error>(())
-        })?;
+                Ok::<(), io::Error>(())
+            })?;
+        w.create_element("ModelStructure")
+            .write_inner_content(|w| {
+                structure_error =
+                    write_unknowns(w, "Outputs", table, |d| d.depends).and_then(|_| {
+                        write_unknowns(w, "InitialUnknowns", table, |d| d.initial_depends)
+                    });
+                Ok::<(), io::Error>(())
+            })?;
         Ok::<(), io::Error>(())
     })
     .map_err(io_err)?;

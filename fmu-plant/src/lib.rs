@@ -1,1 +1,192 @@
+//! ArmPlant: the three-joint arm on three DC gearmotors (MODEL.md §1–5) as an FMI 2.0
+//! Co-Simulation FMU. The physics lives in `arm-model`; the FMI layer in `fmi2-export`; this
+//! file is the model: how parameters become a plant, how a step is integrated, and what the
+//! outputs are.
 
+pub mod variables;
+
+use arm_model::noise::GaussianNoise;
+use arm_model::ode::{Dopri5, Tolerance};
+use arm_model::params::{ArmParams, MotorParams, PlantParams};
+use arm_model::plant::{self, Actuation, Plant, PlantState};
+use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
+use arm_model::Vector3;
+use fmi2_export::{DefaultExperiment, Experiment, Model, ModelInfo, StepFailure, Values};
+use serde::{Deserialize, Serialize};
+use variables::*;
+
+/// Internal integrator steps allowed per communication step before fmi2DoStep gives up with
+/// fmi2Discard (a 1 ms step needs a few; a 100 s step at 1e-9 about 10⁵).
+const MAX_STEPS_PER_CALL: u64 = 2_000_000;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ArmPlant {
+    nominal: PlantParams,
+    plant: Plant,
+    uncertainty: Option<Uncertainty>,
+    x: PlantState,
+    integrator: Dopri5,
+    tolerance: Tolerance,
+    noise: GaussianNoise,
+    noise_std: [f64; 2],
+    /// The noise of the current sample, drawn once per communication point.
+    noise_sample: [f64; 6],
+}
+
+fn nominal_params(v: &Values) -> PlantParams {
+    let motor = MotorParams {
+        b_v: v.real(B_V),
+        j_m: v.real(J_M),
+        k_m: v.real(K_M),
+        k_g: v.real(K_G),
+        r_a: v.real(R_A),
+        l_a: v.real(L_A),
+        n_gear: v.real(N_GEAR),
+        v_max: v.real(V_MAX),
+        i_peak: v.real(I_PEAK),
+        tau_peak: v.real(TAU_PEAK),
+    };
+    PlantParams {
+        arm: ArmParams {
+            m: v.array(M),
+            l: v.array(L),
+            cm: v.array(CM),
+            inertia: v.array(I),
+            mu: v.array(MU),
+            g: v.real(G),
+        },
+        motors: [motor; 3],
+    }
+}
+
+impl ArmPlant {
+    fn input(&self, v: &Values) -> Vector3<f64> {
+        Vector3::from(match self.plant.actuation() {
+            Actuation::Motors => v.array::<3>(V),
+            Actuation::Torques => v.array::<3>(TAU),
+        })
+    }
+
+    fn draw_noise(&mut self) {
+        let (q, qd) = self.noise_sample.split_at_mut(3);
+        self.noise.sample_into(self.noise_std[0], q);
+        self.noise.sample_into(self.noise_std[1], qd);
+    }
+
+    fn write_outputs(&self, v: &mut Values) {
+        let x = &self.x;
+        let u = self.input(v);
+        let (q, qd) = (plant::theta(x), plant::omega(x));
+        v.set_array(Q, q.into());
+        v.set_array(QD, qd.into());
+        let n = &self.noise_sample;
+        v.set_array(Q_MEAS, [q[0] + n[0], q[1] + n[1], q[2] + n[2]]);
+        v.set_array(QD_MEAS, [qd[0] + n[3], qd[1] + n[4], qd[2] + n[5]]);
+        v.set_array(CURRENT, plant::current(x).into());
+        v.set_array(TAU_MOTOR, self.plant.joint_torque(x, &u).into());
+        v.set_array(V_APPLIED, self.plant.applied_voltage(&u).into());
+        let tip = self.plant.tip(x);
+        v.set_real(TIP_X, tip.x);
+        v.set_real(TIP_Y, tip.y);
+        v.set_real(TIP_PHI, tip.phi);
+        v.set_real(ENERGY, self.plant.energy(x));
+    }
+}
+
+impl Model for ArmPlant {
+    const INFO: ModelInfo = ModelInfo {
+        model_name: "ArmPlant",
+        model_identifier: "ArmPlant",
+        // Change this whenever the variable table changes.
+        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10001}",
+        description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
+        version: env!("CARGO_PKG_VERSION"),
+        author: "arm-fmu project",
+        default_experiment: DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 3.0,
+            step_size: 1e-3,
+        },
+        documentation: include_str!("documentation.html"),
+        variables: TABLE,
+    };
+
+    fn initialize(v: &mut Values, experiment: &Experiment) -> Result<Self, String> {
+        let nominal = nominal_params(v);
+        nominal.validate().map_err(|e| e.to_string())?;
+        let actuation = match v.integer(ACTUATOR_MODE) {
+            0 => Actuation::Motors,
+            _ => Actuation::Torques,
+        };
+        let fraction = v.real(UNCERTAINTY);
+        let mut uncertainty = (fraction > 0.0).then(|| {
+            let mode = match v.integer(UNCERTAINTY_MODE) {
+                0 => UncertaintyMode::OncePerRun,
+                _ => UncertaintyMode::EveryStep,
+            };
+            Uncertainty::new(fraction, mode, v.integer(UNCERTAINTY_SEED) as u32 as u64)
+        });
+        let params = match uncertainty.as_mut() {
+            Some(u) => u.next_params(&nominal),
+            None => nominal,
+        };
+        let plant = Plant::new(params, actuation)
+            .map_err(|e| format!("{e} (after the parametric uncertainty was applied)"))?;
+        let rel = experiment.tolerance.unwrap_or(v.real(REL_TOL));
+        let mut model = ArmPlant {
+            nominal,
+            plant,
+            uncertainty,
+            x: plant::initial_state(&Vector3::from(v.array(Q0)), &Vector3::from(v.array(QD0))),
+            integrator: Dopri5::default(),
+            tolerance: Tolerance {
+                rel,
+                abs: rel,
+                max_steps: MAX_STEPS_PER_CALL,
+            },
+            noise: GaussianNoise::new(v.integer(NOISE_SEED) as u32 as u64),
+            noise_std: [v.real(NOISE_Q_STD), v.real(NOISE_QD_STD)],
+            noise_sample: [0.0; 6],
+        };
+        model.draw_noise();
+        model.write_outputs(v);
+        Ok(model)
+    }
+
+    fn update_outputs(&mut self, v: &mut Values) {
+        self.write_outputs(v);
+    }
+
+    fn do_step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
+        if let Some(u) = self.uncertainty.as_mut() {
+            if u.mode() == UncertaintyMode::EveryStep {
+                let params = u.next_params(&self.nominal);
+                self.plant = Plant::new(params, self.plant.actuation())
+                    .map_err(|e| StepFailure::Error(format!("uncertainty draw: {e}")))?;
+            }
+        }
+        let u = self.input(v);
+        let plant = self.plant;
+        let rhs = |_t: f64, x: &PlantState| plant.derivative(x, &u);
+        let result = self
+            .integrator
+            .integrate(rhs, t, &mut self.x, t + h, &self.tolerance);
+        if let Err(e) = result {
+            let reached = match e {
+                arm_model::ode::OdeError::StepTooSmall { reached }
+                | arm_model::ode::OdeError::NonFinite { reached }
+                | arm_model::ode::OdeError::TooManySteps { reached } => reached,
+            };
+            self.write_outputs(v);
+            return Err(StepFailure::Discard {
+                reached,
+                message: format!("{e}; the state is valid at t = {reached}"),
+            });
+        }
+        self.draw_noise();
+        self.write_outputs(v);
+        Ok(())
+    }
+}
+
+fmi2_export::export_fmi2!(ArmPlant);

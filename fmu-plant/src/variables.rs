@@ -1,0 +1,85 @@
+//! The ArmPlant variable table (INTERFACE.md, ArmPlant): the one definition of its interface.
+//! Defaults are MODEL.md §4.
+
+use fmi2_export::{Causality::*, Dep, Initial::*, Start, Variability::*};
+
+const OUT: fmi2_export::VarDef = fmi2_export::VarDef {
+    causality: Output,
+    variability: Continuous,
+    initial: Some(Calculated),
+    ..fmi2_export::VarDef::DEFAULT
+};
+const PAR: fmi2_export::VarDef = fmi2_export::VarDef {
+    causality: Parameter,
+    variability: Fixed,
+    initial: Some(Exact),
+    ..fmi2_export::VarDef::DEFAULT
+};
+
+/// Everything the initial pose depends on: the angles and, through uncertainty, the lengths.
+const POSE_DEPS: &[Dep] = &[
+    Dep::All(Q0),
+    Dep::All(L),
+    Dep::All(UNCERTAINTY),
+    Dep::All(UNCERTAINTY_SEED),
+    Dep::All(UNCERTAINTY_MODE),
+];
+const ENERGY_DEPS: &[Dep] = &[
+    Dep::All(ACTUATOR_MODE),
+    Dep::All(M),
+    Dep::All(L),
+    Dep::All(CM),
+    Dep::All(I),
+    Dep::All(G),
+    Dep::All(J_M),
+    Dep::All(N_GEAR),
+    Dep::All(Q0),
+    Dep::All(QD0),
+    Dep::All(UNCERTAINTY),
+    Dep::All(UNCERTAINTY_SEED),
+    Dep::All(UNCERTAINTY_MODE),
+];
+
+fmi2_export::variables! {
+    V: Real[3] { name: "V", description: "Terminal voltage command of motor {k} (actuator_mode = 0; saturated at +-V_max)", causality: Input, variability: Continuous, start: Start::Real(0.0), unit: Some("V") }
+    TAU: Real[3] { name: "tau", description: "Joint torque input at joint {k} (actuator_mode = 1)", causality: Input, variability: Continuous, start: Start::Real(0.0), unit: Some("N.m") }
+
+    Q: Real[3] as OUT { name: "q", description: "Joint angle theta{k} (relative; theta1 from the downward vertical)", unit: Some("rad"), initial_depends: &[Dep::Same(Q0)] }
+    QD: Real[3] as OUT { name: "qd", description: "Joint speed of joint {k}", unit: Some("rad/s"), initial_depends: &[Dep::Same(QD0)] }
+    Q_MEAS: Real[3] as OUT { name: "q_meas", description: "Measured joint angle {k} (q plus noise when noise_q_std > 0)", unit: Some("rad"), initial_depends: &[Dep::Same(Q0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_SEED)] }
+    QD_MEAS: Real[3] as OUT { name: "qd_meas", description: "Measured joint speed {k} (qd plus noise when noise_qd_std > 0)", unit: Some("rad/s"), initial_depends: &[Dep::Same(QD0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_QD_STD), Dep::All(NOISE_SEED)] }
+    CURRENT: Real[3] as OUT { name: "i", description: "Armature current of motor {k} (0 in torque mode)", unit: Some("A") }
+    TAU_MOTOR: Real[3] as OUT { name: "tau_motor", description: "Torque delivered to joint {k}: N K_m i, or the torque input in torque mode", unit: Some("N.m"), depends: &[Dep::Same(TAU)], initial_depends: &[Dep::Same(TAU), Dep::All(ACTUATOR_MODE)] }
+    V_APPLIED: Real[3] as OUT { name: "V_applied", description: "Terminal voltage of motor {k} after saturation (0 in torque mode)", unit: Some("V"), depends: &[Dep::Same(V)], initial_depends: &[Dep::Same(V), Dep::All(V_MAX), Dep::All(ACTUATOR_MODE)] }
+    TIP_X: Real[1] as OUT { name: "tip_x", description: "End-effector x position", unit: Some("m"), initial_depends: POSE_DEPS }
+    TIP_Y: Real[1] as OUT { name: "tip_y", description: "End-effector y position (up is positive; the base is at 0)", unit: Some("m"), initial_depends: POSE_DEPS }
+    TIP_PHI: Real[1] as OUT { name: "tip_phi", description: "End-effector orientation theta4 = theta1 + theta2 + theta3", unit: Some("rad"), initial_depends: &[Dep::All(Q0)] }
+    ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), initial_depends: ENERGY_DEPS }
+
+    ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
+    M: Real[3] as PAR { name: "m", description: "Mass of link {k}", unit: Some("kg"), start: Start::Real(0.275), min: Some(0.0), source: "thesis Table 3" }
+    L: Real[3] as PAR { name: "l", description: "Length of link {k}", unit: Some("m"), start: Start::Real(0.157), min: Some(0.0), source: "thesis Table 3 (printed cm; metres meant)" }
+    CM: Real[3] as PAR { name: "cm", description: "Centre of mass of link {k} as a fraction of its length, in (0, 1]", start: Start::Real(0.5), min: Some(0.0), max: Some(1.0), source: "not printed; uniform link" }
+    I: Real[3] as PAR { name: "I", description: "Centroidal moment of inertia of link {k}", unit: Some("kg.m2"), start: Start::Real(5.6487e-4), min: Some(0.0), source: "m l^2/12, uniform rod (not printed)" }
+    MU: Real[3] as PAR { name: "mu", description: "Dissipation constant of joint {k} (Rayleigh function on the absolute link speeds)", unit: Some("N.m.s/rad"), start: Start::Real(0.15), min: Some(0.0), source: "thesis Table 3" }
+    G: Real[1] as PAR { name: "g", description: "Gravitational acceleration (along -y)", unit: Some("m/s2"), start: Start::Real(9.81), min: Some(0.0), source: "standard gravity" }
+    B_V: Real[1] as PAR { name: "b_v", description: "Rotor viscous friction", unit: Some("N.m.s"), start: Start::Real(7.6e-7), min: Some(0.0), source: "thesis Table 1 (Pittman GM9413-3)" }
+    J_M: Real[1] as PAR { name: "J_m", description: "Rotor inertia", unit: Some("kg.m2"), start: Start::Real(2.8e-6), min: Some(0.0), source: "thesis Table 1" }
+    K_M: Real[1] as PAR { name: "K_m", description: "Motor torque constant", unit: Some("N.m/A"), start: Start::Real(3.95e-2), min: Some(0.0), source: "thesis Table 1" }
+    K_G: Real[1] as PAR { name: "K_g", description: "Motor back-EMF constant", unit: Some("V.s/rad"), start: Start::Real(3.95e-2), min: Some(0.0), source: "thesis Table 1" }
+    R_A: Real[1] as PAR { name: "R_a", description: "Armature resistance", unit: Some("Ohm"), start: Start::Real(8.33), min: Some(0.0), source: "thesis Table 1" }
+    L_A: Real[1] as PAR { name: "L_a", description: "Armature inductance", unit: Some("H"), start: Start::Real(6.17e-3), min: Some(0.0), source: "thesis Table 1" }
+    N_GEAR: Real[1] as PAR { name: "N_gear", description: "Gear ratio N", start: Start::Real(40.0), min: Some(0.0), source: "MODEL.md 3: tau_p/(K_m i_ap) = 40.4, rounded" }
+    V_MAX: Real[1] as PAR { name: "V_max", description: "Supply voltage limit", unit: Some("V"), start: Start::Real(12.0), min: Some(0.0), source: "thesis Table 1" }
+    I_PEAK: Real[1] as PAR { name: "i_peak", description: "Peak armature current (data sheet; for reference)", unit: Some("A"), start: Start::Real(1.44), min: Some(0.0), source: "thesis Table 1" }
+    TAU_PEAK: Real[1] as PAR { name: "tau_peak", description: "Peak output torque (data sheet; for reference)", unit: Some("N.m"), start: Start::Real(2.3), min: Some(0.0), source: "thesis Table 1" }
+    Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }
+    QD0: Real[3] as PAR { name: "qd0", description: "Initial speed of joint {k}", unit: Some("rad/s"), start: Start::Real(0.0) }
+    UNCERTAINTY: Real[1] as PAR { name: "uncertainty", description: "Parametric uncertainty fraction u: each perturbed constant is scaled by 1 - u + 2 u alpha, alpha ~ U(0,1) (0 = none, 0.2 = thesis)", start: Start::Real(0.0), min: Some(0.0), max: Some(0.9), source: "thesis 2.62-2.65, 4.7-4.12" }
+    UNCERTAINTY_SEED: Integer[1] as PAR { name: "uncertainty_seed", description: "Seed of the uncertainty draw (the same seed gives the same plant on every machine)", start: Start::Integer(1) }
+    UNCERTAINTY_MODE: Integer[1] as PAR { name: "uncertainty_mode", description: "0 = drawn once per run, 1 = redrawn every communication step from a 100-value table (thesis 6.5)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0) }
+    NOISE_Q_STD: Real[1] as PAR { name: "noise_q_std", description: "Standard deviation of the angle measurement noise", unit: Some("rad"), start: Start::Real(0.0), min: Some(0.0) }
+    NOISE_QD_STD: Real[1] as PAR { name: "noise_qd_std", description: "Standard deviation of the speed measurement noise", unit: Some("rad/s"), start: Start::Real(0.0), min: Some(0.0) }
+    NOISE_SEED: Integer[1] as PAR { name: "noise_seed", description: "Seed of the measurement noise", start: Start::Integer(1) }
+    REL_TOL: Real[1] as PAR { name: "rel_tol", description: "Relative (and absolute) tolerance of the internal Dormand-Prince 5(4) integrator; a tolerance given to fmi2SetupExperiment takes precedence", start: Start::Real(1e-9), min: Some(1e-14), max: Some(1e-3) }
+}
