@@ -7,6 +7,7 @@
 //!   instance exactly as it was, so the master can correct the call and go on;
 //! - a *failed computation* (the model cannot complete a step) moves the instance to
 //!   StepFailed (fmi2Discard: the state is valid at the last successful time) or Error.
+//!
 //! States StepInProgress and StepCanceled never occur: fmi2DoStep is synchronous.
 
 use crate::logger::Logger;
@@ -118,7 +119,7 @@ impl<M: Model> Instance<M> {
             refuse!("startTime = {start} is not finite");
         }
         if let Some(stop) = stop {
-            if !(stop >= start) {
+            if stop.is_nan() || stop < start {
                 refuse!("stopTime = {stop} is before startTime = {start}");
             }
         }

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Every check: formatting, lints, the Rust unit tests, then the fmpy tests of the packaged FMUs.
+set -euo pipefail
+cd "$(dirname "$0")"
+scripts/setup-python.sh
+echo "== cargo fmt / clippy" >&2
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+echo "== Rust tests" >&2
+cargo test --workspace --quiet
+echo "== packaging the FMUs" >&2
+cargo run --quiet -p fmu-pack
+echo "== Python tests (fmpy)" >&2
+.venv/bin/ruff check tests examples
+.venv/bin/ruff format --check tests examples
+.venv/bin/python -m pytest tests "$@"
