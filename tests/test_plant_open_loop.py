@@ -34,4 +34,7 @@ def test_damped_swing_back_to_rest(mode):
     assert rises.max() <= 1e-12, f"energy rose by {rises.max():.3e} J"
     assert np.abs(q[-1]).max() < 1e-3 and np.abs(qd[-1]).max() < 1e-3
     assert energy[-1] == pytest.approx(REST_ENERGY, abs=1e-4)
-    print(f"mode {mode}: final |q| {np.abs(q[-1]).max():.2e} rad, E(0) - E(end) = {energy[0] - energy[-1]:.4f} J")
+    print(
+        f"mode {mode}: final |q| {np.abs(q[-1]).max():.2e} rad,"
+        f" E(0) - E(end) = {energy[0] - energy[-1]:.4f} J"
+    )
