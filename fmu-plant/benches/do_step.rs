@@ -1,0 +1,58 @@
+//! One 1 ms ArmPlant communication step through the FMI layer's instance (everything but the
+//! C shim), in motor and torque mode, against one evaluation of the plant's right-hand side
+//! measured in the same run (the ratio is about the number of evaluations a step needs).
+//!
+//! `cargo bench -p fmu-plant`
+
+use arm_model::params::PlantParams;
+use arm_model::plant::{initial_state, Actuation, Plant};
+use arm_model::Vector3;
+use criterion::{criterion_group, criterion_main, Criterion};
+use fmi2_export::instance::Instance;
+use fmi2_export::logger::Logger;
+use fmi2_export::Kind;
+use fmu_plant::variables::{ACTUATOR_MODE, Q0, V};
+use fmu_plant::ArmPlant;
+use std::hint::black_box;
+
+fn stepping_instance(mode: i32) -> Instance<ArmPlant> {
+    let mut inst = Instance::<ArmPlant>::new(
+        Logger::new(None, std::ptr::null_mut(), "bench", false),
+        None,
+    );
+    inst.setup_experiment(None, 0.0, None).unwrap();
+    inst.set(Kind::Integer, &[ACTUATOR_MODE.vr], &[mode as f64])
+        .unwrap();
+    inst.set(Kind::Real, &[Q0.vr, Q0.vr + 2], &[0.4, 0.5])
+        .unwrap();
+    inst.enter_initialization().unwrap();
+    inst.exit_initialization().unwrap();
+    inst
+}
+
+fn bench(c: &mut Criterion) {
+    let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
+    let x = initial_state(&Vector3::new(0.4, 0.0, 0.5), &Vector3::new(0.1, -0.2, 0.3));
+    let v = Vector3::new(3.0, -2.0, 1.0);
+    c.bench_function("baseline: plant derivative (motor mode)", |b| {
+        b.iter(|| black_box(&plant).derivative(black_box(&x), black_box(&v)))
+    });
+    for (label, mode) in [("motor", 0), ("torque", 1)] {
+        let mut inst = stepping_instance(mode);
+        let mut t = 0.0;
+        let h = 1e-3;
+        c.bench_function(&format!("ArmPlant doStep 1 ms ({label} mode)"), |b| {
+            b.iter(|| {
+                // A slowly varying command keeps the arm moving.
+                let u = 2.0 * (t * 3.0f64).sin();
+                inst.set(Kind::Real, &[V.vr, V.vr + 1, V.vr + 2], &[u, -u, 0.5 * u])
+                    .unwrap();
+                inst.do_step(t, h).unwrap();
+                t += h;
+            })
+        });
+    }
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
