@@ -32,7 +32,8 @@ DEFAULTS = dict(
 
 
 @functools.cache
-def _equations(motors: bool):
+def _symbolic(motors: bool):
+    """M(q), the rest of Lagrange's equations, and T + V, as sympy expressions."""
     q = sp.symbols("q1:4")
     qd = sp.symbols("qd1:4")
     m = sp.symbols("m1:4", positive=True)
@@ -70,12 +71,13 @@ def _equations(motors: bool):
         ]
     )
     params = (*m, *length, *cm, *inertia, *mu, g, jm, bv, n)
-    args = (q, qd, params)
-    return (
-        sp.lambdify(args, mass, "numpy"),
-        sp.lambdify(args, bias, "numpy"),
-        sp.lambdify(args, kinetic + potential, "numpy"),
-    )
+    return (q, qd, params), mass, bias, kinetic + potential
+
+
+@functools.cache
+def _equations(motors: bool):
+    args, mass, bias, energy = _symbolic(motors)
+    return tuple(sp.lambdify(args, e, "numpy") for e in (mass, bias, energy))
 
 
 class ReferenceArm:
@@ -120,3 +122,90 @@ class ReferenceArm:
             x = sol.y[:, -1]
             out.append(x)
         return np.array(out)
+
+
+@functools.cache
+def _christoffel(motors: bool):
+    """M(q) and the Christoffel-symbol C(q, q̇), derived symbolically (an SDC of the arm)."""
+    (q, qd, params), mass, _, _ = _symbolic(motors)
+    c = sp.zeros(3, 3)
+    for i in range(3):
+        for j in range(3):
+            c[i, j] = sum(
+                sp.Rational(1, 2)
+                * (sp.diff(mass[i, j], q[k]) + sp.diff(mass[i, k], q[j]) - sp.diff(mass[j, k], q[i]))
+                * qd[k]
+                for k in range(3)
+            )
+    return sp.lambdify((q, qd, params), c, "numpy")
+
+
+def damping(ref: ReferenceArm) -> np.ndarray:
+    s = np.tril(np.ones((3, 3)))
+    d = s.T @ np.diag(ref.p["mu"]) @ s
+    if ref.motors:
+        d = d + ref.p["N"] ** 2 * ref.p["b_v"] * np.eye(3)
+    return d
+
+
+def gravity(ref: ReferenceArm, q) -> np.ndarray:
+    """G(q) = ∂V/∂q by central differences of the symbolic potential (torque-free, at rest)."""
+    eps = 1e-6
+    out = np.zeros(3)
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = eps
+        zero = np.zeros(3)
+        out[k] = (ref.energy(np.concatenate([q + e, zero])) - ref.energy(np.concatenate([q - e, zero]))) / (2 * eps)
+    return out
+
+
+def controller_sdc(ref: ReferenceArm, q, qd):
+    """A, B of the tracking-error SDC (MODEL.md 7), state in thesis order [θ1, θ̇1, θ2, …]."""
+    mass = np.asarray(ref._mass(q, qd, ref.params), dtype=float)
+    c = np.asarray(_christoffel(ref.motors)(q, qd, ref.params), dtype=float)
+    minv = np.linalg.inv(mass)
+    a = np.zeros((6, 6))
+    b = np.zeros((6, 3))
+    a[0:3, 3:6] = np.eye(3)
+    a[3:6, 3:6] = -minv @ (c + damping(ref))
+    b[3:6, :] = minv
+    return reorder(a, b)
+
+
+def reorder(a, b):
+    """From [q, q̇] blocks to the thesis order [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3]."""
+    perm = [0, 3, 1, 4, 2, 5]
+    return a[np.ix_(perm, perm)], b[perm, :]
+
+
+@functools.cache
+def _gravity_jacobian(motors: bool):
+    (q, qd, params), _, _, energy = _symbolic(motors)
+    potential = energy.subs({w: 0 for w in qd})
+    return sp.lambdify((q, params), sp.hessian(potential, q), "numpy")
+
+
+def gravity_sdc(ref: ReferenceArm, q) -> np.ndarray:
+    """G̃(q) = ∫₀¹ ∂G/∂q(s q) ds by 20-point Gauss-Legendre quadrature, so that G(q) = G̃(q) q."""
+    nodes, weights = np.polynomial.legendre.leggauss(20)
+    jac = _gravity_jacobian(ref.motors)
+    q = np.asarray(q, dtype=float)
+    return sum(w / 2 * np.asarray(jac((x + 1) / 2 * q, ref.params), dtype=float) for x, w in zip(nodes, weights, strict=True))
+
+
+def observer_sdc(ref: ReferenceArm, q, qd):
+    """The observer's A(x̂) (MODEL.md 8): the plant's SDC with gravity, thesis order. In motor
+    mode the quasi-static back-EMF damping N² K_m K_g / R_a is added to the velocity block."""
+    mass = np.asarray(ref._mass(q, qd, ref.params), dtype=float)
+    c = np.asarray(_christoffel(ref.motors)(q, qd, ref.params), dtype=float)
+    d = damping(ref)
+    if ref.motors:
+        p = ref.p
+        d = d + p["N"] ** 2 * p["K_m"] * p["K_g"] / p["R_a"] * np.eye(3)
+    minv = np.linalg.inv(mass)
+    a = np.zeros((6, 6))
+    a[0:3, 3:6] = np.eye(3)
+    a[3:6, 0:3] = -minv @ gravity_sdc(ref, q)
+    a[3:6, 3:6] = -minv @ (c + d)
+    return reorder(a, np.zeros((6, 0)))[0]
