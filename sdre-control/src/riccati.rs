@@ -159,7 +159,7 @@ fn newton(
         let delta = lyapunov(&(a - g * p), &residual_matrix(a, g, q, &p))?;
         let change = delta.norm();
         steps += 1;
-        if !(change < last_change) {
+        if change.is_nan() || change >= last_change {
             break;
         }
         p += (delta + delta.transpose()) * 0.5;
