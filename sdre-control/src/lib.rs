@@ -4,4 +4,8 @@
 //!
 //! The nominal model is `arm-model`'s, the same code the ArmPlant FMU integrates.
 
+pub mod controller;
+pub mod observer;
 pub mod riccati;
+pub mod sdc;
+pub mod trajectory;

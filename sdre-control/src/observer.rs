@@ -1,0 +1,255 @@
+//! The SDRE state observer (MODEL.md §8, thesis 3.6 and 6.3).
+//!
+//! x̂̇ = f(x̂, u) + L (y − C x̂), L = P_o Cᵀ R_o⁻¹, with P_o the stabilizing solution of the dual
+//! equation A P + P Aᵀ − P Cᵀ R_o⁻¹ C P + Q_o = 0 for the plant's own SDC with gravity at x̂.
+//! f is the nominal model: the bare arm driven by the commanded torque, or the arm with rotors
+//! driven by the quasi-static motor current (V − K_g N θ̇)/R_a of the saturated voltage.
+//!
+//! The measurements are samples: y_k is known at the communication point t_k only. Over
+//! [t_k, t_k + h] the observer integrates the model with the innovation y_k − C x̂(t_k) held,
+//! which compares measurement and estimate at the same instant (holding y_k against the moving
+//! x̂(t) would add a lag error of h·θ̇).
+
+use crate::riccati::{self, Matrix6, RiccatiError};
+use crate::sdc::{plant_sdc, spans_state_space, split, thesis_state, Vector6};
+use arm_model::arm::ArmDynamics;
+use arm_model::ode::{Dopri5, OdeError, Tolerance};
+use arm_model::params::MotorParams;
+use nalgebra::{SMatrix, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// What drives the observer's model.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Drive {
+    /// Ideal joint torques (the commanded τ).
+    Torques,
+    /// DC motors (the commanded, saturated V).
+    Motors([MotorParams; 3]),
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ObserverGain {
+    /// L expanded to 6×6: L (y − x̂) with the unmeasured entries of the difference ignored.
+    pub gain: Option<Matrix6>,
+    pub p: Option<Matrix6>,
+    pub fallbacks: u32,
+    pub observable: bool,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ObserverFailure {
+    NotObservable,
+    Riccati(RiccatiError),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SdreObserver {
+    dynamics: ArmDynamics,
+    drive: Drive,
+    back_emf: Vector3<f64>,
+    measured: [bool; 6],
+    q_obs: Matrix6,
+    /// Cᵀ R_o⁻¹ C.
+    c_rinv_c: Matrix6,
+}
+
+impl SdreObserver {
+    /// `measured`, `q_obs`, `r_obs` in thesis order (validated by the caller: a non-empty mask,
+    /// Q_o ≥ 0, R_o > 0 on the measured states).
+    pub fn new(
+        dynamics: ArmDynamics,
+        drive: Drive,
+        measured: [bool; 6],
+        q_obs: [f64; 6],
+        r_obs: [f64; 6],
+    ) -> Self {
+        let back_emf = match &drive {
+            Drive::Torques => Vector3::zeros(),
+            Drive::Motors(m) => {
+                Vector3::from_fn(|k, _| m[k].n_gear * m[k].n_gear * m[k].k_m * m[k].k_g / m[k].r_a)
+            }
+        };
+        let c_rinv_c = Matrix6::from_diagonal(&Vector6::from_fn(|i, _| {
+            if measured[i] {
+                1.0 / r_obs[i]
+            } else {
+                0.0
+            }
+        }));
+        SdreObserver {
+            dynamics,
+            drive,
+            back_emf,
+            measured,
+            q_obs: Matrix6::from_diagonal(&q_obs.into()),
+            c_rinv_c,
+        }
+    }
+
+    /// The observer's A(x̂).
+    pub fn sdc(&self, x_hat: &Vector6) -> Option<Matrix6> {
+        let (q, qd) = split(x_hat);
+        plant_sdc(&self.dynamics, &self.back_emf, &q, &qd)
+    }
+
+    /// Observability of (A(x̂), C), by the rank test on (Aᵀ, Cᵀ).
+    pub fn observable_at(&self, x_hat: &Vector6) -> bool {
+        let Some(a) = self.sdc(x_hat) else {
+            return false;
+        };
+        let mut ct = SMatrix::<f64, 6, 6>::zeros();
+        let mut used = 0;
+        for (i, _) in self.measured.iter().enumerate().filter(|(_, m)| **m) {
+            ct[(i, used)] = 1.0;
+            used += 1;
+        }
+        spans_state_space(&a.transpose(), &ct, used)
+    }
+
+    /// One gain update at x̂ with the same keep-last-gain rule as the controller.
+    pub fn update_gain(
+        &self,
+        x_hat: &Vector6,
+        state: &mut ObserverGain,
+    ) -> Result<(), ObserverFailure> {
+        let result = if !self.observable_at(x_hat) {
+            Err(ObserverFailure::NotObservable)
+        } else {
+            let a = self
+                .sdc(x_hat)
+                .ok_or(ObserverFailure::Riccati(RiccatiError::NonFinite))?;
+            riccati::solve(
+                &a.transpose(),
+                &self.c_rinv_c,
+                &self.q_obs,
+                state.p.as_ref(),
+            )
+            .map_err(ObserverFailure::Riccati)
+        };
+        match result {
+            Ok(sol) => {
+                state.gain = Some(sol.p * self.c_rinv_c);
+                state.p = Some(sol.p);
+                state.observable = true;
+                Ok(())
+            }
+            Err(e) => {
+                state.fallbacks += 1;
+                state.observable = e != ObserverFailure::NotObservable;
+                Err(e)
+            }
+        }
+    }
+
+    /// The nominal model f(x̂, u): u is the commanded torque or the saturated voltage.
+    pub fn model(&self, x_hat: &Vector6, u: &Vector3<f64>) -> Vector6 {
+        let (q, qd) = split(x_hat);
+        let tau = match &self.drive {
+            Drive::Torques => *u,
+            Drive::Motors(m) => Vector3::from_fn(|k, _| {
+                m[k].joint_torque((u[k] - m[k].k_g * m[k].n_gear * qd[k]) / m[k].r_a)
+            }),
+        };
+        let qdd = self
+            .dynamics
+            .acceleration(&q, &qd, &tau)
+            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
+        thesis_state(&qd, &qdd)
+    }
+
+    /// Advances x̂ over [t, t + h] with the input `u` and the measurement sample `y` (thesis
+    /// order, unmeasured entries ignored) held.
+    pub fn advance(
+        &self,
+        x_hat: &mut Vector6,
+        u: &Vector3<f64>,
+        y: &Vector6,
+        gain: Option<&Matrix6>,
+        integrator: &mut Dopri5,
+        tol: &Tolerance,
+        t: f64,
+        h: f64,
+    ) -> Result<(), OdeError> {
+        let correction = match gain {
+            Some(l) => l * (y - *x_hat),
+            None => Vector6::zeros(),
+        };
+        let rhs = |_t: f64, x: &Vector6| self.model(x, u) + correction;
+        integrator.integrate(rhs, t, x_hat, t + h, tol).map(|_| ())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arm_model::params::ArmParams;
+
+    fn observer(measured: [bool; 6]) -> SdreObserver {
+        SdreObserver::new(
+            ArmDynamics::bare(&ArmParams::default()),
+            Drive::Torques,
+            measured,
+            [1.0, 1e4, 1.0, 1e4, 1.0, 1e4],
+            [1e-4; 6],
+        )
+    }
+
+    #[test]
+    fn the_thesis_masks_are_observable() {
+        let x = Vector6::new(0.1, 0.05, 0.1, 0.05, 0.1, 0.05);
+        for mask in [
+            [true, false, true, false, true, false],
+            [true, false, true, true, true, true],
+            [true, true, true, false, true, true],
+            [true, false, true, false, true, true],
+        ] {
+            let o = observer(mask);
+            assert!(o.observable_at(&x), "{mask:?}");
+            let mut g = ObserverGain::default();
+            o.update_gain(&x, &mut g).unwrap();
+            assert!(g.gain.is_some() && g.observable);
+        }
+    }
+
+    #[test]
+    fn the_estimate_converges_on_the_true_free_motion() {
+        // Torque-free arm: the observer, fed exact position samples every 1 ms, converges.
+        let o = observer([true, false, true, false, true, false]);
+        let d = ArmDynamics::bare(&ArmParams::default());
+        let tol = Tolerance {
+            rel: 1e-10,
+            abs: 1e-10,
+            max_steps: 100_000,
+        };
+        let mut x = thesis_state(&Vector3::new(0.3, -0.2, 0.4), &Vector3::zeros());
+        let mut x_hat = Vector6::zeros();
+        let (mut int_plant, mut int_obs) = (Dopri5::default(), Dopri5::default());
+        let mut g = ObserverGain::default();
+        let h = 1e-3;
+        for k in 0..400 {
+            let t = k as f64 * h;
+            o.update_gain(&x_hat, &mut g).unwrap();
+            o.advance(
+                &mut x_hat,
+                &Vector3::zeros(),
+                &x,
+                g.gain.as_ref(),
+                &mut int_obs,
+                &tol,
+                t,
+                h,
+            )
+            .unwrap();
+            let f = |_t: f64, s: &Vector6| {
+                let (q, qd) = split(s);
+                thesis_state(&qd, &d.acceleration(&q, &qd, &Vector3::zeros()).unwrap())
+            };
+            int_plant.integrate(f, t, &mut x, t + h, &tol).unwrap();
+        }
+        assert!(
+            (x - x_hat).norm() < 1e-6,
+            "estimation error {}",
+            (x - x_hat).norm()
+        );
+    }
+}

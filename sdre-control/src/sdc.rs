@@ -1,0 +1,156 @@
+//! State-dependent coefficient (SDC) matrices of the arm, in the thesis's state order
+//! x = [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] (MODEL.md §1, §7, §8), and the rank tests of thesis steps 2
+//! and 8.
+
+use crate::riccati::Matrix6;
+use arm_model::arm::ArmDynamics;
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+pub type Vector6 = SVector<f64, 6>;
+pub type Gain = SMatrix<f64, 3, 6>;
+
+/// [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] from angles and speeds.
+pub fn thesis_state(q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector6 {
+    Vector6::new(q[0], qd[0], q[1], qd[1], q[2], qd[2])
+}
+
+/// Angles and speeds of a thesis-order state.
+pub fn split(x: &Vector6) -> (Vector3<f64>, Vector3<f64>) {
+    (
+        Vector3::new(x[0], x[2], x[4]),
+        Vector3::new(x[1], x[3], x[5]),
+    )
+}
+
+/// A = [[0, I], [pos, vel]] in thesis order: θ̇ rows are the identity coupling, θ̈ rows carry
+/// the position and velocity blocks.
+pub fn assemble(pos: &Matrix3<f64>, vel: &Matrix3<f64>) -> Matrix6 {
+    let mut a = Matrix6::zeros();
+    for i in 0..3 {
+        a[(2 * i, 2 * i + 1)] = 1.0;
+        for j in 0..3 {
+            a[(2 * i + 1, 2 * j)] = pos[(i, j)];
+            a[(2 * i + 1, 2 * j + 1)] = vel[(i, j)];
+        }
+    }
+    a
+}
+
+/// Places a 3×3 block on the speed rows and columns: E X Eᵀ with E the speed selector.
+pub fn on_speeds(x: &Matrix3<f64>) -> Matrix6 {
+    Matrix6::from_fn(|i, j| {
+        if i % 2 == 1 && j % 2 == 1 {
+            x[(i / 2, j / 2)]
+        } else {
+            0.0
+        }
+    })
+}
+
+/// The tracking-error SDC of MODEL.md §7: A = [[0, I], [0, −M⁻¹(C + D)]], B = [[0], [M⁻¹]].
+/// Returns A and M⁻¹ (B's only nonzero block).
+pub fn tracking_error_sdc(
+    dynamics: &ArmDynamics,
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+) -> Option<(Matrix6, Matrix3<f64>)> {
+    let m_inv = dynamics.mass_matrix(q).cholesky()?.inverse();
+    let vel = -m_inv * (dynamics.coriolis_matrix(q, qd) + dynamics.damping_matrix());
+    Some((assemble(&Matrix3::zeros(), &vel), m_inv))
+}
+
+/// The plant's SDC with gravity (MODEL.md §8): A = [[0, I], [−M⁻¹G̃, −M⁻¹(C + D + D_emf)]],
+/// with G = G̃ q exactly and D_emf the quasi-static back-EMF damping (zero without motors).
+pub fn plant_sdc(
+    dynamics: &ArmDynamics,
+    back_emf: &Vector3<f64>,
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+) -> Option<Matrix6> {
+    let m_inv = dynamics.mass_matrix(q).cholesky()?.inverse();
+    let pos = -m_inv * dynamics.gravity_sdc(q);
+    let vel = -m_inv
+        * (dynamics.coriolis_matrix(q, qd)
+            + dynamics.damping_matrix()
+            + Matrix3::from_diagonal(back_emf));
+    Some(assemble(&pos, &vel))
+}
+
+/// Relative threshold of the rank tests on normalised Krylov columns.
+const RANK_TOLERANCE: f64 = 1e-10;
+
+/// Whether the columns `b` (with `used` of them nonzero) and their images under powers of A
+/// span R⁶: controllability of (A, B), or observability of (A, C) with (Aᵀ, Cᵀ). Each Krylov
+/// column is normalised before it enters the Gram matrix, so the test is independent of the
+/// very different scales of the arm's blocks; it stops as soon as the rank is full.
+pub fn spans_state_space(a: &Matrix6, b: &SMatrix<f64, 6, 6>, used: usize) -> bool {
+    let mut block = *b;
+    let mut gram = Matrix6::zeros();
+    for _ in 0..6 {
+        for c in block.column_iter().take(used) {
+            let norm = c.norm();
+            if norm > 0.0 && norm.is_finite() {
+                let u = c / norm;
+                gram += u * u.transpose();
+            }
+        }
+        let eig = gram.symmetric_eigenvalues();
+        let max = eig.max();
+        if max > 0.0 && eig.min() > RANK_TOLERANCE * max {
+            return true;
+        }
+        block = a * block;
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use arm_model::params::ArmParams;
+
+    #[test]
+    fn sdc_reproduces_the_dynamics() {
+        let d = ArmDynamics::bare(&ArmParams::default());
+        let (q, qd) = (Vector3::new(0.3, -0.7, 1.1), Vector3::new(0.5, -1.0, 2.0));
+        let x = thesis_state(&q, &qd);
+        let a = plant_sdc(&d, &Vector3::zeros(), &q, &qd).unwrap();
+        let acc = d.acceleration(&q, &qd, &Vector3::zeros()).unwrap();
+        let xdot = a * x;
+        let (qdot, qddot) = split(&xdot);
+        assert!((qdot - qd).norm() < 1e-14);
+        assert!(
+            (qddot - acc).norm() < 1e-9 * acc.norm().max(1.0),
+            "{qddot} vs {acc}"
+        );
+    }
+
+    #[test]
+    fn rank_tests() {
+        let d = ArmDynamics::bare(&ArmParams::default());
+        let (q, qd) = (Vector3::new(0.3, -0.7, 1.1), Vector3::new(0.5, -1.0, 2.0));
+        let (a, m_inv) = tracking_error_sdc(&d, &q, &qd).unwrap();
+        let mut b = SMatrix::<f64, 6, 6>::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                b[(2 * i + 1, j)] = m_inv[(i, j)];
+            }
+        }
+        assert!(spans_state_space(&a, &b, 3));
+        // One input only on joint 1 of a decoupled triple integrator chain is not enough.
+        let mut only_first = SMatrix::<f64, 6, 6>::zeros();
+        only_first[(1, 0)] = 1.0;
+        assert!(!spans_state_space(
+            &assemble(&Matrix3::zeros(), &Matrix3::zeros()),
+            &only_first,
+            1
+        ));
+        // Positions measured only: observable through A's identity coupling.
+        let ao = plant_sdc(&d, &Vector3::zeros(), &q, &qd).unwrap();
+        let mut ct = SMatrix::<f64, 6, 6>::zeros();
+        for (col, state) in [0, 2, 4].iter().enumerate() {
+            ct[(*state, col)] = 1.0;
+        }
+        assert!(spans_state_space(&ao.transpose(), &ct, 3));
+    }
+}
