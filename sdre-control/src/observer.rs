@@ -18,7 +18,9 @@ use arm_model::params::MotorParams;
 use nalgebra::{SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// What drives the observer's model.
+/// What drives the observer's model. (Held by value in the observer, whose size does not
+/// matter; boxing would cost an allocation per FMU-state copy.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Drive {
     /// Ideal joint torques (the commanded τ).
