@@ -38,6 +38,29 @@ pub struct ObserverGain {
     pub observable: bool,
 }
 
+/// The estimate and its integrator's memory, advanced step by step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    pub x_hat: Vector6,
+    integrator: Dopri5,
+}
+
+impl Estimate {
+    pub fn new(x_hat: Vector6) -> Self {
+        Estimate {
+            x_hat,
+            integrator: Dopri5::default(),
+        }
+    }
+}
+
+/// Tolerance of the observer's integration (its model is smooth; the innovation is held).
+const TOLERANCE: Tolerance = Tolerance {
+    rel: 1e-9,
+    abs: 1e-9,
+    max_steps: 1_000_000,
+};
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ObserverFailure {
     NotObservable,
@@ -163,21 +186,21 @@ impl SdreObserver {
     /// order, unmeasured entries ignored) held.
     pub fn advance(
         &self,
-        x_hat: &mut Vector6,
+        est: &mut Estimate,
         u: &Vector3<f64>,
         y: &Vector6,
         gain: Option<&Matrix6>,
-        integrator: &mut Dopri5,
-        tol: &Tolerance,
         t: f64,
         h: f64,
     ) -> Result<(), OdeError> {
         let correction = match gain {
-            Some(l) => l * (y - *x_hat),
+            Some(l) => l * (y - est.x_hat),
             None => Vector6::zeros(),
         };
         let rhs = |_t: f64, x: &Vector6| self.model(x, u) + correction;
-        integrator.integrate(rhs, t, x_hat, t + h, tol).map(|_| ())
+        est.integrator
+            .integrate(rhs, t, &mut est.x_hat, t + h, &TOLERANCE)
+            .map(|_| ())
     }
 }
 
@@ -224,8 +247,8 @@ mod tests {
             max_steps: 100_000,
         };
         let mut x = thesis_state(&Vector3::new(0.3, -0.2, 0.4), &Vector3::zeros());
-        let mut x_hat = Vector6::zeros();
-        let (mut int_plant, mut int_obs) = (Dopri5::default(), Dopri5::default());
+        let mut est = Estimate::new(Vector6::zeros());
+        let mut int_plant = Dopri5::default();
         let mut g = ObserverGain::default();
         let h = 1e-3;
         for k in 0..400 {
