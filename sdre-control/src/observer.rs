@@ -253,28 +253,16 @@ mod tests {
         let h = 1e-3;
         for k in 0..400 {
             let t = k as f64 * h;
-            o.update_gain(&x_hat, &mut g).unwrap();
-            o.advance(
-                &mut x_hat,
-                &Vector3::zeros(),
-                &x,
-                g.gain.as_ref(),
-                &mut int_obs,
-                &tol,
-                t,
-                h,
-            )
-            .unwrap();
+            o.update_gain(&est.x_hat, &mut g).unwrap();
+            o.advance(&mut est, &Vector3::zeros(), &x, g.gain.as_ref(), t, h)
+                .unwrap();
             let f = |_t: f64, s: &Vector6| {
                 let (q, qd) = split(s);
                 thesis_state(&qd, &d.acceleration(&q, &qd, &Vector3::zeros()).unwrap())
             };
             int_plant.integrate(f, t, &mut x, t + h, &tol).unwrap();
         }
-        assert!(
-            (x - x_hat).norm() < 1e-6,
-            "estimation error {}",
-            (x - x_hat).norm()
-        );
+        let err = (x - est.x_hat).norm();
+        assert!(err < 1e-6, "estimation error {err}");
     }
 }
