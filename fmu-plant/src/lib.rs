@@ -7,7 +7,7 @@ pub mod variables;
 
 use arm_model::noise::GaussianNoise;
 use arm_model::ode::{Dopri5, Tolerance};
-use arm_model::params::{ArmParams, MotorParams, PlantParams};
+use arm_model::params::PlantParams;
 use arm_model::plant::{self, Actuation, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
 use arm_model::Vector3;
@@ -31,32 +31,6 @@ pub struct ArmPlant {
     noise_std: [f64; 2],
     /// The noise of the current sample, drawn once per communication point.
     noise_sample: [f64; 6],
-}
-
-fn nominal_params(v: &Values) -> PlantParams {
-    let motor = MotorParams {
-        b_v: v.real(B_V),
-        j_m: v.real(J_M),
-        k_m: v.real(K_M),
-        k_g: v.real(K_G),
-        r_a: v.real(R_A),
-        l_a: v.real(L_A),
-        n_gear: v.real(N_GEAR),
-        v_max: v.real(V_MAX),
-        i_peak: v.real(I_PEAK),
-        tau_peak: v.real(TAU_PEAK),
-    };
-    PlantParams {
-        arm: ArmParams {
-            m: v.array(M),
-            l: v.array(L),
-            cm: v.array(CM),
-            inertia: v.array(I),
-            mu: v.array(MU),
-            g: v.real(G),
-        },
-        motors: [motor; 3],
-    }
 }
 
 impl ArmPlant {
@@ -98,7 +72,7 @@ impl Model for ArmPlant {
         model_name: "ArmPlant",
         model_identifier: "ArmPlant",
         // Change this whenever the variable table changes.
-        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10001}",
+        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10002}",
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
         author: "arm-fmu project",
@@ -112,7 +86,7 @@ impl Model for ArmPlant {
     };
 
     fn initialize(v: &mut Values, experiment: &Experiment) -> Result<Self, String> {
-        let nominal = nominal_params(v);
+        let nominal = arm_interface::plant_params(v, &PHYSICAL);
         nominal.validate().map_err(|e| e.to_string())?;
         let actuation = match v.integer(ACTUATOR_MODE) {
             0 => Actuation::Motors,

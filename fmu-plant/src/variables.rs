@@ -1,20 +1,9 @@
 //! The ArmPlant variable table (INTERFACE.md, ArmPlant): the one definition of its interface.
-//! Defaults are MODEL.md §4.
+//! Defaults are MODEL.md §4; the physical parameters come from `arm-interface`, shared with
+//! SdreController's nominal model.
 
-use fmi2_export::{Causality::*, Dep, Initial::*, Start, Variability::*};
-
-const OUT: fmi2_export::VarDef = fmi2_export::VarDef {
-    causality: Output,
-    variability: Continuous,
-    initial: Some(Calculated),
-    ..fmi2_export::VarDef::DEFAULT
-};
-const PAR: fmi2_export::VarDef = fmi2_export::VarDef {
-    causality: Parameter,
-    variability: Fixed,
-    initial: Some(Exact),
-    ..fmi2_export::VarDef::DEFAULT
-};
+use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
+use fmi2_export::{Dep, Start};
 
 /// Everything the initial pose depends on: the angles and, through uncertainty, the lengths.
 const POSE_DEPS: &[Dep] = &[
@@ -40,9 +29,9 @@ const ENERGY_DEPS: &[Dep] = &[
     Dep::All(UNCERTAINTY_MODE),
 ];
 
-fmi2_export::variables! {
-    V: Real[3] { name: "V", description: "Terminal voltage command of motor {k} (actuator_mode = 0; saturated at +-V_max)", causality: Input, variability: Continuous, start: Start::Real(0.0), unit: Some("V") }
-    TAU: Real[3] { name: "tau", description: "Joint torque input at joint {k} (actuator_mode = 1)", causality: Input, variability: Continuous, start: Start::Real(0.0), unit: Some("N.m") }
+arm_interface::arm_variables! {
+    V: Real[3] as INPUT { name: "V", description: "Terminal voltage command of motor {k} (actuator_mode = 0; saturated at +-V_max)", unit: Some("V") }
+    TAU: Real[3] as INPUT { name: "tau", description: "Joint torque input at joint {k} (actuator_mode = 1)", unit: Some("N.m") }
 
     Q: Real[3] as OUT { name: "q", description: "Joint angle theta{k} (relative; theta1 from the downward vertical)", unit: Some("rad"), initial_depends: &[Dep::Same(Q0)] }
     QD: Real[3] as OUT { name: "qd", description: "Joint speed of joint {k}", unit: Some("rad/s"), initial_depends: &[Dep::Same(QD0)] }
@@ -57,22 +46,6 @@ fmi2_export::variables! {
     ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), initial_depends: ENERGY_DEPS }
 
     ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
-    M: Real[3] as PAR { name: "m", description: "Mass of link {k}", unit: Some("kg"), start: Start::Real(0.275), min: Some(0.0), source: "thesis Table 3" }
-    L: Real[3] as PAR { name: "l", description: "Length of link {k}", unit: Some("m"), start: Start::Real(0.157), min: Some(0.0), source: "thesis Table 3 (printed cm; metres meant)" }
-    CM: Real[3] as PAR { name: "cm", description: "Centre of mass of link {k} as a fraction of its length, in (0, 1]", start: Start::Real(0.5), min: Some(0.0), max: Some(1.0), source: "not printed; uniform link" }
-    I: Real[3] as PAR { name: "I", description: "Centroidal moment of inertia of link {k}", unit: Some("kg.m2"), start: Start::Real(5.6487e-4), min: Some(0.0), source: "m l^2/12, uniform rod (not printed)" }
-    MU: Real[3] as PAR { name: "mu", description: "Dissipation constant of joint {k} (Rayleigh function on the absolute link speeds)", unit: Some("N.m.s/rad"), start: Start::Real(0.15), min: Some(0.0), source: "thesis Table 3" }
-    G: Real[1] as PAR { name: "g", description: "Gravitational acceleration (along -y)", unit: Some("m/s2"), start: Start::Real(9.81), min: Some(0.0), source: "standard gravity" }
-    B_V: Real[1] as PAR { name: "b_v", description: "Rotor viscous friction", unit: Some("N.m.s"), start: Start::Real(7.6e-7), min: Some(0.0), source: "thesis Table 1 (Pittman GM9413-3)" }
-    J_M: Real[1] as PAR { name: "J_m", description: "Rotor inertia", unit: Some("kg.m2"), start: Start::Real(2.8e-6), min: Some(0.0), source: "thesis Table 1" }
-    K_M: Real[1] as PAR { name: "K_m", description: "Motor torque constant", unit: Some("N.m/A"), start: Start::Real(3.95e-2), min: Some(0.0), source: "thesis Table 1" }
-    K_G: Real[1] as PAR { name: "K_g", description: "Motor back-EMF constant", unit: Some("V.s/rad"), start: Start::Real(3.95e-2), min: Some(0.0), source: "thesis Table 1" }
-    R_A: Real[1] as PAR { name: "R_a", description: "Armature resistance", unit: Some("Ohm"), start: Start::Real(8.33), min: Some(0.0), source: "thesis Table 1" }
-    L_A: Real[1] as PAR { name: "L_a", description: "Armature inductance", unit: Some("H"), start: Start::Real(6.17e-3), min: Some(0.0), source: "thesis Table 1" }
-    N_GEAR: Real[1] as PAR { name: "N_gear", description: "Gear ratio N", start: Start::Real(40.0), min: Some(0.0), source: "MODEL.md 3: tau_p/(K_m i_ap) = 40.4, rounded" }
-    V_MAX: Real[1] as PAR { name: "V_max", description: "Supply voltage limit", unit: Some("V"), start: Start::Real(12.0), min: Some(0.0), source: "thesis Table 1" }
-    I_PEAK: Real[1] as PAR { name: "i_peak", description: "Peak armature current (data sheet; for reference)", unit: Some("A"), start: Start::Real(1.44), min: Some(0.0), source: "thesis Table 1" }
-    TAU_PEAK: Real[1] as PAR { name: "tau_peak", description: "Peak output torque (data sheet; for reference)", unit: Some("N.m"), start: Start::Real(2.3), min: Some(0.0), source: "thesis Table 1" }
     Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }
     QD0: Real[3] as PAR { name: "qd0", description: "Initial speed of joint {k}", unit: Some("rad/s"), start: Start::Real(0.0) }
     UNCERTAINTY: Real[1] as PAR { name: "uncertainty", description: "Parametric uncertainty fraction u: each perturbed constant is scaled by 1 - u + 2 u alpha, alpha ~ U(0,1) (0 = none, 0.2 = thesis)", start: Start::Real(0.0), min: Some(0.0), max: Some(0.9), source: "thesis 2.62-2.65, 4.7-4.12" }
