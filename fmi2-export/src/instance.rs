@@ -299,13 +299,17 @@ impl<M: Model> Instance<M> {
         if (t - now).abs() > TIME_MATCH * now.abs().max(1.0) {
             refuse!("currentCommunicationPoint = {t} does not match the FMU's time {now}");
         }
+        // Inputs set since the last read take effect now (direct feedthrough outputs included).
+        self.refresh_outputs()?;
         let Some(model) = self.core.model.as_mut() else {
             refuse!("no model: the instance was not initialized");
         };
         match model.do_step(&mut self.core.values, t, h) {
             Ok(()) => {
                 self.core.time = t + h;
-                self.core.dirty = false;
+                // Outputs at t + h are brought up to date on the next read, with the inputs
+                // the master sets in between (so a model computes them once per step).
+                self.core.dirty = true;
                 Ok(Status::Ok)
             }
             Err(StepFailure::Discard { reached, message }) => {

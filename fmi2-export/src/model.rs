@@ -55,9 +55,12 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// it must be deterministic.
     fn initialize(values: &mut Values, experiment: &Experiment) -> Result<Self, String>;
 
-    /// Recomputes the outputs that depend directly on inputs, after inputs were set.
+    /// Brings the outputs up to date with the current state and inputs: called before the
+    /// first read after inputs were set or a step was taken, and before a step. Must be
+    /// idempotent (it may run more than once at one communication point).
     fn update_outputs(&mut self, values: &mut Values);
 
-    /// Advances from `t` to `t + h` with the inputs held, and writes the outputs at `t + h`.
+    /// Advances from `t` to `t + h` with the inputs held. Outputs are refreshed afterwards by
+    /// `update_outputs`.
     fn do_step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), StepFailure>;
 }

@@ -45,6 +45,7 @@ pub enum Start {
     Reals(&'static [f64]),
     Integer(i32),
     Boolean(bool),
+    Booleans(&'static [bool]),
 }
 
 /// A handle on one (vector) variable: where its elements live. Made by `variables!`.
@@ -91,6 +92,8 @@ pub enum Dep {
     Same(Var),
     /// Every element depends on every element of the known.
     All(Var),
+    /// Depends on every known (the `dependencies` attribute is left out).
+    AllKnowns,
 }
 
 /// One entry of the variable table.
@@ -162,6 +165,7 @@ impl VarDef {
             Start::Reals(v) => Some(v[k]),
             Start::Integer(v) => Some(v as f64),
             Start::Boolean(v) => Some(v as u8 as f64),
+            Start::Booleans(v) => Some(v[k] as u8 as f64),
         }
     }
 

@@ -35,10 +35,12 @@ fn index_of(var: Var, k: usize) -> usize {
     var.vr as usize + k + 1
 }
 
-fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<String, String> {
+/// The `dependencies` attribute, or `None` to leave it out (depends on all knowns).
+fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<Option<String>, String> {
     let mut set = BTreeSet::new();
     for dep in deps {
         match *dep {
+            Dep::AllKnowns => return Ok(None),
             Dep::Same(v) if v.len == 1 => {
                 set.insert(index_of(v, 0));
             }
@@ -54,11 +56,8 @@ fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<String, St
             Dep::All(v) => set.extend((0..v.len).map(|j| index_of(v, j))),
         }
     }
-    Ok(set
-        .iter()
-        .map(|i| i.to_string())
-        .collect::<Vec<_>>()
-        .join(" "))
+    let list: Vec<String> = set.iter().map(|i| i.to_string()).collect();
+    Ok(Some(list.join(" ")))
 }
 
 /// The FMI 2.0 combination rules this layer relies on.
@@ -113,10 +112,12 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
             problems.push(format!("{}: Real inputs are continuous here", d.name));
         }
         let knowns_ok = |deps: &[Dep], allow_params: bool| {
-            deps.iter().all(|dep| {
-                let (Dep::Same(v) | Dep::All(v)) = *dep;
-                let c = table[v.index].causality;
-                c == Causality::Input || (allow_params && c == Causality::Parameter)
+            deps.iter().all(|dep| match *dep {
+                Dep::Same(v) | Dep::All(v) => {
+                    let c = table[v.index].causality;
+                    c == Causality::Input || (allow_params && c == Causality::Parameter)
+                }
+                Dep::AllKnowns => true,
             })
         };
         if !knowns_ok(d.depends, false) {
@@ -211,10 +212,13 @@ fn write_unknowns(
     w.create_element(tag)
         .write_inner_content(|w| {
             for (index, dependencies) in &rows {
-                w.create_element("Unknown")
-                    .with_attribute(("index", index.as_str()))
-                    .with_attribute(("dependencies", dependencies.as_str()))
-                    .write_empty()?;
+                let mut el = w
+                    .create_element("Unknown")
+                    .with_attribute(("index", index.as_str()));
+                if let Some(d) = dependencies {
+                    el = el.with_attribute(("dependencies", d.as_str()));
+                }
+                el.write_empty()?;
             }
             Ok::<(), io::Error>(())
         })

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::{exit, Command};
 
 /// Each FMU crate and its packaging binary (of the same name).
-const FMU_CRATES: &[&str] = &["fmu-plant"];
+const FMU_CRATES: &[&str] = &["fmu-plant", "fmu-controller"];
 
 fn run(cmd: &mut Command) {
     match cmd.status() {

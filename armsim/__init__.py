@@ -1,0 +1,1 @@
+"""Python side of the project: a co-simulation master for the two FMUs (fmpy)."""
