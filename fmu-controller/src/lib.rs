@@ -31,6 +31,8 @@ struct Gains {
     observer: ObserverGain,
 }
 
+/// Where the reference comes from. (Held by value; the enum's size does not matter here.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 enum ReferenceSource {
     Quintic(Quintic),
@@ -155,7 +157,7 @@ impl SdreControllerFmu {
         self.y = thesis_state(&vec3(v, Q_MEAS), &vec3(v, QD_MEAS));
         let x = self.state();
         self.current = self.committed;
-        if self.steps % self.gain_update_every == 0 {
+        if self.steps.is_multiple_of(self.gain_update_every) {
             // Failures are counted in the gain states; the previous gain stays in use.
             let _ = self
                 .controller
