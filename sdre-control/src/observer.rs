@@ -6,9 +6,14 @@
 //! driven by the quasi-static motor current (V − K_g N θ̇)/R_a of the saturated voltage.
 //!
 //! The measurements are samples: y_k is known at the communication point t_k only. Over
-//! [t_k, t_k + h] the observer integrates the model with the innovation y_k − C x̂(t_k) held,
-//! which compares measurement and estimate at the same instant (holding y_k against the moving
-//! x̂(t) would add a lag error of h·θ̇).
+//! [t_k, t_k + h] the observer integrates the model plus a correction held constant, computed
+//! from the innovation y_k − C x̂(t_k) (measurement and estimate at the same instant; holding
+//! y_k against the moving x̂(t) instead would add a lag error of about h·θ̇/2). The correction is
+//! the one the continuous correction term −L C e would make over h, spread evenly over the
+//! step: Φ(h L C) L (y_k − C x̂_k) with Φ(Z) = (I − e^{−Z}) Z⁻¹ = ∫₀¹ e^{−sZ} ds. For h‖LC‖ ≪ 1
+//! this is the thesis's continuous observer; for the very high gains of measured speeds (h‖LC‖
+//! ≈ 10 at 1 ms with the MODEL.md weights) it stays stable, where holding L (y_k − C x̂_k)
+//! itself would overshoot by a factor h‖LC‖ and diverge.
 
 use crate::riccati::{self, Matrix6, RiccatiError};
 use crate::sdc::{plant_sdc, spans_state_space, split, thesis_state, Vector6};
@@ -194,7 +199,7 @@ impl SdreObserver {
         h: f64,
     ) -> Result<(), OdeError> {
         let correction = match gain {
-            Some(l) => l * (y - est.x_hat),
+            Some(l) => sampled_gain(l, h) * (y - est.x_hat),
             None => Vector6::zeros(),
         };
         let rhs = |_t: f64, x: &Vector6| self.model(x, u) + correction;
@@ -202,6 +207,16 @@ impl SdreObserver {
             .integrate(rhs, t, &mut est.x_hat, t + h, &TOLERANCE)
             .map(|_| ())
     }
+}
+
+/// Φ(h L) L with Φ(Z) = ∫₀¹ e^{−sZ} ds, from the exponential of [[−hL, I], [0, 0]], whose
+/// upper right block is Φ(hL). (L here is the expanded 6×6 gain, so L C = L.)
+pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
+    let mut aug = SMatrix::<f64, 12, 12>::zeros();
+    aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-h * l));
+    aug.fixed_view_mut::<6, 6>(0, 6).copy_from(&Matrix6::identity());
+    let phi: Matrix6 = aug.exp().fixed_view::<6, 6>(0, 6).into_owned();
+    phi * l
 }
 
 #[cfg(test)]
@@ -217,6 +232,20 @@ mod tests {
             [1.0, 1e4, 1.0, 1e4, 1.0, 1e4],
             [1e-4; 6],
         )
+    }
+
+    #[test]
+    fn sampled_gain_limits() {
+        let l = Matrix6::from_diagonal(&Vector6::new(10.0, 1e4, 0.0, 1.0, 3.0, 5e3));
+        let ld = sampled_gain(&l, 1e-3);
+        for i in 0..6 {
+            let z: f64 = 1e-3 * l[(i, i)];
+            let exact = if z == 0.0 { 0.0 } else { (1.0 - (-z).exp()) / z * l[(i, i)] };
+            assert!((ld[(i, i)] - exact).abs() < 1e-9 * exact.abs().max(1.0), "{i}");
+        }
+        // Small h: the continuous gain.
+        let small = sampled_gain(&l, 1e-9);
+        assert!((small - l).norm() < 1e-4 * l.norm());
     }
 
     #[test]

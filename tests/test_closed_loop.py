@@ -1,0 +1,129 @@
+"""SdreController driving ArmPlant: quintic tracking within the motors' limits (issue bounds)."""
+
+import math
+
+import numpy as np
+import pytest
+from armsim.cosim import closed_loop, joint_matrix, vec
+
+PI6 = math.pi / 6
+FULL_STATE = {"use_observer": False, **{f"measured[{k}]": True for k in range(1, 7)}}
+X_HAT0 = [0.1, 0.05, 0.1, 0.05, 0.1, 0.05]
+THESIS_X_HAT0 = {f"x_hat0[{k + 1}]": v for k, v in enumerate(X_HAT0)}
+
+
+def tracking_error(r):
+    return np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
+
+
+def estimation_error(r):
+    q_err = np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
+    qd_err = np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
+    return np.maximum(q_err, qd_err)
+
+
+def settling_time(t, err, bound):
+    """First time after which err stays below bound (inf if it never does)."""
+    above = np.nonzero(err >= bound)[0]
+    if len(above) == 0:
+        return t[0]
+    return t[above[-1] + 1] if above[-1] + 1 < len(t) else math.inf
+
+
+@pytest.mark.parametrize("table5_set", [1, 2, 3, 4])
+def test_torque_mode_table5(table5_set):
+    goal = [PI6 if table5_set in (4, k) else 0.0 for k in (1, 2, 3)]
+    r = closed_loop(
+        controller_params={**FULL_STATE, **dict(zip(vec("q_goal"), goal, strict=True))},
+        mode="torque",
+        step=1e-4,
+        stop_time=3.0,
+    )
+    err = tracking_error(r)
+    print(f"set {table5_set}: max |q - q_ref| = {err.max():.3e} rad, at 3 s {err[-1]:.3e} rad")
+    assert np.abs(joint_matrix(r, "q")[-1] - goal).max() < 1e-6
+    assert err.max() <= 1e-5
+    assert err[-1] <= 1e-6
+    assert r["ctrl.riccati_residual"].max() <= 1e-10
+
+
+def test_motor_mode_set4_full_state_within_the_motor_limits():
+    r = closed_loop(controller_params=FULL_STATE, mode="motor", step=1e-3, stop_time=3.0)
+    err = tracking_error(r)
+    v_max = np.abs(joint_matrix(r, "V_applied")).max()
+    v_cmd = np.abs(joint_matrix(r, "ctrl.V")).max()
+    i_max = np.abs(joint_matrix(r, "i")).max()
+    print(f"motor set 4: max error {err.max():.3e} rad, |V| {v_max:.2f} V, |i| {i_max:.3f} A")
+    assert err.max() <= 2e-4
+    assert v_cmd <= 12.0 and v_max <= 12.0
+    assert i_max <= 1.44
+
+
+MASKS = {
+    "positions only": [1, 0, 1, 0, 1, 0],
+    "all but theta1'": [1, 0, 1, 1, 1, 1],
+    "all but theta2'": [1, 1, 1, 0, 1, 1],
+    "all but theta1' and theta2'": [1, 0, 1, 0, 1, 1],
+}
+
+
+@pytest.mark.parametrize("mask", MASKS.values(), ids=MASKS.keys())
+def test_motor_mode_with_the_observer(mask):
+    params = {**THESIS_X_HAT0, **{f"measured[{k + 1}]": bool(m) for k, m in enumerate(mask)}}
+    r = closed_loop(controller_params=params, mode="motor", step=1e-3, stop_time=3.0)
+    t = r["time"]
+    est = estimation_error(r)
+    settle = settling_time(t, est, 1e-3)
+    late = tracking_error(r)[t >= 0.5].max()
+    print(f"mask {mask}: estimate within 1e-3 from {settle:.3f} s, tracking error after 0.5 s {late:.3e} rad")
+    assert est[0] == pytest.approx(0.1)
+    assert settle <= 0.25
+    assert late <= 1e-3
+    assert np.abs(joint_matrix(r, "ctrl.V")).max() <= 12.0
+
+
+def test_parametric_uncertainty_twenty_seeds():
+    worst = []
+    for seed in range(1, 21):
+        r = closed_loop(
+            plant_params={"uncertainty": 0.2, "uncertainty_seed": seed},
+            mode="motor",
+            step=1e-3,
+            stop_time=3.0,
+        )
+        err = tracking_error(r)
+        assert np.all(np.isfinite(err)), f"seed {seed} diverged"
+        assert np.abs(joint_matrix(r, "V_applied")).max() <= 12.0
+        worst.append((err.max(), err[-1], seed))
+    peak, final, seed = max(worst)
+    print(f"20 seeds: worst max error {peak:.3e} rad (seed {seed}), worst final offset {max(w[1] for w in worst):.3e}")
+    assert peak <= 2e-2
+    assert max(w[1] for w in worst) > 1e-4, "a perturbed plant should leave a visible offset"
+
+
+def test_table4_fixed_point_torque_mode():
+    goal = [PI6, math.pi / 4, math.pi / 3]
+    params = {
+        **FULL_STATE,
+        "reference_mode": 1,
+        **dict(zip(vec("q_ref_in"), goal, strict=True)),
+        **dict(zip(vec("Q", 6), [150, 1, 150, 1, 100, 1], strict=True)),
+        **dict(zip(vec("R"), [0.1] * 3, strict=True)),
+    }
+    r = closed_loop(controller_params=params, mode="torque", step=1e-4, stop_time=1.5)
+    t = r["time"]
+    q = joint_matrix(r, "q")
+    rel = (np.abs(q - goal) / np.abs(goal)).max(axis=1)
+    settle = settling_time(t, rel, 0.01)
+    peak_tau = np.abs(joint_matrix(r, "ctrl.tau")).max(axis=0)
+    print(f"Table 4: settles within 1 % at {settle:.3f} s; peak |tau| = {np.round(peak_tau, 2)} N.m (motor peak 2.3)")
+    assert settle <= 0.6
+    assert peak_tau.max() > 2.3, "the thesis's point: a step demands far more than the motors give"
+
+
+def test_one_controller_fmu_drives_both_actuator_modes():
+    torque = closed_loop(controller_params=FULL_STATE, mode="torque", step=1e-4, stop_time=2.5)
+    motor = closed_loop(controller_params=FULL_STATE, mode="motor", step=1e-3, stop_time=2.5)
+    assert tracking_error(torque).max() <= 1e-5
+    assert tracking_error(motor).max() <= 2e-4
+    assert np.abs(motor["ctrl.V[1]"]).max() > 0.1 and np.all(torque["ctrl.V[1]"] == 0.0)
