@@ -26,7 +26,14 @@ def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
-PLANT_RECORD = vec("q") + vec("qd") + vec("i") + vec("V_applied") + vec("tau_motor") + ["energy"]
+PLANT_RECORD = (
+    vec("q")
+    + vec("qd")
+    + vec("i")
+    + vec("V_applied")
+    + vec("tau_motor")
+    + ["tip_x", "tip_y", "tip_phi", "energy"]
+)
 CONTROLLER_RECORD = (
     vec("V") + vec("tau") + vec("q_hat") + vec("qd_hat") + vec("q_ref") + vec("qd_ref") + ["riccati_residual"]
 )
@@ -119,7 +126,10 @@ def closed_loop(
             if progress and k % max(1, n // 20) == 0:
                 print(f"\r  t = {t:6.3f} s  ({100 * k / n:3.0f} %)", end="", file=sys.stderr, flush=True)
         if progress:
-            print(f"\r  t = {stop_time:6.3f} s  (100 %) in {wallclock.monotonic() - started:.1f} s", file=sys.stderr)
+            print(
+                f"\r  t = {stop_time:6.3f} s  (100 %) in {wallclock.monotonic() - started:.1f} s",
+                file=sys.stderr,
+            )
     finally:
         plant.free()
         ctrl.free()

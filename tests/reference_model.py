@@ -156,7 +156,9 @@ def gravity(ref: ReferenceArm, q) -> np.ndarray:
         e = np.zeros(3)
         e[k] = eps
         zero = np.zeros(3)
-        out[k] = (ref.energy(np.concatenate([q + e, zero])) - ref.energy(np.concatenate([q - e, zero]))) / (2 * eps)
+        out[k] = (ref.energy(np.concatenate([q + e, zero])) - ref.energy(np.concatenate([q - e, zero]))) / (
+            2 * eps
+        )
     return out
 
 
@@ -191,7 +193,10 @@ def gravity_sdc(ref: ReferenceArm, q) -> np.ndarray:
     nodes, weights = np.polynomial.legendre.leggauss(20)
     jac = _gravity_jacobian(ref.motors)
     q = np.asarray(q, dtype=float)
-    return sum(w / 2 * np.asarray(jac((x + 1) / 2 * q, ref.params), dtype=float) for x, w in zip(nodes, weights, strict=True))
+    return sum(
+        w / 2 * np.asarray(jac((x + 1) / 2 * q, ref.params), dtype=float)
+        for x, w in zip(nodes, weights, strict=True)
+    )
 
 
 def observer_sdc(ref: ReferenceArm, q, qd):

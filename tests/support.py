@@ -20,6 +20,7 @@ from fmpy.logging import addLoggerProxy
 ROOT = Path(__file__).resolve().parents[1]
 FMU_DIR = ROOT / "target" / "fmu"
 PLANT = FMU_DIR / "ArmPlant.fmu"
+CONTROLLER = FMU_DIR / "SdreController.fmu"
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
 
@@ -47,7 +48,7 @@ def description(path: Path):
 
 
 def cleanup():
-    for d in {unzipped(p) for p in (PLANT,) if p.exists()}:
+    for d in {unzipped(p) for p in (PLANT, CONTROLLER) if p.exists()}:
         shutil.rmtree(d, ignore_errors=True)
 
 
