@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from armsim.cosim import closed_loop, joint_matrix, vec
 
 PI6 = math.pi / 6
@@ -138,7 +139,8 @@ def test_table4_fixed_point_torque_mode():
     settle = settling_time(t, rel, 0.01)
     peak_tau = np.abs(joint_matrix(r, "ctrl.tau")).max(axis=0)
     print(
-        f"Table 4: settles within 1 % at {settle:.3f} s; peak |tau| = {np.round(peak_tau, 2)} N.m (motor peak 2.3)"
+        f"Table 4: settles within 1 % at {settle:.3f} s;"
+        f" peak |tau| = {np.round(peak_tau, 2)} N.m (motor peak 2.3)"
     )
     assert settle <= 0.6
     assert peak_tau.max() > 2.3, "the thesis's point: a step demands far more than the motors give"
