@@ -4,4 +4,4 @@ set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
 cargo run --quiet -p fmu-pack
-.venv/bin/python examples/open_loop.py "$@"
+.venv/bin/python examples/closed_loop.py "$@"
