@@ -93,20 +93,23 @@ def closed_loop(
     controller_fmu: Path = CONTROLLER,
     progress: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Runs the loop and returns {"time": …, name: values…} for PLANT_RECORD (plant) and
-    CONTROLLER_RECORD (controller, prefixed "ctrl."), sampled at every communication point
-    (the command is the one applied over [t_k, t_k + h])."""
+    """Runs the loop and returns {"time": …, name: values…} for the variables of PLANT_RECORD the
+    plant has (a third-party plant needs only the INTERFACE.md names) and CONTROLLER_RECORD
+    (prefixed "ctrl."), sampled at every communication point (the command is the one applied
+    over [t_k, t_k + h]). `actuator_mode` is set on plants that have it."""
     actuator_mode, output_mode, command = MODES[mode]
     plant = Instance(plant_fmu, "plant")
     ctrl = Instance(controller_fmu, "controller")
     try:
-        plant.initialize({"actuator_mode": actuator_mode, **(plant_params or {})})
+        mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
+        plant.initialize({**mode_param, **(plant_params or {})})
         ctrl.initialize({"output_mode": output_mode, **(controller_params or {})})
         meas_out = plant.vrs(vec("q_meas") + vec("qd_meas"))
         meas_in = ctrl.vrs(vec("q_meas") + vec("qd_meas"))
         cmd_out = ctrl.vrs(vec(command))
         cmd_in = plant.vrs(vec(command))
-        rec_plant = plant.vrs(PLANT_RECORD)
+        plant_record = [n for n in PLANT_RECORD if n in plant.vars]
+        rec_plant = plant.vrs(plant_record)
         rec_ctrl = ctrl.vrs(CONTROLLER_RECORD)
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
@@ -134,7 +137,7 @@ def closed_loop(
         plant.free()
         ctrl.free()
     out = {"time": times}
-    out.update({name: rows_p[:, j] for j, name in enumerate(PLANT_RECORD)})
+    out.update({name: rows_p[:, j] for j, name in enumerate(plant_record)})
     out.update({"ctrl." + name: rows_c[:, j] for j, name in enumerate(CONTROLLER_RECORD)})
     return out
 
