@@ -214,7 +214,8 @@ impl SdreObserver {
 pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
     let mut aug = SMatrix::<f64, 12, 12>::zeros();
     aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-h * l));
-    aug.fixed_view_mut::<6, 6>(0, 6).copy_from(&Matrix6::identity());
+    aug.fixed_view_mut::<6, 6>(0, 6)
+        .copy_from(&Matrix6::identity());
     let phi: Matrix6 = aug.exp().fixed_view::<6, 6>(0, 6).into_owned();
     phi * l
 }
@@ -240,8 +241,15 @@ mod tests {
         let ld = sampled_gain(&l, 1e-3);
         for i in 0..6 {
             let z: f64 = 1e-3 * l[(i, i)];
-            let exact = if z == 0.0 { 0.0 } else { (1.0 - (-z).exp()) / z * l[(i, i)] };
-            assert!((ld[(i, i)] - exact).abs() < 1e-9 * exact.abs().max(1.0), "{i}");
+            let exact = if z == 0.0 {
+                0.0
+            } else {
+                (1.0 - (-z).exp()) / z * l[(i, i)]
+            };
+            assert!(
+                (ld[(i, i)] - exact).abs() < 1e-9 * exact.abs().max(1.0),
+                "{i}"
+            );
         }
         // Small h: the continuous gain.
         let small = sampled_gain(&l, 1e-9);
