@@ -29,12 +29,16 @@ V_MAX, I_PEAK = 12.0, 1.44
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--stop-time", type=float, default=3.0, help="simulated time [s] (default 3)")
     parser.add_argument("--step", type=float, default=1e-3, help="communication step [s] (default 1e-3)")
     parser.add_argument("--out", type=Path, default=ROOT / "results", help="output directory")
     args = parser.parse_args()
-    print(f"closed loop: Table 5 set 4, motor mode, observer on (positions), {args.stop_time} s at {args.step} s")
+    print(
+        f"closed loop: Table 5 set 4, motor mode, observer (positions), {args.stop_time} s at {args.step} s"
+    )
     try:
         r = closed_loop(
             controller_params={f"x_hat0[{k + 1}]": v for k, v in enumerate(X_HAT0)},
@@ -53,7 +57,9 @@ def main() -> int:
     track = np.abs(q - q_ref).max(axis=1)
     est = np.maximum(np.abs(q - q_hat).max(axis=1), np.abs(qd - qd_hat).max(axis=1))
     above = np.nonzero(est >= 1e-3)[0]
-    settle = t[above[-1] + 1] if len(above) and above[-1] + 1 < len(t) else (t[0] if not len(above) else np.inf)
+    settle = (
+        t[above[-1] + 1] if len(above) and above[-1] + 1 < len(t) else (t[0] if not len(above) else np.inf)
+    )
 
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "closed_loop.csv"
@@ -70,18 +76,16 @@ def main() -> int:
     axes[0].set_ylabel("angle [rad]")
     axes[0].set_title("Joint angles (dashed: quintic reference)")
     axes[0].legend()
-    for k in range(3):
-        axes[1].plot(t, volts[:, k], label=f"V{k + 1}")
-    for lim in (V_MAX, -V_MAX):
-        axes[1].axhline(lim, color="r", lw=0.8)
-    axes[1].set_ylabel("voltage [V]")
-    axes[1].legend()
-    for k in range(3):
-        axes[2].plot(t, current[:, k], label=f"i{k + 1}")
-    for lim in (I_PEAK, -I_PEAK):
-        axes[2].axhline(lim, color="r", lw=0.8)
-    axes[2].set_ylabel("current [A]")
-    axes[2].legend()
+    for ax, data, name, unit, limit in (
+        (axes[1], volts, "V", "V", V_MAX),
+        (axes[2], current, "i", "A", I_PEAK),
+    ):
+        for k in range(3):
+            ax.plot(t, data[:, k], label=f"{name}{k + 1}")
+        ax.axhline(limit, color="r", lw=0.8)
+        ax.axhline(-limit, color="r", lw=0.8)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.legend()
     axes[3].semilogy(t, np.maximum(est, 1e-16), label="estimation error (max over states)")
     axes[3].semilogy(t, np.maximum(track, 1e-16), label="tracking error |q - q_ref|")
     axes[3].axhline(1e-3, color="r", lw=0.8)

@@ -6,7 +6,16 @@
 pub use fmi2_export;
 
 use arm_model::params::{ArmParams, MotorParams, PlantParams};
-use fmi2_export::{Causality, Initial, Start, Values, Var, VarDef, Variability};
+use fmi2_export::{Causality, DefaultExperiment, Initial, Start, Values, Var, VarDef, Variability};
+
+/// Both FMUs' default experiment: the thesis's 3 s runs at the 1 ms communication step.
+pub const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
+    start_time: 0.0,
+    stop_time: 3.0,
+    step_size: 1e-3,
+};
+
+pub const AUTHOR: &str = "arm-fmu project";
 
 /// A fixed parameter with an exact start value.
 pub const PARAMETER: VarDef = VarDef {

@@ -16,7 +16,7 @@ use arm_model::arm::ArmDynamics;
 use arm_model::kinematics::inverse_kinematics;
 use arm_model::params::{check, MotorParams, Rule};
 use arm_model::Vector3;
-use fmi2_export::{DefaultExperiment, Experiment, Model, ModelInfo, StepFailure, Values};
+use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::{voltage, GainState, SdreController};
 use sdre_control::observer::{Drive, Estimate, ObserverGain, SdreObserver};
 use sdre_control::sdc::{split, thesis_state, Vector6};
@@ -198,12 +198,8 @@ impl Model for SdreControllerFmu {
         guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0001}",
         description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (MODEL.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
-        author: "arm-fmu project",
-        default_experiment: DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 3.0,
-            step_size: 1e-3,
-        },
+        author: arm_interface::AUTHOR,
+        default_experiment: arm_interface::DEFAULT_EXPERIMENT,
         documentation: include_str!("documentation.html"),
         variables: TABLE,
     };

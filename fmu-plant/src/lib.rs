@@ -11,7 +11,7 @@ use arm_model::params::PlantParams;
 use arm_model::plant::{self, Actuation, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
 use arm_model::Vector3;
-use fmi2_export::{DefaultExperiment, Experiment, Model, ModelInfo, StepFailure, Values};
+use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
 use serde::{Deserialize, Serialize};
 use variables::*;
 
@@ -75,12 +75,8 @@ impl Model for ArmPlant {
         guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10002}",
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
-        author: "arm-fmu project",
-        default_experiment: DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 3.0,
-            step_size: 1e-3,
-        },
+        author: arm_interface::AUTHOR,
+        default_experiment: arm_interface::DEFAULT_EXPERIMENT,
         documentation: include_str!("documentation.html"),
         variables: TABLE,
     };
