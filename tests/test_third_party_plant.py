@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from armsim.cosim import closed_loop, joint_matrix
 
 SCRIPT = Path(__file__).parent / "third_party" / "arm_python_plant.py"
