@@ -6,7 +6,13 @@ from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import fmi2CoSimulation, fmi2LastSuccessfulTime, fmi2ModelExchange, fmi2Terminated
+from fmpy.fmi2 import (
+    fmi2CallbackFunctions,
+    fmi2CoSimulation,
+    fmi2LastSuccessfulTime,
+    fmi2ModelExchange,
+    fmi2Terminated,
+)
 from support import FMI_DISCARD, FMI_ERROR, PLANT, Slave, unzipped, vec
 
 
@@ -57,6 +63,10 @@ def test_instantiate_checks_guid_type_and_callbacks():
     assert "instanceName" in last_error(good)
     assert fmu.fmi2Instantiate(None, *args[1:]) is None
     assert fmu.fmi2Instantiate(*args[:4], None, 0, 0) is None  # no callbacks at all
+    no_logger = fmi2CallbackFunctions()
+    no_logger.allocateMemory = good.callbacks.allocateMemory
+    no_logger.freeMemory = good.callbacks.freeMemory
+    assert fmu.fmi2Instantiate(*args[:4], byref(no_logger), 0, 0) is None  # a NULL logger
     good.free()
 
 
