@@ -232,6 +232,29 @@ macro_rules! variable_base {
     };
 }
 
+/// A fingerprint of a table's names, kinds, lengths, causalities and variabilities (FNV-1a).
+/// Each FMU pins it in a test next to its GUID, so a change of the interface cannot ship
+/// under the old GUID.
+pub fn fingerprint(table: &[VarDef]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    for d in table {
+        eat(d.name.as_bytes());
+        eat(&[
+            d.var.kind as u8,
+            d.var.len as u8,
+            d.causality as u8,
+            d.variability as u8,
+            0xff,
+        ]);
+    }
+    h
+}
+
 /// What a value reference points to.
 #[derive(Clone, Copy, Debug)]
 pub struct Slot {
