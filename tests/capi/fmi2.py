@@ -1,0 +1,116 @@
+"""The FMI 2.0 C API of a packaged FMU, loaded with ctypes exactly as a master loads it: the
+shared object from binaries/linux64/ of the extracted archive, every function looked up by name,
+raw status codes returned (nothing raises)."""
+
+from __future__ import annotations
+
+import ctypes as C
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+ME, CS = 0, 1
+DO_STEP_STATUS, PENDING_STATUS, LAST_SUCCESSFUL_TIME, TERMINATED = range(4)
+
+LOGGER = C.CFUNCTYPE(None, C.c_void_p, C.c_char_p, C.c_int, C.c_char_p, C.c_char_p)
+ALLOC = C.CFUNCTYPE(C.c_void_p, C.c_size_t, C.c_size_t)
+FREE = C.CFUNCTYPE(None, C.c_void_p)
+STEP_FINISHED = C.CFUNCTYPE(None, C.c_void_p, C.c_int)
+
+
+class Callbacks(C.Structure):
+    _fields_ = [
+        ("logger", LOGGER),
+        ("allocateMemory", ALLOC),
+        ("freeMemory", FREE),
+        ("stepFinished", STEP_FINISHED),
+        ("componentEnvironment", C.c_void_p),
+    ]
+
+
+P, VRS, SZ, I, D, S = C.c_void_p, C.POINTER(C.c_uint), C.c_size_t, C.c_int, C.c_double, C.c_char_p
+SIGNATURES = {
+    "fmi2GetTypesPlatform": (S, []),
+    "fmi2GetVersion": (S, []),
+    "fmi2SetDebugLogging": (I, [P, I, SZ, C.POINTER(S)]),
+    "fmi2Instantiate": (P, [S, I, S, S, C.POINTER(Callbacks), I, I]),
+    "fmi2FreeInstance": (None, [P]),
+    "fmi2SetupExperiment": (I, [P, I, D, D, I, D]),
+    "fmi2EnterInitializationMode": (I, [P]),
+    "fmi2ExitInitializationMode": (I, [P]),
+    "fmi2Terminate": (I, [P]),
+    "fmi2Reset": (I, [P]),
+    "fmi2GetReal": (I, [P, VRS, SZ, C.POINTER(D)]),
+    "fmi2GetInteger": (I, [P, VRS, SZ, C.POINTER(I)]),
+    "fmi2GetBoolean": (I, [P, VRS, SZ, C.POINTER(I)]),
+    "fmi2GetString": (I, [P, VRS, SZ, C.POINTER(S)]),
+    "fmi2SetReal": (I, [P, VRS, SZ, C.POINTER(D)]),
+    "fmi2SetInteger": (I, [P, VRS, SZ, C.POINTER(I)]),
+    "fmi2SetBoolean": (I, [P, VRS, SZ, C.POINTER(I)]),
+    "fmi2SetString": (I, [P, VRS, SZ, C.POINTER(S)]),
+    "fmi2GetFMUstate": (I, [P, C.POINTER(P)]),
+    "fmi2SetFMUstate": (I, [P, P]),
+    "fmi2FreeFMUstate": (I, [P, C.POINTER(P)]),
+    "fmi2SerializedFMUstateSize": (I, [P, P, C.POINTER(SZ)]),
+    "fmi2SerializeFMUstate": (I, [P, P, C.c_char_p, SZ]),
+    "fmi2DeSerializeFMUstate": (I, [P, C.c_char_p, SZ, C.POINTER(P)]),
+    "fmi2GetDirectionalDerivative": (I, [P, VRS, SZ, VRS, SZ, C.POINTER(D), C.POINTER(D)]),
+    "fmi2SetRealInputDerivatives": (I, [P, VRS, SZ, C.POINTER(I), C.POINTER(D)]),
+    "fmi2GetRealOutputDerivatives": (I, [P, VRS, SZ, C.POINTER(I), C.POINTER(D)]),
+    "fmi2DoStep": (I, [P, D, D, I]),
+    "fmi2CancelStep": (I, [P]),
+    "fmi2GetStatus": (I, [P, I, C.POINTER(I)]),
+    "fmi2GetRealStatus": (I, [P, I, C.POINTER(D)]),
+    "fmi2GetIntegerStatus": (I, [P, I, C.POINTER(I)]),
+    "fmi2GetBooleanStatus": (I, [P, I, C.POINTER(I)]),
+    "fmi2GetStringStatus": (I, [P, I, C.POINTER(S)]),
+}
+
+
+def reals(values):
+    return (C.c_double * len(values))(*values)
+
+
+def ints(values):
+    return (C.c_int * len(values))(*values)
+
+
+def vrs(values):
+    return (C.c_uint * len(values))(*values)
+
+
+class Library:
+    """One FMU's shared object with all FMI 2.0 functions and a recording logger."""
+
+    def __init__(self, fmu: Path, unzip_dir: str | None = None):
+        self.md = read_model_description(str(fmu))
+        self.dir = unzip_dir or extract(str(fmu))
+        so = Path(self.dir) / "binaries" / "linux64" / f"{self.md.coSimulation.modelIdentifier}.so"
+        self.lib = C.CDLL(str(so))
+        self.f = {}
+        for name, (restype, argtypes) in SIGNATURES.items():
+            fn = getattr(self.lib, name)
+            fn.restype, fn.argtypes = restype, argtypes
+            self.f[name] = fn
+        self.messages: list[tuple[int, str, str]] = []
+        self._logger = LOGGER(self._log)
+        self.callbacks = Callbacks(self._logger, ALLOC(0), FREE(0), STEP_FINISHED(0), None)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.resources = Path(self.dir, "resources").as_uri().encode()
+
+    def _log(self, _env, _name, status, category, message):
+        self.messages.append((status, category.decode(), message.decode()))
+
+    def __getattr__(self, name):
+        return self.f[name]
+
+    def instantiate(self, name=b"inst", kind=CS, guid=None, resources=None, callbacks=True):
+        cb = C.byref(self.callbacks) if callbacks else None
+        guid = self.md.guid.encode() if guid is None else guid
+        return self.fmi2Instantiate(
+            name, kind, guid, self.resources if resources is None else resources, cb, 0, 0
+        )
+
+    def last_message(self) -> str:
+        return self.messages[-1][2] if self.messages else ""
