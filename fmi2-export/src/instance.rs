@@ -235,10 +235,11 @@ impl<M: Model> Instance<M> {
             .map(|&vr| self.layout.lookup(vr, kind))
             .collect::<Result<Vec<_>, _>>()
             .map_err(Failure::error)?;
-        if matches!(
-            self.core.mode,
-            Mode::InitializationMode | Mode::StepComplete
-        ) {
+        // Outputs are computed on demand; reading parameters or inputs never needs that (so
+        // they stay readable while another parameter is invalid).
+        let wants_output = slots.iter().any(|(d, _)| d.causality == Causality::Output);
+        let computing = matches!(self.core.mode, Mode::InitializationMode | Mode::StepComplete);
+        if wants_output && computing {
             self.refresh_outputs()?;
         }
         for (o, (def, k)) in out.iter_mut().zip(slots) {
