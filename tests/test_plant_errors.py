@@ -57,8 +57,11 @@ def test_instantiate_checks_guid_type_and_callbacks():
     assert fmu.fmi2Instantiate(b"x", fmi2CoSimulation, bad_guid, *args[3:]) is None
     msg = last_error(good)
     assert "{not-%s-the-%n-guid}" in msg and good.md.guid in msg
-    assert fmu.fmi2Instantiate(b"x", fmi2ModelExchange, *args[2:]) is None
-    assert "Co-Simulation" in last_error(good)
+    assert fmu.fmi2Instantiate(b"x", 7, *args[2:]) is None  # no such fmi2Type
+    assert "fmuType 7 is not supported" in last_error(good)
+    me = fmu.fmi2Instantiate(b"x", fmi2ModelExchange, *args[2:])
+    assert me is not None, "ArmPlant is also a Model Exchange FMU"
+    fmu.fmi2FreeInstance(me)
     assert fmu.fmi2Instantiate(b"", *args[1:]) is None
     assert "instanceName" in last_error(good)
     assert fmu.fmi2Instantiate(None, *args[1:]) is None

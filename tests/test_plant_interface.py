@@ -65,12 +65,20 @@ def test_model_structure_states_true_dependencies():
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert [u.variable for u in md.outputs] == outputs
     deps = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
+    # Knowns are the inputs and (Model Exchange) the continuous states q, qd, i.
     for k in (1, 2, 3):
-        assert deps[f"q[{k}]"] == [] and deps[f"q_meas[{k}]"] == []
+        assert deps[f"q[{k}]"] == [f"q[{k}]"] and deps[f"q_meas[{k}]"] == [f"q[{k}]"]
         assert deps[f"V_applied[{k}]"] == [f"V[{k}]"]
-        assert deps[f"tau_motor[{k}]"] == [f"tau[{k}]"]
-    initial = {u.variable.name: [d.name for d in u.dependencies] for u in md.initialUnknowns}
-    assert set(initial) == set(OUTPUTS)
+        assert deps[f"tau_motor[{k}]"] == [f"tau[{k}]", f"i[{k}]"]
+    derivatives = {u.variable.name: [d.name for d in u.dependencies] for u in md.derivatives}
+    assert list(derivatives) == vec("qd") + vec("qdd") + vec("di")
+    assert derivatives["qd[2]"] == ["qd[2]"]
+    assert derivatives["di[3]"] == ["V[3]", "qd[3]", "i[3]"]
+    assert set(derivatives["qdd[1]"]) == set(vec("q") + vec("qd") + vec("i") + vec("tau"))
+    initial = {u.variable.name: u.dependencies for u in md.initialUnknowns}
+    assert set(initial) == set(OUTPUTS + vec("qdd") + vec("di"))
+    assert initial["qdd[1]"] is None, "no dependencies attribute: depends on all knowns"
+    initial = {name: [d.name for d in deps or []] for name, deps in initial.items()}
     assert initial["q[2]"] == ["q0[2]"]
     assert initial["i[1]"] == []
 
@@ -80,6 +88,7 @@ def test_experiment_and_capabilities():
     assert md.defaultExperiment.stopTime == "3" and md.defaultExperiment.stepSize == "0.001"
     cs = md.coSimulation
     assert cs.modelIdentifier == "ArmPlant"
+    assert md.modelExchange.modelIdentifier == "ArmPlant" and md.numberOfEventIndicators == 0
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
     assert cs.canHandleVariableCommunicationStepSize
     assert not cs.canInterpolateInputs and not cs.providesDirectionalDerivative

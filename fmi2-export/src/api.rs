@@ -13,7 +13,7 @@
 
 use crate::ffi::*;
 use crate::fmu_state::{decode, encode, Snapshot, SNAPSHOT_MAGIC};
-use crate::instance::{masks, Instance, Mode, INSTANCE_MAGIC};
+use crate::instance::{masks, Instance, Interface, Mode, INSTANCE_MAGIC};
 use crate::logger::Logger;
 use crate::model::Model;
 use crate::refuse;
@@ -149,12 +149,26 @@ pub unsafe fn instantiate<M: Model>(
         if name.is_empty() {
             return refuse("instanceName must be a non-empty string".into());
         }
-        if fmu_type != fmi2CoSimulation {
-            return refuse(format!(
-                "fmuType {fmu_type} is not supported: {} is a Co-Simulation FMU (fmi2CoSimulation = 1)",
-                M::INFO.model_identifier
-            ));
-        }
+        let interface = match fmu_type {
+            fmi2CoSimulation => Interface::CoSimulation,
+            fmi2ModelExchange if M::CONTINUOUS_STATES > 0 => Interface::ModelExchange,
+            _ => {
+                return refuse(format!(
+                    "fmuType {fmu_type} is not supported: {} is a {} FMU (fmi2CoSimulation = 1{})",
+                    M::INFO.model_identifier,
+                    if M::CONTINUOUS_STATES > 0 {
+                        "Model Exchange and Co-Simulation"
+                    } else {
+                        "Co-Simulation"
+                    },
+                    if M::CONTINUOUS_STATES > 0 {
+                        ", fmi2ModelExchange = 0"
+                    } else {
+                        ""
+                    }
+                ))
+            }
+        };
         match c_str(guid, "fmuGUID") {
             Ok(g) if g == M::INFO.guid => {}
             Ok(g) => {
@@ -177,7 +191,7 @@ pub unsafe fn instantiate<M: Model>(
             Ok(d) => d.flatten(),
             Err(e) => return refuse(e),
         };
-        let inst = Box::new(Instance::<M>::new(logger, dir));
+        let inst = Box::new(Instance::<M>::new(logger, dir, interface));
         inst.logger.log(
             Status::Ok,
             &format!(
@@ -630,4 +644,127 @@ pub unsafe fn get_string_status<M: Model>(
             _ => refuse!("unknown status kind {kind}"),
         }
     })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Model Exchange (FMI 2.0 §3.2). A model with no continuous states refuses fmi2ModelExchange at
+// instantiation, so these are never in an allowed state for it.
+
+pub unsafe fn set_time<M: Model>(c: fmi2Component, t: fmi2Real) -> fmi2Status {
+    call::<M>(c, "fmi2SetTime", masks::SET_TIME, |inst| inst.set_time(t))
+}
+
+pub unsafe fn set_continuous_states<M: Model>(
+    c: fmi2Component,
+    x: *const fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    call::<M>(c, "fmi2SetContinuousStates", masks::SET_STATES, |inst| {
+        inst.set_continuous_states(slice(x, nx, "x[]")?)
+    })
+}
+
+pub unsafe fn get_derivatives<M: Model>(
+    c: fmi2Component,
+    dx: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    call::<M>(c, "fmi2GetDerivatives", masks::GET_DERIVATIVES, |inst| {
+        inst.derivatives(slice_mut(dx, nx, "derivatives[]")?)
+    })
+}
+
+pub unsafe fn get_continuous_states<M: Model>(
+    c: fmi2Component,
+    x: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    call::<M>(c, "fmi2GetContinuousStates", masks::GET_STATES, |inst| {
+        inst.continuous_states(slice_mut(x, nx, "x[]")?)
+    })
+}
+
+pub unsafe fn get_nominals_of_continuous_states<M: Model>(
+    c: fmi2Component,
+    x: *mut fmi2Real,
+    nx: usize,
+) -> fmi2Status {
+    call::<M>(
+        c,
+        "fmi2GetNominalsOfContinuousStates",
+        masks::GET_NOMINALS,
+        |inst| inst.nominals(slice_mut(x, nx, "x_nominal[]")?),
+    )
+}
+
+/// The model has no event indicators (the voltage saturation acts on inputs, which only change
+/// at event or communication instants, so it needs none).
+pub unsafe fn get_event_indicators<M: Model>(
+    c: fmi2Component,
+    _z: *mut fmi2Real,
+    ni: usize,
+) -> fmi2Status {
+    call::<M>(c, "fmi2GetEventIndicators", masks::GET_STATES, |_| {
+        if ni != 0 {
+            refuse!("ni = {ni}, but the model has no event indicators");
+        }
+        Ok(Status::Ok)
+    })
+}
+
+pub unsafe fn enter_event_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(c, "fmi2EnterEventMode", masks::ENTER_EVENT_MODE, |inst| {
+        inst.enter_mode(Mode::EventMode)
+    })
+}
+
+pub unsafe fn new_discrete_states<M: Model>(
+    c: fmi2Component,
+    info: *mut fmi2EventInfo,
+) -> fmi2Status {
+    call::<M>(c, "fmi2NewDiscreteStates", masks::EVENT_MODE, |_| {
+        if info.is_null() {
+            refuse!("fmi2EventInfo* is NULL");
+        }
+        // No discrete states, no time events, nothing to iterate.
+        *info = fmi2EventInfo {
+            newDiscreteStatesNeeded: fmi2False,
+            terminateSimulation: fmi2False,
+            nominalsOfContinuousStatesChanged: fmi2False,
+            valuesOfContinuousStatesChanged: fmi2False,
+            nextEventTimeDefined: fmi2False,
+            nextEventTime: 0.0,
+        };
+        Ok(Status::Ok)
+    })
+}
+
+pub unsafe fn enter_continuous_time_mode<M: Model>(c: fmi2Component) -> fmi2Status {
+    call::<M>(
+        c,
+        "fmi2EnterContinuousTimeMode",
+        masks::EVENT_MODE,
+        |inst| inst.enter_mode(Mode::ContinuousTimeMode),
+    )
+}
+
+pub unsafe fn completed_integrator_step<M: Model>(
+    c: fmi2Component,
+    _no_set_prior: fmi2Boolean,
+    enter_event_mode: *mut fmi2Boolean,
+    terminate: *mut fmi2Boolean,
+) -> fmi2Status {
+    call::<M>(
+        c,
+        "fmi2CompletedIntegratorStep",
+        masks::CONTINUOUS_TIME_MODE,
+        |_| {
+            if enter_event_mode.is_null() || terminate.is_null() {
+                refuse!("enterEventMode* or terminateSimulation* is NULL");
+            }
+            *enter_event_mode = fmi2False;
+            *terminate = fmi2False;
+            Ok(Status::Ok)
+        },
+    )
 }

@@ -18,7 +18,8 @@ use crate::variables::{Causality, Kind, Layout, Phase, Values};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// States of the FMI 2.0 CS state machine (FMI 2.0 §4.2.4), as bits for the call masks.
+/// States of the FMI 2.0 state machines, Co-Simulation (§4.2.4) and Model Exchange (§3.2.3),
+/// as bits for the call masks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Mode {
     Instantiated = 1,
@@ -28,33 +29,54 @@ pub enum Mode {
     Terminated = 16,
     Error = 32,
     Fatal = 64,
+    EventMode = 128,
+    ContinuousTimeMode = 256,
 }
 
-/// Which states each call is allowed in (the tables of FMI 2.0 §4.2.4).
+/// The interface an instance was created for (fmi2Instantiate's fmuType).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Interface {
+    ModelExchange,
+    CoSimulation,
+}
+
+/// Which states each call is allowed in (the tables of FMI 2.0 §3.2.3 and §4.2.4).
 pub mod masks {
     use super::Mode::*;
+    const ME: u32 = EventMode as u32 | ContinuousTimeMode as u32;
     pub const ANY: u32 = ALL_BUT_FATAL | Fatal as u32;
     pub const ALL_BUT_FATAL: u32 = Instantiated as u32
         | InitializationMode as u32
         | StepComplete as u32
         | StepFailed as u32
         | Terminated as u32
-        | Error as u32;
+        | Error as u32
+        | ME;
     pub const SETUP: u32 = Instantiated as u32;
     pub const EXIT_INIT: u32 = InitializationMode as u32;
-    pub const TERMINATE: u32 = StepComplete as u32 | StepFailed as u32;
+    pub const TERMINATE: u32 = StepComplete as u32 | StepFailed as u32 | ME;
     pub const GET: u32 = InitializationMode as u32
         | StepComplete as u32
         | StepFailed as u32
         | Terminated as u32
-        | Error as u32;
-    pub const SET: u32 = Instantiated as u32 | InitializationMode as u32 | StepComplete as u32;
+        | Error as u32
+        | ME;
+    pub const SET: u32 = Instantiated as u32 | InitializationMode as u32 | StepComplete as u32 | ME;
     pub const OUTPUT_DERIVATIVES: u32 =
         StepComplete as u32 | StepFailed as u32 | Terminated as u32 | Error as u32;
     pub const DO_STEP: u32 = StepComplete as u32;
     /// StepInProgress only, which this synchronous layer never enters.
     pub const CANCEL_STEP: u32 = 0;
     pub const STATUS: u32 = StepComplete as u32 | StepFailed as u32 | Terminated as u32;
+    // Model Exchange.
+    pub const SET_TIME: u32 = ME;
+    pub const SET_STATES: u32 = ContinuousTimeMode as u32;
+    pub const GET_DERIVATIVES: u32 = ME | Terminated as u32 | Error as u32;
+    pub const GET_STATES: u32 = InitializationMode as u32 | ME | Terminated as u32 | Error as u32;
+    pub const GET_NOMINALS: u32 = Instantiated as u32 | ME | Terminated as u32 | Error as u32;
+    pub const ENTER_EVENT_MODE: u32 = ME;
+    pub const EVENT_MODE: u32 = EventMode as u32;
+    pub const CONTINUOUS_TIME_MODE: u32 = ContinuousTimeMode as u32;
 }
 
 /// Everything an FMU state holds: explicit fields, encoded by [`crate::fmu_state`].
@@ -80,13 +102,14 @@ pub struct Instance<M: Model> {
     pub layout: Layout,
     pub core: Core<M>,
     pub resource_dir: Option<PathBuf>,
+    pub interface: Interface,
 }
 
 /// Relative tolerance of the check that fmi2DoStep's currentCommunicationPoint is our time.
 const TIME_MATCH: f64 = 1e-9;
 
 impl<M: Model> Instance<M> {
-    pub fn new(logger: Logger, resource_dir: Option<PathBuf>) -> Self {
+    pub fn new(logger: Logger, resource_dir: Option<PathBuf>, interface: Interface) -> Self {
         let layout = Layout::new(M::INFO.variables);
         let values = layout.start_values();
         Instance {
@@ -102,6 +125,7 @@ impl<M: Model> Instance<M> {
                 dirty: true,
             },
             resource_dir,
+            interface,
         }
     }
 
@@ -196,7 +220,10 @@ impl<M: Model> Instance<M> {
     pub fn exit_initialization(&mut self) -> FmiResult {
         self.core.dirty = true;
         self.refresh_outputs()?;
-        self.core.mode = Mode::StepComplete;
+        self.core.mode = match self.interface {
+            Interface::CoSimulation => Mode::StepComplete,
+            Interface::ModelExchange => Mode::EventMode,
+        };
         self.core.time = self.core.experiment.start_time;
         self.logger.log(
             Status::Ok,
@@ -238,7 +265,13 @@ impl<M: Model> Instance<M> {
         // Outputs are computed on demand; reading parameters or inputs never needs that (so
         // they stay readable while another parameter is invalid).
         let wants_output = slots.iter().any(|(d, _)| d.causality == Causality::Output);
-        let computing = matches!(self.core.mode, Mode::InitializationMode | Mode::StepComplete);
+        let computing = matches!(
+            self.core.mode,
+            Mode::InitializationMode
+                | Mode::StepComplete
+                | Mode::EventMode
+                | Mode::ContinuousTimeMode
+        );
         if wants_output && computing {
             self.refresh_outputs()?;
         }
@@ -323,6 +356,74 @@ impl<M: Model> Instance<M> {
                 Err(Failure::error(message))
             }
         }
+    }
+
+    fn model(&self) -> FmiResult<&M> {
+        match self.core.model.as_ref() {
+            Some(m) => Ok(m),
+            None => refuse!("no model: the instance was not initialized"),
+        }
+    }
+
+    fn check_state_count(n: usize) -> FmiResult<()> {
+        if n != M::CONTINUOUS_STATES {
+            refuse!(
+                "nx = {n}, but the model has {} continuous states",
+                M::CONTINUOUS_STATES
+            );
+        }
+        Ok(())
+    }
+
+    /// fmi2SetTime (Model Exchange).
+    pub fn set_time(&mut self, t: f64) -> FmiResult {
+        if !t.is_finite() {
+            refuse!("time = {t} is not finite");
+        }
+        self.core.time = t;
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    /// fmi2SetContinuousStates: all values are checked first; non-finite ones are refused.
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> FmiResult {
+        Self::check_state_count(x.len())?;
+        if let Some(k) = x.iter().position(|v| !v.is_finite()) {
+            refuse!("x[{k}] = {} is not finite; the states were not set", x[k]);
+        }
+        let Some(model) = self.core.model.as_mut() else {
+            refuse!("no model: the instance was not initialized");
+        };
+        model.set_continuous_states(x);
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    pub fn continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
+        Self::check_state_count(x.len())?;
+        if self.core.mode == Mode::InitializationMode {
+            // The initial states follow from the parameters set so far.
+            self.refresh_outputs()?;
+        }
+        self.model()?.continuous_states(x);
+        Ok(Status::Ok)
+    }
+
+    pub fn derivatives(&self, dx: &mut [f64]) -> FmiResult {
+        Self::check_state_count(dx.len())?;
+        self.model()?.derivatives(&self.core.values, dx);
+        Ok(Status::Ok)
+    }
+
+    pub fn nominals(&self, x: &mut [f64]) -> FmiResult {
+        Self::check_state_count(x.len())?;
+        x.fill(1.0);
+        Ok(Status::Ok)
+    }
+
+    pub fn enter_mode(&mut self, mode: Mode) -> FmiResult {
+        self.core.mode = mode;
+        Ok(Status::Ok)
     }
 
     /// fmi2SetFMUstate: restores a state taken from an instance of the same FMU.

@@ -63,4 +63,17 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// Advances from `t` to `t + h` with the inputs held. Outputs are refreshed afterwards by
     /// `update_outputs`.
     fn do_step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), StepFailure>;
+
+    /// Model Exchange: the number of continuous states (0: Co-Simulation only). Their order is
+    /// the order of the table's variables that declare `derivative_of`.
+    const CONTINUOUS_STATES: usize = 0;
+
+    /// Model Exchange: the continuous states.
+    fn continuous_states(&self, _x: &mut [f64]) {}
+
+    /// Model Exchange: sets the continuous states (all finite, checked by the layer).
+    fn set_continuous_states(&mut self, _x: &[f64]) {}
+
+    /// Model Exchange: the state derivatives at the current states and inputs.
+    fn derivatives(&self, _values: &Values, _dx: &mut [f64]) {}
 }

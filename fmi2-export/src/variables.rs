@@ -112,7 +112,10 @@ pub struct VarDef {
     pub unit: Option<&'static str>,
     pub min: Option<f64>,
     pub max: Option<f64>,
-    /// Outputs: the inputs this output depends on directly (ModelStructure/Outputs).
+    /// Model Exchange: this variable is the derivative of `derivative_of` (a continuous state).
+    pub derivative_of: Option<Var>,
+    /// Outputs and derivatives: the inputs and continuous states they depend on directly
+    /// (ModelStructure/Outputs and /Derivatives).
     pub depends: &'static [Dep],
     /// Initial unknowns: the parameters and inputs they are computed from.
     pub initial_depends: &'static [Dep],
@@ -139,6 +142,7 @@ impl VarDef {
         unit: None,
         min: None,
         max: None,
+        derivative_of: None,
         depends: &[],
         initial_depends: &[],
         source: "",

@@ -60,6 +60,20 @@ fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<Option<Str
     Ok(Some(list.join(" ")))
 }
 
+/// Outputs and state derivatives: the unknowns of ModelStructure.
+fn is_unknown(d: &VarDef) -> bool {
+    d.causality == Causality::Output || d.derivative_of.is_some()
+}
+
+/// Number of continuous states the table declares (through `derivative_of`).
+pub fn state_count(table: &[VarDef]) -> usize {
+    table
+        .iter()
+        .filter(|d| d.derivative_of.is_some())
+        .map(|d| d.var.len)
+        .sum()
+}
+
 /// The FMI 2.0 combination rules this layer relies on.
 fn check_table(table: &[VarDef]) -> Result<(), String> {
     let mut problems = Vec::new();
@@ -111,17 +125,23 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
         {
             problems.push(format!("{}: Real inputs are continuous here", d.name));
         }
+        let is_state = |v: Var| table.iter().any(|e| e.derivative_of == Some(v));
         let knowns_ok = |deps: &[Dep], allow_params: bool| {
             deps.iter().all(|dep| match *dep {
                 Dep::Same(v) | Dep::All(v) => {
                     let c = table[v.index].causality;
-                    c == Causality::Input || (allow_params && c == Causality::Parameter)
+                    c == Causality::Input
+                        || (!allow_params && is_state(v))
+                        || (allow_params && c == Causality::Parameter)
                 }
                 Dep::AllKnowns => true,
             })
         };
         if !knowns_ok(d.depends, false) {
-            problems.push(format!("{}: output dependencies must be inputs", d.name));
+            problems.push(format!(
+                "{}: output dependencies must be inputs or states",
+                d.name
+            ));
         }
         if !knowns_ok(d.initial_depends, true) {
             problems.push(format!(
@@ -129,10 +149,19 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
                 d.name
             ));
         }
-        if d.causality != Causality::Output
-            && !(d.depends.is_empty() && d.initial_depends.is_empty())
-        {
-            problems.push(format!("{}: only outputs have dependencies", d.name));
+        if !is_unknown(d) && !(d.depends.is_empty() && d.initial_depends.is_empty()) {
+            problems.push(format!(
+                "{}: only outputs and derivatives have dependencies",
+                d.name
+            ));
+        }
+        if let Some(state) = d.derivative_of {
+            if state.len != d.var.len || d.var.kind != Kind::Real {
+                problems.push(format!(
+                    "{}: a derivative matches its state's length",
+                    d.name
+                ));
+            }
         }
     }
     if problems.is_empty() {
@@ -166,6 +195,9 @@ fn write_variable(w: &mut Writer<Vec<u8>>, d: &VarDef, k: usize) -> io::Result<(
         if let Some(u) = d.unit {
             attrs.push(("unit", u.to_string()));
         }
+        if let Some(state) = d.derivative_of {
+            attrs.push(("derivative", index_of(state, k).to_string()));
+        }
         if let Some(s) = d.start_value(k) {
             let text = match d.var.kind {
                 Kind::Real => fmt_real(s),
@@ -198,10 +230,11 @@ fn write_unknowns(
     w: &mut Writer<Vec<u8>>,
     tag: &str,
     table: &[VarDef],
+    select: fn(&VarDef) -> bool,
     deps: fn(&VarDef) -> &'static [Dep],
 ) -> Result<(), String> {
     let mut rows = Vec::new();
-    for d in table.iter().filter(|d| d.causality == Causality::Output) {
+    for d in table.iter().filter(|d| select(d)) {
         for k in 0..d.var.len {
             rows.push((
                 index_of(d.var, k).to_string(),
@@ -231,6 +264,14 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     let info: &ModelInfo = &M::INFO;
     let table = info.variables;
     check_table(table)?;
+    let has_states = M::CONTINUOUS_STATES > 0;
+    if state_count(table) != M::CONTINUOUS_STATES {
+        return Err(format!(
+            "the table declares {} state derivatives but the model has {} continuous states",
+            state_count(table),
+            M::CONTINUOUS_STATES
+        ));
+    }
     let io_err = |e: io::Error| e.to_string();
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))
@@ -250,6 +291,18 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     let used_units: BTreeSet<&str> = table.iter().filter_map(|d| d.unit).collect();
     let mut structure_error = Ok(());
     root.write_inner_content(|w| {
+        if has_states {
+            w.create_element("ModelExchange")
+                .with_attribute(("modelIdentifier", info.model_identifier))
+                .with_attribute(("needsExecutionTool", "false"))
+                .with_attribute(("completedIntegratorStepNotNeeded", "true"))
+                .with_attribute(("canBeInstantiatedOnlyOncePerProcess", "false"))
+                .with_attribute(("canNotUseMemoryManagementFunctions", "true"))
+                .with_attribute(("canGetAndSetFMUstate", "true"))
+                .with_attribute(("canSerializeFMUstate", "true"))
+                .with_attribute(("providesDirectionalDerivative", "false"))
+                .write_empty()?;
+        }
         w.create_element("CoSimulation")
             .with_attribute(("modelIdentifier", info.model_identifier))
             .with_attribute(("needsExecutionTool", "false"))
@@ -312,9 +365,20 @@ pub fn model_description<M: Model>() -> Result<String, String> {
             })?;
         w.create_element("ModelStructure")
             .write_inner_content(|w| {
-                structure_error =
-                    write_unknowns(w, "Outputs", table, |d| d.depends).and_then(|_| {
-                        write_unknowns(w, "InitialUnknowns", table, |d| d.initial_depends)
+                let outputs = |d: &VarDef| d.causality == Causality::Output;
+                let derivatives = |d: &VarDef| d.derivative_of.is_some();
+                structure_error = write_unknowns(w, "Outputs", table, outputs, |d| d.depends)
+                    .and_then(|_| {
+                        if has_states {
+                            write_unknowns(w, "Derivatives", table, derivatives, |d| d.depends)
+                        } else {
+                            Ok(())
+                        }
+                    })
+                    .and_then(|_| {
+                        write_unknowns(w, "InitialUnknowns", table, is_unknown, |d| {
+                            d.initial_depends
+                        })
                     });
                 Ok::<(), io::Error>(())
             })?;

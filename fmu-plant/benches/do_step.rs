@@ -8,7 +8,7 @@ use arm_model::params::PlantParams;
 use arm_model::plant::{initial_state, Actuation, Plant};
 use arm_model::Vector3;
 use criterion::{criterion_group, criterion_main, Criterion};
-use fmi2_export::instance::Instance;
+use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
 use fmi2_export::Kind;
 use fmu_plant::variables::{ACTUATOR_MODE, Q0, V};
@@ -19,6 +19,7 @@ fn stepping_instance(mode: i32) -> Instance<ArmPlant> {
     let mut inst = Instance::<ArmPlant>::new(
         Logger::new(None, std::ptr::null_mut(), "bench", false),
         None,
+        Interface::CoSimulation,
     );
     inst.setup_experiment(None, 0.0, None).unwrap();
     inst.set(Kind::Integer, &[ACTUATOR_MODE.vr], &[mode as f64])

@@ -64,6 +64,9 @@ impl ArmPlant {
         v.set_real(TIP_Y, tip.y);
         v.set_real(TIP_PHI, tip.phi);
         v.set_real(ENERGY, self.plant.energy(x));
+        let dx = self.plant.derivative(x, &u);
+        v.set_array(QDD, plant::omega(&dx).into());
+        v.set_array(DI, plant::current(&dx).into());
     }
 }
 
@@ -72,7 +75,7 @@ impl Model for ArmPlant {
         model_name: "ArmPlant",
         model_identifier: "ArmPlant",
         // Change this whenever the variable table changes.
-        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10002}",
+        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -127,6 +130,23 @@ impl Model for ArmPlant {
         self.write_outputs(v);
     }
 
+    /// Model Exchange: x = [θ1..3, θ̇1..3, i1..3], the order of qd, qdd, di in the table. In
+    /// Model Exchange the importer's solver integrates; the uncertainty is the first draw (the
+    /// per-step mode has no communication steps to redraw at) and the noise sample is held.
+    const CONTINUOUS_STATES: usize = plant::STATE_LEN;
+
+    fn continuous_states(&self, x: &mut [f64]) {
+        x.copy_from_slice(self.x.as_slice());
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+
+    fn derivatives(&self, v: &Values, dx: &mut [f64]) {
+        dx.copy_from_slice(self.plant.derivative(&self.x, &self.input(v)).as_slice());
+    }
+
     fn do_step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
         if let Some(u) = self.uncertainty.as_mut() {
             if u.mode() == UncertaintyMode::EveryStep {
@@ -173,8 +193,8 @@ mod tests {
         assert_eq!(
             (info.guid, fmi2_export::variables::fingerprint(TABLE)),
             (
-                "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10002}",
-                12893838983160679945
+                "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
+                3236504845407841239
             ),
         );
     }

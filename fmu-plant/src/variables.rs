@@ -3,7 +3,13 @@
 //! SdreController's nominal model.
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
-use fmi2_export::{Dep, Start};
+use fmi2_export::{Causality, Dep, Start, VarDef};
+
+/// A computed variable that is not an output: the state derivatives of Model Exchange.
+const LOCAL: VarDef = VarDef {
+    causality: Causality::Local,
+    ..OUT
+};
 
 /// Everything the initial pose depends on: the angles and, through uncertainty, the lengths.
 const POSE_DEPS: &[Dep] = &[
@@ -33,17 +39,19 @@ arm_interface::arm_variables! {
     V: Real[3] as INPUT { name: "V", description: "Terminal voltage command of motor {k} (actuator_mode = 0; saturated at +-V_max)", unit: Some("V") }
     TAU: Real[3] as INPUT { name: "tau", description: "Joint torque input at joint {k} (actuator_mode = 1)", unit: Some("N.m") }
 
-    Q: Real[3] as OUT { name: "q", description: "Joint angle theta{k} (relative; theta1 from the downward vertical)", unit: Some("rad"), initial_depends: &[Dep::Same(Q0)] }
-    QD: Real[3] as OUT { name: "qd", description: "Joint speed of joint {k}", unit: Some("rad/s"), initial_depends: &[Dep::Same(QD0)] }
-    Q_MEAS: Real[3] as OUT { name: "q_meas", description: "Measured joint angle {k} (q plus noise when noise_q_std > 0)", unit: Some("rad"), initial_depends: &[Dep::Same(Q0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_SEED)] }
-    QD_MEAS: Real[3] as OUT { name: "qd_meas", description: "Measured joint speed {k} (qd plus noise when noise_qd_std > 0)", unit: Some("rad/s"), initial_depends: &[Dep::Same(QD0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_QD_STD), Dep::All(NOISE_SEED)] }
-    CURRENT: Real[3] as OUT { name: "i", description: "Armature current of motor {k} (0 in torque mode)", unit: Some("A") }
-    TAU_MOTOR: Real[3] as OUT { name: "tau_motor", description: "Torque delivered to joint {k}: N K_m i, or the torque input in torque mode", unit: Some("N.m"), depends: &[Dep::Same(TAU)], initial_depends: &[Dep::Same(TAU), Dep::All(ACTUATOR_MODE)] }
+    Q: Real[3] as OUT { name: "q", description: "Joint angle theta{k} (relative; theta1 from the downward vertical); a continuous state", unit: Some("rad"), depends: &[Dep::Same(Q)], initial_depends: &[Dep::Same(Q0)] }
+    QD: Real[3] as OUT { name: "qd", description: "Joint speed of joint {k}; a continuous state, and the derivative of q[{k}]", unit: Some("rad/s"), derivative_of: Some(Q), depends: &[Dep::Same(QD)], initial_depends: &[Dep::Same(QD0)] }
+    Q_MEAS: Real[3] as OUT { name: "q_meas", description: "Measured joint angle {k} (q plus noise when noise_q_std > 0)", unit: Some("rad"), depends: &[Dep::Same(Q)], initial_depends: &[Dep::Same(Q0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_SEED)] }
+    QD_MEAS: Real[3] as OUT { name: "qd_meas", description: "Measured joint speed {k} (qd plus noise when noise_qd_std > 0)", unit: Some("rad/s"), depends: &[Dep::Same(QD)], initial_depends: &[Dep::Same(QD0), Dep::All(NOISE_Q_STD), Dep::All(NOISE_QD_STD), Dep::All(NOISE_SEED)] }
+    CURRENT: Real[3] as OUT { name: "i", description: "Armature current of motor {k} (0 in torque mode); a continuous state", unit: Some("A"), depends: &[Dep::Same(CURRENT)] }
+    TAU_MOTOR: Real[3] as OUT { name: "tau_motor", description: "Torque delivered to joint {k}: N K_m i, or the torque input in torque mode", unit: Some("N.m"), depends: &[Dep::Same(TAU), Dep::Same(CURRENT)], initial_depends: &[Dep::Same(TAU), Dep::All(ACTUATOR_MODE)] }
     V_APPLIED: Real[3] as OUT { name: "V_applied", description: "Terminal voltage of motor {k} after saturation (0 in torque mode)", unit: Some("V"), depends: &[Dep::Same(V)], initial_depends: &[Dep::Same(V), Dep::All(V_MAX), Dep::All(ACTUATOR_MODE)] }
-    TIP_X: Real[1] as OUT { name: "tip_x", description: "End-effector x position", unit: Some("m"), initial_depends: POSE_DEPS }
-    TIP_Y: Real[1] as OUT { name: "tip_y", description: "End-effector y position (up is positive; the base is at 0)", unit: Some("m"), initial_depends: POSE_DEPS }
-    TIP_PHI: Real[1] as OUT { name: "tip_phi", description: "End-effector orientation theta4 = theta1 + theta2 + theta3", unit: Some("rad"), initial_depends: &[Dep::All(Q0)] }
-    ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), initial_depends: ENERGY_DEPS }
+    TIP_X: Real[1] as OUT { name: "tip_x", description: "End-effector x position", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
+    TIP_Y: Real[1] as OUT { name: "tip_y", description: "End-effector y position (up is positive; the base is at 0)", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
+    TIP_PHI: Real[1] as OUT { name: "tip_phi", description: "End-effector orientation theta4 = theta1 + theta2 + theta3", unit: Some("rad"), depends: &[Dep::All(Q)], initial_depends: &[Dep::All(Q0)] }
+    QDD: Real[3] as LOCAL { name: "qdd", description: "Joint acceleration of joint {k}: the derivative of qd[{k}]", unit: Some("rad/s2"), derivative_of: Some(QD), depends: &[Dep::All(Q), Dep::All(QD), Dep::All(CURRENT), Dep::All(TAU)], initial_depends: &[Dep::AllKnowns] }
+    DI: Real[3] as LOCAL { name: "di", description: "Rate of change of the armature current of motor {k}: the derivative of i[{k}] (0 in torque mode)", unit: Some("A/s"), derivative_of: Some(CURRENT), depends: &[Dep::Same(V), Dep::Same(CURRENT), Dep::Same(QD)], initial_depends: &[Dep::AllKnowns] }
+    ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), depends: &[Dep::All(Q), Dep::All(QD)], initial_depends: ENERGY_DEPS }
 
     ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
     Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }

@@ -65,6 +65,16 @@ SIGNATURES = {
     "fmi2GetIntegerStatus": (INT, [P, INT, C.POINTER(INT)]),
     "fmi2GetBooleanStatus": (INT, [P, INT, C.POINTER(INT)]),
     "fmi2GetStringStatus": (INT, [P, INT, C.POINTER(S)]),
+    "fmi2SetTime": (INT, [P, D]),
+    "fmi2SetContinuousStates": (INT, [P, C.POINTER(D), SZ]),
+    "fmi2GetDerivatives": (INT, [P, C.POINTER(D), SZ]),
+    "fmi2GetContinuousStates": (INT, [P, C.POINTER(D), SZ]),
+    "fmi2GetNominalsOfContinuousStates": (INT, [P, C.POINTER(D), SZ]),
+    "fmi2GetEventIndicators": (INT, [P, C.POINTER(D), SZ]),
+    "fmi2EnterEventMode": (INT, [P]),
+    "fmi2NewDiscreteStates": (INT, [P, C.c_void_p]),
+    "fmi2EnterContinuousTimeMode": (INT, [P]),
+    "fmi2CompletedIntegratorStep": (INT, [P, INT, C.POINTER(INT), C.POINTER(INT)]),
 }
 
 

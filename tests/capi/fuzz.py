@@ -23,7 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from test_capi_states import ALLOWED  # noqa: E402
 
-from capi.fmi2 import DISCARD, ERROR, LAST_SUCCESSFUL_TIME, ME, OK, TERMINATED, Library, ints, reals, vrs  # noqa: E402
+from capi.fmi2 import DISCARD, ERROR, LAST_SUCCESSFUL_TIME, OK, TERMINATED, Library, ints, reals, vrs  # noqa: E402
 
 ERROR_STATE_ALLOWED = {
     "fmi2SetDebugLogging", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger", "fmi2GetBoolean", "fmi2GetString",
@@ -110,7 +110,7 @@ class Fuzzer:
         flaw = rng.choice([None] * 6 + ["guid", "type", "name", "callbacks"])
         c = lib.instantiate(
             name=b"" if flaw == "name" else b"fuzz",
-            kind=ME if flaw == "type" else 1,
+            kind=5 if flaw == "type" else 1,  # 5 is no fmi2Type
             guid=b"{bogus}" if flaw == "guid" else None,
             callbacks=flaw != "callbacks",
         )
