@@ -149,7 +149,8 @@ fn check_table(table: &[VarDef]) -> Result<(), String> {
                 d.name
             ));
         }
-        if !is_unknown(d) && !(d.depends.is_empty() && d.initial_depends.is_empty()) {
+        let has_dependencies = !d.depends.is_empty() || !d.initial_depends.is_empty();
+        if has_dependencies && !is_unknown(d) {
             problems.push(format!(
                 "{}: only outputs and derivatives have dependencies",
                 d.name
