@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FMU_DIR = ROOT / "target" / "fmu"
 PLANT = FMU_DIR / "ArmPlant.fmu"
 CONTROLLER = FMU_DIR / "SdreController.fmu"
+SSP = FMU_DIR / "ArmLoop.ssp"
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
 

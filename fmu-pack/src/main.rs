@@ -1,8 +1,10 @@
-//! `cargo run -p fmu-pack`: builds the FMUs' shared objects in release mode and packages each
-//! one into `target/fmu/<modelIdentifier>.fmu`.
+//! `cargo run -p fmu-pack`: builds the FMUs' shared objects in release mode, packages each one
+//! into `target/fmu/<modelIdentifier>.fmu`, and writes the pair's SSP, `target/fmu/ArmLoop.ssp`.
 //!
 //! A plain `cargo run -p fmu-plant` is not enough: cargo then builds the library only as the
 //! rlib its packaging binary links, not as the cdylib that goes into the FMU.
+
+mod ssp;
 
 use std::path::PathBuf;
 use std::process::{exit, Command};
@@ -25,7 +27,8 @@ fn run(cmd: &mut Command) {
 }
 
 fn main() {
-    let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let workspace = manifest.parent().map(PathBuf::from).unwrap_or(manifest);
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| workspace.join("target"));
@@ -39,5 +42,12 @@ fn main() {
     run(&mut build);
     for c in FMU_CRATES {
         run(&mut Command::new(target.join("release").join(c)));
+    }
+    match ssp::write(&target.join("fmu")) {
+        Ok(path) => println!("wrote {}", path.display()),
+        Err(e) => {
+            eprintln!("error: {e}");
+            exit(1);
+        }
     }
 }
