@@ -3,6 +3,11 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
+if ! ldconfig -p | grep -q "libclang\.so\|libclang-[0-9.]*\.so"; then
+    echo "error: the native master (fmu-master, on the rust-fmi importer) needs libclang to build:" >&2
+    echo "       apt-get install libclang-dev" >&2
+    exit 1
+fi
 echo "== cargo fmt / clippy" >&2
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
@@ -10,6 +15,7 @@ echo "== Rust tests" >&2
 cargo test --workspace --quiet
 echo "== packaging the FMUs" >&2
 cargo run --quiet -p fmu-pack
+cargo build --release --quiet -p fmu-master
 echo "== Python tests (fmpy)" >&2
 .venv/bin/ruff check tests examples
 .venv/bin/ruff format --check tests examples
