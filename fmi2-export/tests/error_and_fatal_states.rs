@@ -8,7 +8,7 @@ use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
 use fmi2_export::{
     Causality, DefaultExperiment, Experiment, Initial, Model, ModelInfo, Start, StepFailure,
-    Values, VarDef, Variability,
+    Values, Variability,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr;
