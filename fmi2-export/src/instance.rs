@@ -257,14 +257,15 @@ impl<M: Model> Instance<M> {
         out: &mut [T],
         convert: impl Fn(f64) -> T,
     ) -> FmiResult {
-        let slots = vrs
-            .iter()
-            .map(|&vr| self.layout.lookup(vr, kind))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(Failure::error)?;
+        // Two passes over the references (check, then copy) so that nothing is allocated: this
+        // runs at every communication point.
+        let mut wants_output = false;
+        for &vr in vrs {
+            let (def, _) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
+            wants_output |= def.causality == Causality::Output;
+        }
         // Outputs are computed on demand; reading parameters or inputs never needs that (so
         // they stay readable while another parameter is invalid).
-        let wants_output = slots.iter().any(|(d, _)| d.causality == Causality::Output);
         let computing = matches!(
             self.core.mode,
             Mode::InitializationMode
@@ -275,7 +276,8 @@ impl<M: Model> Instance<M> {
         if wants_output && computing {
             self.refresh_outputs()?;
         }
-        for (o, (def, k)) in out.iter_mut().zip(slots) {
+        for (o, &vr) in out.iter_mut().zip(vrs) {
+            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
             *o = convert(self.core.values.number(def, k));
         }
         Ok(Status::Ok)
@@ -289,25 +291,28 @@ impl<M: Model> Instance<M> {
             Mode::InitializationMode => Phase::Initialization,
             _ => Phase::Stepping,
         };
-        let mut targets = Vec::with_capacity(vrs.len());
         for (&vr, &x) in vrs.iter().zip(input) {
             let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
-            let name = def.element_name(k);
             if !def.settable(phase) {
                 refuse!(
-                    "{name} ({:?}, {:?}) cannot be set in state {:?}",
+                    "{} ({:?}, {:?}) cannot be set in state {:?}",
+                    def.element_name(k),
                     def.causality,
                     def.variability,
                     self.core.mode
                 );
             }
             if def.causality == Causality::Input && !x.is_finite() {
-                refuse!("input {name} = {x} is not finite; the value was not set");
+                refuse!(
+                    "input {} = {x} is not finite; the value was not set",
+                    def.element_name(k)
+                );
             }
-            targets.push((def.var.slot + k, x));
         }
-        let values = &mut self.core.values;
-        for (i, x) in targets {
+        for (&vr, &x) in vrs.iter().zip(input) {
+            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
+            let i = def.var.slot + k;
+            let values = &mut self.core.values;
             match kind {
                 Kind::Real => values.real[i] = x,
                 Kind::Integer => values.integer[i] = x as i32,

@@ -1,0 +1,82 @@
+//! The communication-point hot path of the controller — set the measurements, read the command
+//! (which runs both SDRE gain updates: two Riccati solves, the rank tests, the observer's sampled
+//! gain), fmi2DoStep (the observer's integration) — allocates nothing: a counting global
+//! allocator must see zero allocations over 500 steps in each output mode.
+
+use fmi2_export::api;
+use fmi2_export::ffi::fmi2Component;
+use fmi2_export::instance::{Instance, Interface};
+use fmi2_export::logger::Logger;
+use fmu_controller::variables::{OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
+use fmu_controller::SdreControllerFmu as Ctrl;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts the allocations of the current thread only (the test harness allocates on others).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+        System.alloc(layout)
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        System.dealloc(ptr, layout)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn stepping_allocates_nothing() {
+    for mode in [0, 1] {
+        unsafe {
+            let logger = Logger::new(None, std::ptr::null_mut(), "alloc", false);
+            let inst = Box::new(Instance::<Ctrl>::new(logger, None, Interface::CoSimulation));
+            let c = Box::into_raw(inst) as fmi2Component;
+            assert_eq!(api::setup_experiment::<Ctrl>(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            assert_eq!(api::set_integer::<Ctrl>(c, &OUTPUT_MODE.vr, 1, &mode), 0);
+            assert_eq!(api::enter_initialization_mode::<Ctrl>(c), 0);
+            assert_eq!(api::exit_initialization_mode::<Ctrl>(c), 0);
+            let command = if mode == 0 { V } else { TAU };
+            let inputs = [Q_MEAS.vr, Q_MEAS.vr + 1, QD_MEAS.vr + 2];
+            let outputs = [
+                command.vr,
+                command.vr + 1,
+                command.vr + 2,
+                Q_HAT.vr,
+                Q_HAT.vr + 2,
+            ];
+            let mut y = [0.0; 5];
+            // Torque mode needs the 0.1 ms step (MODEL.md 7); the motors allow 1 ms.
+            let h = if mode == 0 { 1e-3 } else { 1e-4 };
+            let before = allocations();
+            for k in 0..500 {
+                let t = k as f64 * h;
+                let u = [0.01 * t, 0.005 * t, 0.0];
+                assert_eq!(api::set_real::<Ctrl>(c, inputs.as_ptr(), 3, u.as_ptr()), 0);
+                assert_eq!(
+                    api::get_real::<Ctrl>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
+                    0
+                );
+                assert_eq!(api::do_step::<Ctrl>(c, t, h, 1), 0, "mode {mode} step {k}");
+            }
+            let allocated = allocations() - before;
+            api::free_instance::<Ctrl>(c);
+            assert_eq!(
+                allocated, 0,
+                "mode {mode}: {allocated} allocations in 500 steps"
+            );
+            assert!(y[0] != 0.0);
+        }
+    }
+}
