@@ -209,14 +209,31 @@ impl SdreObserver {
     }
 }
 
-/// Φ(h L) L with Φ(Z) = ∫₀¹ e^{−sZ} ds, from the exponential of [[−hL, I], [0, 0]], whose
-/// upper right block is Φ(hL). (L here is the expanded 6×6 gain, so L C = L.)
+/// Φ(h L) L with Φ(Z) = ∫₀¹ e^{−sZ} ds = Σ (−Z)ⁿ/(n+1)!. (L here is the expanded 6×6 gain, so
+/// L C = L.) Computed by scaling and squaring on 6×6 matrices: Φ and e^{−Y} for Y = Z/2ˢ with
+/// ‖Y‖₁ ≤ 1/4 from a Taylor series of order 12 (truncation below 1e-17), then s doublings
+/// Φ(2Y) = Φ(Y)(I + e^{−Y})/2, e^{−2Y} = (e^{−Y})². About three times cheaper than the
+/// exponential of the 12×12 block matrix [[−Z, I], [0, 0]], which the tests compare it with.
 pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
-    let mut aug = SMatrix::<f64, 12, 12>::zeros();
-    aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-h * l));
-    aug.fixed_view_mut::<6, 6>(0, 6)
-        .copy_from(&Matrix6::identity());
-    let phi: Matrix6 = aug.exp().fixed_view::<6, 6>(0, 6).into_owned();
+    let z = l * h;
+    let norm = z.lp_norm(1);
+    let doublings = if norm > 0.25 {
+        (norm / 0.25).log2().ceil() as i32
+    } else {
+        0
+    };
+    let y = z / 2f64.powi(doublings);
+    let id = Matrix6::identity();
+    // Horner: Φ(Y) = I − Y/2! + Y²/3! − … = I − Y/2 (I − Y/3 (I − Y/4 (…))).
+    let mut phi = id;
+    for n in (2..=13).rev() {
+        phi = id - y * phi / n as f64;
+    }
+    let mut e = id - y * phi;
+    for _ in 0..doublings {
+        phi = phi * (id + e) * 0.5;
+        e = e * e;
+    }
     phi * l
 }
 
@@ -254,6 +271,21 @@ mod tests {
         // Small h: the continuous gain.
         let small = sampled_gain(&l, 1e-9);
         assert!((small - l).norm() < 1e-4 * l.norm());
+        // A full, non-normal gain against the 12×12 block exponential.
+        let full = Matrix6::from_fn(|i, j| {
+            3e3 * (((3 * i + 5 * j) % 7) as f64 - 2.5) + if i == j { 9e3 } else { 0.0 }
+        });
+        let mut aug = SMatrix::<f64, 12, 12>::zeros();
+        aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-1e-3 * full));
+        aug.fixed_view_mut::<6, 6>(0, 6)
+            .copy_from(&Matrix6::identity());
+        let reference = aug.exp().fixed_view::<6, 6>(0, 6).into_owned() * full;
+        let got = sampled_gain(&full, 1e-3);
+        assert!(
+            (got - reference).norm() < 1e-10 * reference.norm(),
+            "{}",
+            (got - reference).norm() / reference.norm()
+        );
     }
 
     #[test]

@@ -73,8 +73,11 @@ pub struct Solution {
     pub warm: bool,
 }
 
-/// Relative size of a Newton correction at which the iteration has converged.
-const CONVERGED: f64 = 1e-15;
+/// Relative size of a Newton correction after which the iteration stops: convergence is
+/// quadratic, so what remains after a correction of 1e-11 is far below round-off (and the stall
+/// test below catches the ill-conditioned cases where rounding ends convergence first). Stopping
+/// here rather than at the stall saves one Lyapunov solve per warm start.
+const CONVERGED: f64 = 1e-11;
 const MAX_SIGN_ITERATIONS: usize = 100;
 const MAX_NEWTON_WARM: u32 = 8;
 const MAX_NEWTON_COLD: u32 = 30;

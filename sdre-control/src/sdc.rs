@@ -79,6 +79,30 @@ pub fn plant_sdc(
 /// Relative threshold of the rank tests on normalised Krylov columns.
 const RANK_TOLERANCE: f64 = 1e-10;
 
+/// Cholesky with every pivot above RANK_TOLERANCE times the largest diagonal entry: the Gram
+/// matrix of the normalised columns has full rank. (Cheaper than its eigenvalues; the pivots
+/// bound the smallest eigenvalue from above, which is enough to separate the full-rank SDC
+/// structures from the exactly rank-deficient ones these tests exist for.)
+fn positive_definite(gram: &Matrix6) -> bool {
+    let scale = (0..6).map(|i| gram[(i, i)]).fold(0.0, f64::max);
+    if scale.is_nan() || scale <= 0.0 {
+        return false;
+    }
+    let mut l = Matrix6::zeros();
+    for j in 0..6 {
+        let d = gram[(j, j)] - (0..j).map(|k| l[(j, k)] * l[(j, k)]).sum::<f64>();
+        if d.is_nan() || d <= RANK_TOLERANCE * scale {
+            return false;
+        }
+        let root = d.sqrt();
+        l[(j, j)] = root;
+        for i in j + 1..6 {
+            l[(i, j)] = (gram[(i, j)] - (0..j).map(|k| l[(i, k)] * l[(j, k)]).sum::<f64>()) / root;
+        }
+    }
+    true
+}
+
 /// Whether the columns `b` (with `used` of them nonzero) and their images under powers of A
 /// span R⁶: controllability of (A, B), or observability of (A, C) with (Aᵀ, Cᵀ). Each Krylov
 /// column is normalised before it enters the Gram matrix, so the test is independent of the
@@ -94,9 +118,7 @@ pub fn spans_state_space(a: &Matrix6, b: &SMatrix<f64, 6, 6>, used: usize) -> bo
                 gram += u * u.transpose();
             }
         }
-        let eig = gram.symmetric_eigenvalues();
-        let max = eig.max();
-        if max > 0.0 && eig.min() > RANK_TOLERANCE * max {
+        if positive_definite(&gram) {
             return true;
         }
         block = a * block;
