@@ -73,19 +73,16 @@ fn bench(c: &mut Criterion) {
     let cmd = [V.vr, V.vr + 1, V.vr + 2];
     let mut u = [0.0; 3];
     let mut t = 0.0;
-    c.bench_function(
-        "SdreController step: set y, get V, doStep (1 ms, motor, observer)",
-        |b| {
-            b.iter(|| {
-                let s = (t * 0.5f64).min(0.5);
-                inst.set(Kind::Real, &meas, &[s, 0.0, s, 0.0, s, 0.0])
-                    .unwrap();
-                inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
-                inst.do_step(t, 1e-3).unwrap();
-                t += 1e-3;
-            })
-        },
-    );
+    c.bench_function("SdreController step (1 ms, motor, observer)", |b| {
+        b.iter(|| {
+            let s = (t * 0.5f64).min(0.5);
+            inst.set(Kind::Real, &meas, &[s, 0.0, s, 0.0, s, 0.0])
+                .unwrap();
+            inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
+            inst.do_step(t, 1e-3).unwrap();
+            t += 1e-3;
+        })
+    });
 }
 
 criterion_group!(benches, bench);

@@ -1,0 +1,213 @@
+"""Times what users would run instead of this project, on the identical matrices, and writes
+BENCHMARKS.md with the Rust medians (from criterion, same run) and the ratios pair by pair.
+
+Run through bench/run.sh (which runs the Rust benchmarks first). `--quick` shortens every timing
+(a smoke test of the script, not a measurement).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import solve_continuous_are
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+from reference_model import ReferenceArm, _christoffel, controller_sdc, damping, gravity  # noqa: E402
+
+from armsim.cosim import closed_loop  # noqa: E402
+
+CRITERION = ROOT / "target" / "criterion"
+PROBLEMS = ROOT / "target" / "bench" / "riccati-problems.json"
+MASTER = ROOT / "target" / "release" / "arm-master"
+
+
+def criterion_median(name: str) -> float:
+    """Median in seconds of a criterion benchmark of this run (criterion replaces / and : by _)."""
+    folder = CRITERION / name.replace("/", "_").replace(":", "_")
+    data = json.loads((folder / "new" / "estimates.json").read_text())
+    return data["median"]["point_estimate"] * 1e-9
+
+
+def median_time(fn, repeat: int, number: int = 1) -> float:
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return float(np.median(samples))
+
+
+def python_sdre_update(ref: ReferenceArm, q, qd, Q, R):
+    """One complete SDRE gain update in Python: model, A(x), B(x), controllability, CARE, gain."""
+    a, b = controller_sdc(ref, q, qd)
+    ctrb = np.hstack([np.linalg.matrix_power(a, k) @ b for k in range(6)])
+    if np.linalg.matrix_rank(ctrb) < 6:
+        raise RuntimeError("not controllable")
+    p = solve_continuous_are(a, b, Q, R)
+    return np.linalg.solve(R, b.T @ p)
+
+
+def python_closed_loop(stop_time: float, step: float = 1e-3) -> float:
+    """The pure-Python alternative: the sympy/numpy arm with motors integrated by RK4 (0.1 ms
+    substeps) and an SDRE tracking controller with a scipy CARE every 1 ms, full state. Returns
+    the final tracking error (to show it works)."""
+    ref = ReferenceArm(motors=True)
+    p = ref.p
+    Q, R = np.diag([2000.0, 1, 315, 1, 215, 1]), np.diag([0.05] * 3)
+    perm = [0, 3, 1, 4, 2, 5]
+    x = np.zeros(9)
+    goal = np.pi / 6
+    n = int(round(stop_time / step))
+    for k in range(n):
+        t = k * step
+        s = min(t / 2.0, 1.0)
+        qr = goal * (10 * s**3 - 15 * s**4 + 6 * s**5)
+        qdr = goal * (30 * s**2 - 60 * s**3 + 30 * s**4) / 2.0 if t < 2.0 else 0.0
+        qddr = goal * (60 * s - 180 * s**2 + 120 * s**3) / 4.0 if t < 2.0 else 0.0
+        q, qd = x[0:3], x[3:6]
+        gain = python_sdre_update(ref, q, qd, Q, R)
+        mass = np.asarray(ref._mass(q, qd, ref.params), dtype=float)
+        c = np.asarray(_christoffel(True)(q, qd, ref.params), dtype=float)
+        e = np.concatenate([q - qr, qd - qdr])[perm]
+        tau = mass @ np.full(3, qddr) + (c + damping(ref)) @ np.full(3, qdr) + gravity(ref, q) - gain @ e
+        volts = np.clip(p["R_a"] * tau / (p["N"] * p["K_m"]) + p["K_g"] * p["N"] * qd, -12, 12)
+        h = step / 10
+        for _ in range(10):
+            k1 = ref.rhs(0, x, volts)
+            k2 = ref.rhs(0, x + h / 2 * k1, volts)
+            k3 = ref.rhs(0, x + h / 2 * k2, volts)
+            k4 = ref.rhs(0, x + h * k3, volts)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return float(np.abs(x[0:3] - goal).max())
+
+
+def machine() -> str:
+    model = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import os
+
+    system = f"{platform.system()} {platform.release()}"
+    return f"{model}, {os.cpu_count()} cores, {system}, Python {platform.python_version()}"
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="short timings (smoke test)")
+    parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    args = parser.parse_args()
+    rep = 5 if args.quick else 30
+    loop_time = 0.3 if args.quick else 3.0
+    problems = json.loads(PROBLEMS.read_text())
+    rows = []  # (what, ours [s], baseline name, baseline [s])
+    try:
+        import control
+
+        care = control.care
+    except ImportError:  # python-control or slycot not installed
+        care = None
+    for pr in problems:
+        label = pr["label"]
+        a = np.array(pr["A"]).reshape(6, 6)
+        b = np.array(pr["B"]).reshape(6, 3)
+        Q, R = np.diag(pr["Q"]), np.diag(pr["R"])
+        scipy_t = median_time(lambda a=a, b=b, Q=Q, R=R: solve_continuous_are(a, b, Q, R), rep, 10)
+        warm = criterion_median(f"CARE warm solve ({label})")
+        cold = criterion_median(f"CARE cold solve ({label})")
+        rows.append((f"Riccati warm solve, {label} mode", warm, "scipy solve_continuous_are", scipy_t))
+        rows.append((f"Riccati cold solve, {label} mode", cold, "scipy solve_continuous_are", scipy_t))
+        if care is not None:
+            slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R: care(a, b, Q, R), rep, 10)
+            rows.append((f"Riccati warm solve, {label} mode", warm, "python-control care (SLICOT)", slicot_t))
+    ref = ReferenceArm(motors=True)
+    q0, qd0 = np.array([0.3, 0.25, 0.2]), np.array([0.2, 0.1, 0.05])
+    Q, R = np.diag([2000.0, 1, 315, 1, 215, 1]), np.diag([0.05] * 3)
+    py_update = median_time(lambda: python_sdre_update(ref, q0, qd0, Q, R), rep, 5)
+    rows.append(
+        ("controller gain update (motor mode)", criterion_median("controller gain update (warm, motor mode)"),
+         "pure-Python SDRE update", py_update)
+    )  # fmt: skip
+    ctrl_step = criterion_median("SdreController step (1 ms, motor, observer)")
+    rows.append(
+        ("SdreController step incl. both gain updates", ctrl_step, "pure-Python SDRE update", py_update)
+    )
+    plant_step = criterion_median("ArmPlant doStep 1 ms (motor mode)")
+    rhs = criterion_median("baseline: plant derivative (motor mode)")
+
+    x_hat0 = {f"x_hat0[{k + 1}]": v for k, v in enumerate([0.1, 0.05, 0.1, 0.05, 0.1, 0.05])}
+    fmpy_loop = median_time(
+        lambda: closed_loop(controller_params=x_hat0, stop_time=loop_time), 3 if not args.quick else 1
+    )
+    py_loop = median_time(lambda: python_closed_loop(loop_time), 1)
+    rows.append(
+        (f"{loop_time:g} s closed loop driven from fmpy", fmpy_loop, "pure-Python SDRE loop", py_loop)
+    )
+    native = None
+    if MASTER.exists():
+        cmd = [
+            str(MASTER),
+            "--stop-time",
+            str(loop_time),
+            "--out",
+            str(ROOT / "target" / "bench" / "native.csv"),
+        ]
+        native = median_time(
+            lambda: subprocess.run(cmd, check=True, capture_output=True), 5 if not args.quick else 1
+        )
+        rows.append(
+            (f"{loop_time:g} s closed loop, native master (process incl.)", native, "real time", loop_time)
+        )
+        rows.append((f"{loop_time:g} s closed loop, native master", native, "fmpy-driven loop", fmpy_loop))
+
+    def fmt(t):
+        return f"{t * 1e6:.2f} µs" if t < 1e-3 else (f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s")
+
+    lines = [
+        "# Benchmarks",
+        "",
+        "Generated by `bench/run.sh` (do not edit by hand). Medians; each ratio is the baseline's",
+        "median over ours, both measured in the same run on the same matrices or scenario. Rust",
+        "timings are criterion medians (`cargo bench`); Python timings are medians of repeated calls.",
+        "",
+        f"Machine: {machine()}." + (" **Quick mode: not a measurement.**" if args.quick else ""),
+        "",
+        "| what | ours | baseline | baseline time | ratio |",
+        "|---|---|---|---|---|",
+    ]
+    for what, ours, base, base_t in rows:
+        lines.append(f"| {what} | {fmt(ours)} | {base} | {fmt(base_t)} | {base_t / ours:.1f}× |")
+    lines += [
+        "",
+        f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)}, the cost of"
+        f" {plant_step / rhs:.0f} evaluations of its right-hand side ({fmt(rhs)} each, same run).",
+        "",
+        "Notes:",
+        "- Riccati problems: the arm's tracking-error SDC on the Table 5 set 4 quintic at t = 1 s (torque",
+        "  and motor mode, Table 5 weights); the warm start begins from the solution 1 ms earlier.",
+        "- The pure-Python SDRE update uses the sympy-derived model of tests/reference_model.py, a numpy",
+        "  controllability rank test and scipy's CARE; the pure-Python loop integrates that model with RK4",
+        "  (0.1 ms) and runs full-state SDRE every 1 ms.",
+        "- The native master's time includes starting the process, loading both FMUs and writing the CSV.",
+        "",
+    ]
+    args.out.write_text("\n".join(lines))
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

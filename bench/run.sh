@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Runs the Rust benchmarks and the Python baselines in one go and regenerates BENCHMARKS.md.
+# bench/run.sh --quick: a fast smoke run of the scripts (its numbers are not measurements).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup-python.sh
+.venv/bin/python -m pip install --quiet --disable-pip-version-check control==0.10.2 slycot==0.7.1 \
+    || echo "python-control/slycot unavailable: the SLICOT baseline is left out" >&2
+cargo run --quiet -p fmu-pack
+cargo build --release --quiet -p fmu-master
+quick=()
+if [ "${1:-}" = "--quick" ]; then
+    quick=(-- --warm-up-time 0.2 --measurement-time 0.5)
+fi
+cargo bench --quiet -p sdre-control -p fmu-plant -p fmu-controller --bench riccati --bench do_step --bench controller_step "${quick[@]}"
+.venv/bin/python bench/baselines.py "$@"
