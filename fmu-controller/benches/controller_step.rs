@@ -72,12 +72,12 @@ fn bench(c: &mut Criterion) {
     ];
     let cmd = [V.vr, V.vr + 1, V.vr + 2];
     let mut u = [0.0; 3];
-    let mut t = 0.0;
+    let mut t = 0.0f64;
     c.bench_function("SdreController step (1 ms, motor, observer)", |b| {
         b.iter(|| {
-            let s = (t * 0.5f64).min(0.5);
-            inst.set(Kind::Real, &meas, &[s, 0.0, s, 0.0, s, 0.0])
-                .unwrap();
+            // A smooth motion, as along a trajectory (the warm starts see nearby states).
+            let (s, w) = (0.25 * (1.0 - (2.0 * t).cos()), 0.5 * (2.0 * t).sin());
+            inst.set(Kind::Real, &meas, &[s, s, s, w, w, w]).unwrap();
             inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
             inst.do_step(t, 1e-3).unwrap();
             t += 1e-3;

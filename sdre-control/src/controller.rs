@@ -8,7 +8,7 @@
 //! i* = τ / (N K_m), V = R_a i* + K_g N q̇, saturated at ±V_max (the L_a di*/dt term is left out:
 //! L_a/R_a = 0.74 ms is below the 1 ms communication step).
 
-use crate::riccati::{self, Matrix6, RiccatiError};
+use crate::riccati::{History, Matrix6, RiccatiError};
 use crate::sdc::{on_speeds, spans_state_space, split, tracking_error_sdc, Gain, Vector6};
 use crate::trajectory::Reference;
 use arm_model::arm::ArmDynamics;
@@ -21,8 +21,8 @@ use serde::{Deserialize, Serialize};
 pub struct GainState {
     /// The gain in use (None before the first successful update: feed-forward only).
     pub gain: Option<Gain>,
-    /// The last good Riccati solution (warm start of the next update).
-    pub p: Option<Matrix6>,
+    /// The last good Riccati solutions (warm starts of the next update).
+    pub history: History,
     /// Updates that kept the previous gain.
     pub fallbacks: u32,
     /// Result of the last controllability check.
@@ -69,7 +69,7 @@ impl SdreController {
         match result {
             Ok((gain, p, residual)) => {
                 state.gain = Some(gain);
-                state.p = Some(p);
+                state.history.push(p);
                 state.residual = residual;
                 state.controllable = true;
                 Ok(())
@@ -100,8 +100,10 @@ impl SdreController {
             return Err(GainFailure::NotControllable);
         }
         let g = on_speeds(&(m_inv * Matrix3::from_diagonal(&self.r_inv) * m_inv));
-        let sol =
-            riccati::solve(&a, &g, &self.q, state.p.as_ref()).map_err(GainFailure::Riccati)?;
+        let sol = state
+            .history
+            .solve(&a, &g, &self.q)
+            .map_err(GainFailure::Riccati)?;
         // K = R⁻¹ Bᵀ P: row j of Bᵀ P is Σ_i M⁻¹_ij P[2i+1, :].
         let gain = Gain::from_fn(|j, c| {
             self.r_inv[j]

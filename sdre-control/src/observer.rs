@@ -15,7 +15,7 @@
 //! ≈ 10 at 1 ms with the MODEL.md weights) it stays stable, where holding L (y_k − C x̂_k)
 //! itself would overshoot by a factor h‖LC‖ and diverge.
 
-use crate::riccati::{self, Matrix6, RiccatiError};
+use crate::riccati::{History, Matrix6, RiccatiError};
 use crate::sdc::{plant_sdc, spans_state_space, split, thesis_state, Vector6};
 use arm_model::arm::ArmDynamics;
 use arm_model::ode::{Dopri5, OdeError, Tolerance};
@@ -38,7 +38,7 @@ pub enum Drive {
 pub struct ObserverGain {
     /// L expanded to 6×6: L (y − x̂) with the unmeasured entries of the difference ignored.
     pub gain: Option<Matrix6>,
-    pub p: Option<Matrix6>,
+    pub history: History,
     pub fallbacks: u32,
     pub observable: bool,
 }
@@ -148,18 +148,15 @@ impl SdreObserver {
             let a = self
                 .sdc(x_hat)
                 .ok_or(ObserverFailure::Riccati(RiccatiError::NonFinite))?;
-            riccati::solve(
-                &a.transpose(),
-                &self.c_rinv_c,
-                &self.q_obs,
-                state.p.as_ref(),
-            )
-            .map_err(ObserverFailure::Riccati)
+            state
+                .history
+                .solve(&a.transpose(), &self.c_rinv_c, &self.q_obs)
+                .map_err(ObserverFailure::Riccati)
         };
         match result {
             Ok(sol) => {
                 state.gain = Some(sol.p * self.c_rinv_c);
-                state.p = Some(sol.p);
+                state.history.push(sol.p);
                 state.observable = true;
                 Ok(())
             }

@@ -276,6 +276,38 @@ pub fn solve_warm(
     finish(a, g, q, p, residual, steps, true)
 }
 
+/// The last two solutions of an SDRE sequence, for warm starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct History {
+    last: Option<Matrix6>,
+    before: Option<Matrix6>,
+}
+
+impl History {
+    pub fn last(&self) -> Option<&Matrix6> {
+        self.last.as_ref()
+    }
+
+    pub fn push(&mut self, p: Matrix6) {
+        self.before = self.last.replace(p);
+    }
+
+    /// Solves the next equation of the sequence: Newton–Kleinman from the linear extrapolation
+    /// 2Pₖ − Pₖ₋₁ (its error is second order in the step, so one Newton step fewer than from
+    /// Pₖ), else from Pₖ, else the cold start. The solution is not recorded: call `push`.
+    pub fn solve(&self, a: &Matrix6, g: &Matrix6, q: &Matrix6) -> Result<Solution, RiccatiError> {
+        if let (Some(last), Some(before)) = (&self.last, &self.before) {
+            let guess = last * 2.0 - before;
+            if let Ok(s) = solve_warm(a, g, q, &guess) {
+                if s.residual <= 1e-12 {
+                    return Ok(s);
+                }
+            }
+        }
+        solve(a, g, q, self.last.as_ref())
+    }
+}
+
 /// Solves with a warm start from `previous` when given, falling back to the cold start.
 pub fn solve(
     a: &Matrix6,
