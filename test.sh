@@ -3,11 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
-if ! ldconfig -p | grep -q "libclang\.so\|libclang-[0-9.]*\.so"; then
-    echo "error: the native master (fmu-master, on the rust-fmi importer) needs libclang to build:" >&2
-    echo "       apt-get install libclang-dev" >&2
-    exit 1
-fi
+scripts/install-system-packages.sh
 echo "== cargo fmt / clippy" >&2
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings

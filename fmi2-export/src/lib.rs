@@ -19,6 +19,7 @@ pub mod model;
 pub mod package;
 pub mod resource;
 pub mod status;
+pub mod testing;
 pub mod units;
 pub mod variables;
 pub mod xml;

@@ -284,26 +284,8 @@ impl Model for SdreControllerFmu {
 
 fmi2_export::export_fmi2!(SdreControllerFmu);
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The GUID must change with the interface: when this fails, give INFO.guid a new value
-    /// and pin the new fingerprint.
-    #[test]
-    fn guid_matches_the_variable_table() {
-        let info = &<SdreControllerFmu as fmi2_export::Model>::INFO;
-        assert_eq!(
-            (info.guid, fmi2_export::variables::fingerprint(TABLE)),
-            (
-                "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0001}",
-                16059175144332899333
-            ),
-        );
-    }
-
-    #[test]
-    fn model_description_is_generated_without_problems() {
-        fmi2_export::xml::model_description::<SdreControllerFmu>().unwrap();
-    }
-}
+fmi2_export::pin_interface!(
+    SdreControllerFmu,
+    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0001}",
+    16059175144332899333
+);

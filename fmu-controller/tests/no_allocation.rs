@@ -7,37 +7,20 @@ use fmi2_export::api;
 use fmi2_export::ffi::fmi2Component;
 use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
+use fmi2_export::testing::{allocations_during, CountingAllocator};
 use fmu_controller::variables::{OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
 use fmu_controller::SdreControllerFmu as Ctrl;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-/// Counts the allocations of the current thread only (the test harness allocates on others).
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn stepping_allocates_nothing() {
+    // The counter is live: one allocation is seen as one.
+    assert_eq!(
+        allocations_during(|| drop(std::hint::black_box(vec![1u8]))),
+        1
+    );
     for mode in [0, 1] {
         unsafe {
             let logger = Logger::new(None, std::ptr::null_mut(), "alloc", false);
@@ -59,18 +42,18 @@ fn stepping_allocates_nothing() {
             let mut y = [0.0; 5];
             // Torque mode needs the 0.1 ms step (MODEL.md 7); the motors allow 1 ms.
             let h = if mode == 0 { 1e-3 } else { 1e-4 };
-            let before = allocations();
-            for k in 0..500 {
-                let t = k as f64 * h;
-                let u = [0.01 * t, 0.005 * t, 0.0];
-                assert_eq!(api::set_real::<Ctrl>(c, inputs.as_ptr(), 3, u.as_ptr()), 0);
-                assert_eq!(
-                    api::get_real::<Ctrl>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
-                    0
-                );
-                assert_eq!(api::do_step::<Ctrl>(c, t, h, 1), 0, "mode {mode} step {k}");
-            }
-            let allocated = allocations() - before;
+            let allocated = allocations_during(|| {
+                for k in 0..500 {
+                    let t = k as f64 * h;
+                    let u = [0.01 * t, 0.005 * t, 0.0];
+                    assert_eq!(api::set_real::<Ctrl>(c, inputs.as_ptr(), 3, u.as_ptr()), 0);
+                    assert_eq!(
+                        api::get_real::<Ctrl>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
+                        0
+                    );
+                    assert_eq!(api::do_step::<Ctrl>(c, t, h, 1), 0, "mode {mode} step {k}");
+                }
+            });
             api::free_instance::<Ctrl>(c);
             assert_eq!(
                 allocated, 0,

@@ -181,26 +181,8 @@ impl Model for ArmPlant {
 
 fmi2_export::export_fmi2!(ArmPlant);
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The GUID must change with the interface: when this fails, give INFO.guid a new value
-    /// and pin the new fingerprint.
-    #[test]
-    fn guid_matches_the_variable_table() {
-        let info = &<ArmPlant as fmi2_export::Model>::INFO;
-        assert_eq!(
-            (info.guid, fmi2_export::variables::fingerprint(TABLE)),
-            (
-                "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
-                3236504845407841239
-            ),
-        );
-    }
-
-    #[test]
-    fn model_description_is_generated_without_problems() {
-        fmi2_export::xml::model_description::<ArmPlant>().unwrap();
-    }
-}
+fmi2_export::pin_interface!(
+    ArmPlant,
+    "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
+    3236504845407841239
+);

@@ -6,37 +6,20 @@ use fmi2_export::api;
 use fmi2_export::ffi::fmi2Component;
 use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
+use fmi2_export::testing::{allocations_during, CountingAllocator};
 use fmu_plant::variables::{ACTUATOR_MODE, Q, QD_MEAS, Q_MEAS, TAU, V};
 use fmu_plant::ArmPlant;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
-/// Counts the allocations of the current thread only (the test harness allocates on others).
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn allocations() -> usize {
-    ALLOCATIONS.with(Cell::get)
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
-        System.alloc(layout)
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        System.dealloc(ptr, layout)
-    }
-}
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn stepping_allocates_nothing() {
+    // The counter is live: one allocation is seen as one.
+    assert_eq!(
+        allocations_during(|| drop(std::hint::black_box(vec![1u8]))),
+        1
+    );
     for mode in [0, 1] {
         unsafe {
             let logger = Logger::new(None, std::ptr::null_mut(), "alloc", false);
@@ -57,21 +40,21 @@ fn stepping_allocates_nothing() {
             let inputs = [command.vr, command.vr + 1, command.vr + 2];
             let outputs = [Q.vr, Q.vr + 1, Q.vr + 2, Q_MEAS.vr, QD_MEAS.vr + 2];
             let mut y = [0.0; 5];
-            let before = allocations();
-            for k in 0..500 {
-                let t = k as f64 * 1e-3;
-                let u = [2.0 * t.sin(), -1.0, 0.5];
-                assert_eq!(
-                    api::set_real::<ArmPlant>(c, inputs.as_ptr(), 3, u.as_ptr()),
-                    0
-                );
-                assert_eq!(
-                    api::get_real::<ArmPlant>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
-                    0
-                );
-                assert_eq!(api::do_step::<ArmPlant>(c, t, 1e-3, 1), 0);
-            }
-            let allocated = allocations() - before;
+            let allocated = allocations_during(|| {
+                for k in 0..500 {
+                    let t = k as f64 * 1e-3;
+                    let u = [2.0 * t.sin(), -1.0, 0.5];
+                    assert_eq!(
+                        api::set_real::<ArmPlant>(c, inputs.as_ptr(), 3, u.as_ptr()),
+                        0
+                    );
+                    assert_eq!(
+                        api::get_real::<ArmPlant>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
+                        0
+                    );
+                    assert_eq!(api::do_step::<ArmPlant>(c, t, 1e-3, 1), 0);
+                }
+            });
             api::free_instance::<ArmPlant>(c);
             assert_eq!(
                 allocated, 0,

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Installs the Debian packages the test suite needs when they are missing: valgrind (memory
+# checks) and libclang-dev (bindgen in the native master's rust-fmi importer).
+set -euo pipefail
+need=()
+command -v valgrind >/dev/null 2>&1 || need+=(valgrind)
+ldconfig -p | grep -q "libclang\.so\|libclang-[0-9.]*\.so" || need+=(libclang-dev)
+[ ${#need[@]} -eq 0 ] && exit 0
+echo "installing Debian packages: ${need[*]} …" >&2
+if [ "$(id -u)" -eq 0 ]; then
+    apt-get update -qq && apt-get install -y -qq "${need[@]}"
+elif command -v sudo >/dev/null 2>&1; then
+    sudo apt-get update -qq && sudo apt-get install -y -qq "${need[@]}"
+else
+    echo "error: install ${need[*]} (apt-get install ${need[*]}) and run again" >&2
+    exit 1
+fi
