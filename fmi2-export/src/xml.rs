@@ -292,31 +292,35 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     let used_units: BTreeSet<&str> = table.iter().filter_map(|d| d.unit).collect();
     let mut structure_error = Ok(());
     root.write_inner_content(|w| {
-        if has_states {
-            w.create_element("ModelExchange")
-                .with_attribute(("modelIdentifier", info.model_identifier))
-                .with_attribute(("needsExecutionTool", "false"))
-                .with_attribute(("completedIntegratorStepNotNeeded", "true"))
-                .with_attribute(("canBeInstantiatedOnlyOncePerProcess", "false"))
-                .with_attribute(("canNotUseMemoryManagementFunctions", "true"))
-                .with_attribute(("canGetAndSetFMUstate", "true"))
-                .with_attribute(("canSerializeFMUstate", "true"))
-                .with_attribute(("providesDirectionalDerivative", "false"))
-                .write_empty()?;
+        // The capability flags, true for both interfaces, then each interface's own.
+        let common = [
+            ("needsExecutionTool", "false"),
+            ("canBeInstantiatedOnlyOncePerProcess", "false"),
+            ("canNotUseMemoryManagementFunctions", "true"),
+            ("canGetAndSetFMUstate", "true"),
+            ("canSerializeFMUstate", "true"),
+            ("providesDirectionalDerivative", "false"),
+        ];
+        let me: &[(&str, &str)] = &[("completedIntegratorStepNotNeeded", "true")];
+        let cs: &[(&str, &str)] = &[
+            ("canHandleVariableCommunicationStepSize", "true"),
+            ("canInterpolateInputs", "false"),
+            ("maxOutputDerivativeOrder", "0"),
+            ("canRunAsynchronuously", "false"),
+        ];
+        let interfaces = [("ModelExchange", me), ("CoSimulation", cs)];
+        for (tag, own) in interfaces
+            .iter()
+            .filter(|(t, _)| has_states || *t == "CoSimulation")
+        {
+            let mut el = w
+                .create_element(*tag)
+                .with_attribute(("modelIdentifier", info.model_identifier));
+            for attr in common.iter().chain(own.iter()) {
+                el = el.with_attribute(*attr);
+            }
+            el.write_empty()?;
         }
-        w.create_element("CoSimulation")
-            .with_attribute(("modelIdentifier", info.model_identifier))
-            .with_attribute(("needsExecutionTool", "false"))
-            .with_attribute(("canHandleVariableCommunicationStepSize", "true"))
-            .with_attribute(("canInterpolateInputs", "false"))
-            .with_attribute(("maxOutputDerivativeOrder", "0"))
-            .with_attribute(("canRunAsynchronuously", "false"))
-            .with_attribute(("canBeInstantiatedOnlyOncePerProcess", "false"))
-            .with_attribute(("canNotUseMemoryManagementFunctions", "true"))
-            .with_attribute(("canGetAndSetFMUstate", "true"))
-            .with_attribute(("canSerializeFMUstate", "true"))
-            .with_attribute(("providesDirectionalDerivative", "false"))
-            .write_empty()?;
         w.create_element("UnitDefinitions")
             .write_inner_content(|w| {
                 for name in &used_units {
