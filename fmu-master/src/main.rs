@@ -3,10 +3,11 @@
 //!
 //! ```text
 //! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
-//!            [--stop-time T] [--out FILE.csv] [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
+//!            [--stop-time T] [--out FILE.csv] [--record-every N]
+//!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
 //! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu, motor mode, 1 ms, 3 s,
-//! results/native.csv. Values are written with 17 significant digits.
+//! results/native.csv, every step recorded. Values are written with 17 significant digits.
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -25,6 +26,7 @@ struct Options {
     step: f64,
     stop_time: f64,
     out: PathBuf,
+    record_every: u64,
     plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
 }
@@ -33,7 +35,7 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
 }
@@ -46,6 +48,7 @@ fn parse_args() -> Options {
         step: 1e-3,
         stop_time: 3.0,
         out: "results/native.csv".into(),
+        record_every: 1,
         plant_params: Vec::new(),
         controller_params: Vec::new(),
     };
@@ -76,6 +79,13 @@ fn parse_args() -> Options {
             "--step" => o.step = number(value()),
             "--stop-time" => o.stop_time = number(value()),
             "--out" => o.out = value().into(),
+            "--record-every" => {
+                o.record_every = value()
+                    .parse()
+                    .ok()
+                    .filter(|n| *n > 0)
+                    .unwrap_or_else(|| usage("--record-every needs a whole number > 0"))
+            }
             "--plant-param" => o.plant_params.push(pair(value())),
             "--controller-param" => o.controller_params.push(pair(value())),
             "-h" | "--help" => usage("help requested"),
@@ -261,19 +271,21 @@ fn run(o: &Options) -> Result<(), String> {
             .instance
             .set_real(&cmd_in, &u)
             .map_err(|e| fail("plant set", &e))?;
-        plant
-            .instance
-            .get_real(&rec_plant_vr, &mut rp)
-            .map_err(|e| fail("plant get", &e))?;
-        ctrl.instance
-            .get_real(&rec_ctrl_vr, &mut rc)
-            .map_err(|e| fail("controller get", &e))?;
-        let row: Vec<String> = std::iter::once(t)
-            .chain(rp.iter().copied())
-            .chain(rc.iter().copied())
-            .map(|x| format!("{x:.17e}"))
-            .collect();
-        writeln!(csv, "{}", row.join(",")).map_err(|e| fail("write", &e))?;
+        if k % o.record_every == 0 || k == steps {
+            plant
+                .instance
+                .get_real(&rec_plant_vr, &mut rp)
+                .map_err(|e| fail("plant get", &e))?;
+            ctrl.instance
+                .get_real(&rec_ctrl_vr, &mut rc)
+                .map_err(|e| fail("controller get", &e))?;
+            let row: Vec<String> = std::iter::once(t)
+                .chain(rp.iter().copied())
+                .chain(rc.iter().copied())
+                .map(|x| format!("{x:.17e}"))
+                .collect();
+            writeln!(csv, "{}", row.join(",")).map_err(|e| fail("write", &e))?;
+        }
         if k == steps {
             break;
         }
