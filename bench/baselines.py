@@ -174,6 +174,22 @@ def main():
         )
         rows.append((f"{loop_time:g} s closed loop, native master", native, "fmpy-driven loop", fmpy_loop))
 
+    scaling = []  # (stop time, step, loop wall [s], final error)
+    if MASTER.exists():
+        cases = [(1.0, 1e-3), (3.0, 1e-3), (10.0, 1e-3)] + [(3.0, h) for h in (1e-4, 3e-4, 3e-3, 1e-2)]
+        if args.quick:
+            cases = [(0.3, 1e-3), (0.3, 1e-4)]
+        out = ROOT / "target" / "bench" / "scaling.csv"
+        for stop, h in cases:
+            cmd = [str(MASTER), "--stop-time", str(stop), "--step", str(h), "--record-every", "100000000"]
+            walls = []
+            for _ in range(1 if args.quick else 3):
+                run = subprocess.run(cmd + ["--out", str(out)], check=True, capture_output=True, text=True)
+                walls.append(float(run.stderr.split(" in ")[-1].split(" s wall")[0]))
+            last = np.genfromtxt(out, delimiter=",", names=True, deletechars="")[-1]
+            error = max(abs(last[f"q[{k}]"] - np.pi / 6) for k in (1, 2, 3))
+            scaling.append((stop, h, float(np.median(walls)), float(error)))
+
     def fmt(t):
         return f"{t * 1e6:.2f} µs" if t < 1e-3 else (f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s")
 
@@ -191,6 +207,22 @@ def main():
     ]
     for what, ours, base, base_t in rows:
         lines.append(f"| {what} | {fmt(ours)} | {base} | {fmt(base_t)} | {base_t / ours:.1f}× |")
+    if scaling:
+        lines += [
+            "",
+            "## Scaling of the native loop (both FMUs, motor mode, observer on)",
+            "",
+            "Loop time only (arm-master's own clock, after loading), median of 3; the last column shows",
+            "where a longer communication step stops tracking (|q − π/6| at the end, goal reached at 2 s).",
+            "",
+            "| simulated time | step | steps | loop time | per step | × real time | final error |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for stop, h, wall, error in scaling:
+            n = round(stop / h)
+            cells = [f"{stop:g} s", f"{h * 1e3:g} ms", str(n), fmt(wall), fmt(wall / n)]
+            cells += [f"{stop / wall:.0f}×", f"{error:.1e} rad"]
+            lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
         f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)}, the cost of"

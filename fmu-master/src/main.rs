@@ -300,7 +300,7 @@ fn run(o: &Options) -> Result<(), String> {
     csv.flush().map_err(|e| fail("write", &e))?;
     let wall = started.elapsed().as_secs_f64();
     eprintln!(
-        "arm-master: {steps} steps of {} s ({} s simulated) in {wall:.3} s wall ({:.0}x real time); wrote {}",
+        "arm-master: {steps} steps of {} s ({} s simulated) in {wall:.6} s wall ({:.0}x real time); wrote {}",
         o.step,
         o.stop_time,
         o.stop_time / wall,
