@@ -44,7 +44,6 @@ pub enum Interface {
 pub mod masks {
     use super::Mode::*;
     const ME: u32 = EventMode as u32 | ContinuousTimeMode as u32;
-    pub const ANY: u32 = ALL_BUT_FATAL | Fatal as u32;
     pub const ALL_BUT_FATAL: u32 = Instantiated as u32
         | InitializationMode as u32
         | StepComplete as u32

@@ -1,7 +1,32 @@
 //! Helpers for the FMU crates' own tests.
 
+use crate::ffi::fmi2Component;
+use crate::instance::{Instance, Interface};
+use crate::logger::Logger;
+use crate::{api, Model, Var};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+
+/// A Co-Simulation instance of `M` through the layer's C functions, without a logger, with the
+/// given Integer parameters set and initialized at t = 0. Free it with `api::free_instance`.
+///
+/// # Safety
+/// The returned pointer is an FMI component; use it only with `api` functions for `M`.
+pub unsafe fn initialized_instance<M: Model>(integers: &[(Var, i32)]) -> fmi2Component {
+    let logger = Logger::new(None, std::ptr::null_mut(), "test", false);
+    let c = Box::into_raw(Box::new(Instance::<M>::new(
+        logger,
+        None,
+        Interface::CoSimulation,
+    ))) as fmi2Component;
+    assert_eq!(api::setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0), 0);
+    for (var, value) in integers {
+        assert_eq!(api::set_integer::<M>(c, &var.vr, 1, value), 0);
+    }
+    assert_eq!(api::enter_initialization_mode::<M>(c), 0);
+    assert_eq!(api::exit_initialization_mode::<M>(c), 0);
+    c
+}
 
 /// A global allocator that counts the allocations of each thread (the test harness allocates
 /// on its own threads). Declare it in a test binary:

@@ -4,10 +4,7 @@
 //! allocator must see zero allocations over 500 steps in each output mode.
 
 use fmi2_export::api;
-use fmi2_export::ffi::fmi2Component;
-use fmi2_export::instance::{Instance, Interface};
-use fmi2_export::logger::Logger;
-use fmi2_export::testing::{allocations_during, CountingAllocator};
+use fmi2_export::testing::{allocations_during, initialized_instance, CountingAllocator};
 use fmu_controller::variables::{OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
 use fmu_controller::SdreControllerFmu as Ctrl;
 
@@ -23,13 +20,7 @@ fn stepping_allocates_nothing() {
     );
     for mode in [0, 1] {
         unsafe {
-            let logger = Logger::new(None, std::ptr::null_mut(), "alloc", false);
-            let inst = Box::new(Instance::<Ctrl>::new(logger, None, Interface::CoSimulation));
-            let c = Box::into_raw(inst) as fmi2Component;
-            assert_eq!(api::setup_experiment::<Ctrl>(c, 0, 0.0, 0.0, 0, 0.0), 0);
-            assert_eq!(api::set_integer::<Ctrl>(c, &OUTPUT_MODE.vr, 1, &mode), 0);
-            assert_eq!(api::enter_initialization_mode::<Ctrl>(c), 0);
-            assert_eq!(api::exit_initialization_mode::<Ctrl>(c), 0);
+            let c = initialized_instance::<Ctrl>(&[(OUTPUT_MODE, mode)]);
             let command = if mode == 0 { V } else { TAU };
             let inputs = [Q_MEAS.vr, Q_MEAS.vr + 1, QD_MEAS.vr + 2];
             let outputs = [

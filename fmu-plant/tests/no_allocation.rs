@@ -3,10 +3,7 @@
 //! allocations over 500 steps in each actuator mode.
 
 use fmi2_export::api;
-use fmi2_export::ffi::fmi2Component;
-use fmi2_export::instance::{Instance, Interface};
-use fmi2_export::logger::Logger;
-use fmi2_export::testing::{allocations_during, CountingAllocator};
+use fmi2_export::testing::{allocations_during, initialized_instance, CountingAllocator};
 use fmu_plant::variables::{ACTUATOR_MODE, Q, QD_MEAS, Q_MEAS, TAU, V};
 use fmu_plant::ArmPlant;
 
@@ -22,20 +19,7 @@ fn stepping_allocates_nothing() {
     );
     for mode in [0, 1] {
         unsafe {
-            let logger = Logger::new(None, std::ptr::null_mut(), "alloc", false);
-            let inst = Box::new(Instance::<ArmPlant>::new(
-                logger,
-                None,
-                Interface::CoSimulation,
-            ));
-            let c = Box::into_raw(inst) as fmi2Component;
-            assert_eq!(api::setup_experiment::<ArmPlant>(c, 0, 0.0, 0.0, 0, 0.0), 0);
-            assert_eq!(
-                api::set_integer::<ArmPlant>(c, &ACTUATOR_MODE.vr, 1, &mode),
-                0
-            );
-            assert_eq!(api::enter_initialization_mode::<ArmPlant>(c), 0);
-            assert_eq!(api::exit_initialization_mode::<ArmPlant>(c), 0);
+            let c = initialized_instance::<ArmPlant>(&[(ACTUATOR_MODE, mode)]);
             let command = if mode == 0 { V } else { TAU };
             let inputs = [command.vr, command.vr + 1, command.vr + 2];
             let outputs = [Q.vr, Q.vr + 1, Q.vr + 2, Q_MEAS.vr, QD_MEAS.vr + 2];
