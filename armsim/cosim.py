@@ -2,13 +2,14 @@
 
 At each communication point t_k: read the plant's measurements, set them on the controller, read
 the controller's command (computed from them: direct feedthrough), set it on the plant, then
-fmi2DoStep(t_k, h) on both.
+fmi2DoStep(t_k, h) on both. Every output of both FMUs is recorded at every communication point.
 """
 
 from __future__ import annotations
 
 import sys
 import time as wallclock
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,31 +20,20 @@ ROOT = Path(__file__).resolve().parents[1]
 PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
 CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
 
+# mode: (plant actuator_mode, controller output_mode, the command's name)
 MODES = {"motor": (0, 0, "V"), "torque": (1, 1, "tau")}
+CONTROLLER_PREFIX = "ctrl."
 
 
 def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
-PLANT_RECORD = (
-    vec("q")
-    + vec("qd")
-    + vec("i")
-    + vec("V_applied")
-    + vec("tau_motor")
-    + ["tip_x", "tip_y", "tip_phi", "energy"]
-)
-CONTROLLER_RECORD = (
-    vec("V") + vec("tau") + vec("q_hat") + vec("qd_hat") + vec("q_ref") + vec("qd_ref") + ["riccati_residual"]
-)
-
-
 class Instance:
     """An instantiated FMU with name-based access."""
 
     def __init__(self, path: Path, name: str):
-        if not path.exists():
+        if not Path(path).exists():
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
         self.md = read_model_description(str(path))
         self.dir = extract(str(path))
@@ -64,10 +54,9 @@ class Instance:
 
     def set(self, values: dict):
         for name, value in values.items():
-            kind = self.vars[name].type if name in self.vars else None
-            if kind is None:
+            if name not in self.vars:
                 raise KeyError(f"{self.md.modelName} has no variable {name!r}")
-            getattr(self.fmu, f"set{kind}")(self.vrs([name]), [value])
+            getattr(self.fmu, f"set{self.vars[name].type}")(self.vrs([name]), [value])
 
     def initialize(self, params: dict, start_time: float = 0.0):
         self.fmu.setupExperiment(startTime=start_time)
@@ -75,11 +64,58 @@ class Instance:
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
 
+    def outputs(self) -> list[str]:
+        return [v.name for v in self.md.modelVariables if v.causality == "output"]
+
+    def recorder(self, names: list[str]) -> Callable[[], list]:
+        """A function that reads `names` (any mix of Real, Integer and Boolean) in that order."""
+        groups = {}
+        for pos, name in enumerate(names):
+            kind = self.vars[name].type
+            getter = getattr(self.fmu, f"get{'Integer' if kind == 'Enumeration' else kind}")
+            groups.setdefault(kind, (getter, [], []))
+            groups[kind][1].append(self.vars[name].valueReference)
+            groups[kind][2].append(pos)
+
+        def read() -> list:
+            row = [0.0] * len(names)
+            for getter, refs, positions in groups.values():
+                for pos, value in zip(positions, getter(refs), strict=True):
+                    row[pos] = value
+            return row
+
+        return read
+
     def free(self):
         try:
             self.fmu.terminate()
         finally:
             self.fmu.freeInstance()
+
+
+class Progress:
+    """A progress line on stderr, updated about every 5 % of the run."""
+
+    def __init__(self, enabled: bool, n: int, stop_time: float):
+        self.enabled, self.n, self.stop_time = enabled, n, stop_time
+        self.every = max(1, n // 20)
+        self.started = wallclock.monotonic()
+
+    def update(self, k: int, t: float):
+        if self.enabled and k % self.every == 0:
+            print(f"\r  t = {t:7.3f} s  ({100 * k / self.n:3.0f} %)", end="", file=sys.stderr, flush=True)
+
+    def done(self):
+        if self.enabled:
+            elapsed = wallclock.monotonic() - self.started
+            print(f"\r  t = {self.stop_time:7.3f} s  (100 %) in {elapsed:.1f} s", file=sys.stderr)
+
+
+def _table(times, names, rows, prefix=""):
+    data = np.asarray(rows, dtype=float)
+    out = {"time": times}
+    out.update({prefix + name: data[:, j] for j, name in enumerate(names)})
+    return out
 
 
 def closed_loop(
@@ -93,10 +129,11 @@ def closed_loop(
     controller_fmu: Path = CONTROLLER,
     progress: bool = False,
 ) -> dict[str, np.ndarray]:
-    """Runs the loop and returns {"time": …, name: values…} for the variables of PLANT_RECORD the
-    plant has (a third-party plant needs only the INTERFACE.md names) and CONTROLLER_RECORD
-    (prefixed "ctrl."), sampled at every communication point (the command is the one applied
-    over [t_k, t_k + h]). `actuator_mode` is set on plants that have it."""
+    """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
+    third-party plant needs only the INTERFACE.md names) and of the controller (prefixed
+    "ctrl."), sampled at every communication point (the command is the one applied over
+    [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and Boolean outputs
+    are recorded as floats."""
     actuator_mode, output_mode, command = MODES[mode]
     plant = Instance(plant_fmu, "plant")
     ctrl = Instance(controller_fmu, "controller")
@@ -108,38 +145,64 @@ def closed_loop(
         meas_in = ctrl.vrs(vec("q_meas") + vec("qd_meas"))
         cmd_out = ctrl.vrs(vec(command))
         cmd_in = plant.vrs(vec(command))
-        plant_record = [n for n in PLANT_RECORD if n in plant.vars]
-        rec_plant = plant.vrs(plant_record)
-        rec_ctrl = ctrl.vrs(CONTROLLER_RECORD)
+        plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
+        read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
-        rows_p = np.empty((n + 1, len(rec_plant)))
-        rows_c = np.empty((n + 1, len(rec_ctrl)))
-        started = wallclock.monotonic()
+        rows_p, rows_c = [], []
+        bar = Progress(progress, n, stop_time)
         for k in range(n + 1):
             t = times[k]
             ctrl.fmu.setReal(meas_in, plant.fmu.getReal(meas_out))
             plant.fmu.setReal(cmd_in, ctrl.fmu.getReal(cmd_out))
-            rows_p[k] = plant.fmu.getReal(rec_plant)
-            rows_c[k] = ctrl.fmu.getReal(rec_ctrl)
+            rows_p.append(read_plant())
+            rows_c.append(read_ctrl())
             if k == n:
                 break
             plant.fmu.doStep(t, step)
             ctrl.fmu.doStep(t, step)
-            if progress and k % max(1, n // 20) == 0:
-                print(f"\r  t = {t:6.3f} s  ({100 * k / n:3.0f} %)", end="", file=sys.stderr, flush=True)
-        if progress:
-            print(
-                f"\r  t = {stop_time:6.3f} s  (100 %) in {wallclock.monotonic() - started:.1f} s",
-                file=sys.stderr,
-            )
+            bar.update(k, t)
+        bar.done()
     finally:
         plant.free()
         ctrl.free()
-    out = {"time": times}
-    out.update({name: rows_p[:, j] for j, name in enumerate(plant_record)})
-    out.update({"ctrl." + name: rows_c[:, j] for j, name in enumerate(CONTROLLER_RECORD)})
+    out = _table(times, plant_names, rows_p)
+    out.update(_table(times, ctrl_names, rows_c, CONTROLLER_PREFIX))
     return out
+
+
+def open_loop(
+    plant_params: dict | None = None,
+    *,
+    mode: str = "torque",
+    step: float = 1e-3,
+    stop_time: float = 3.0,
+    plant_fmu: Path = PLANT,
+    progress: bool = False,
+) -> dict[str, np.ndarray]:
+    """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
+    V = 0). Returns every plant output at every communication point, as `closed_loop` does."""
+    actuator_mode = MODES[mode][0]
+    plant = Instance(plant_fmu, "plant")
+    try:
+        mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
+        plant.initialize({**mode_param, **(plant_params or {})})
+        names = plant.outputs()
+        read = plant.recorder(names)
+        n = int(round(stop_time / step))
+        times = np.arange(n + 1) * step
+        rows = []
+        bar = Progress(progress, n, stop_time)
+        for k in range(n + 1):
+            rows.append(read())
+            if k == n:
+                break
+            plant.fmu.doStep(times[k], step)
+            bar.update(k, times[k])
+        bar.done()
+    finally:
+        plant.free()
+    return _table(times, names, rows)
 
 
 def joint_matrix(result: dict, name: str) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""armsim: run the thesis's experiments from scenario files (see scenarios/README.md).
+
+python -m armsim run scenarios/<name>.toml [--out DIR]     one scenario: CSV, PNG, figures of merit
+python -m armsim check scenarios/*.toml                    check scenario files without running them
+python -m armsim sweep scenarios/<name>.toml [--runs N] [--workers W | --scheduler ADDRESS]
+                                                           Monte-Carlo uncertainty sweep on Dask
+python -m armsim compare [--out docs]                      run every scenario, write docs/thesis-comparison.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from armsim.cosim import ROOT
+from armsim.scenario import ScenarioError, load
+
+RESULTS = ROOT / "results"
+
+
+def _run(args) -> int:
+    from armsim.run import run
+
+    for path in args.scenario:
+        s = load(path)
+        out = args.out or RESULTS / s.name
+        print(f"{s.name}: {s.title}")
+        print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s")
+        _, merit, written = run(s, out, progress=not args.quiet)
+        for label, value in merit.rows():
+            print(f"  {label:<40} {value}")
+        for p in written:
+            print(f"  wrote {_relative(p)}")
+        if not merit.finite:
+            print(f"error: {s.name}: the simulation produced non-finite angles", file=sys.stderr)
+            return 1
+    return 0
+
+
+def _check(args) -> int:
+    for path in args.scenario:
+        s = load(path)
+        print(f"{s.path}: ok ({s.title})")
+    return 0
+
+
+def _sweep(args) -> int:
+    from armsim.sweep import main
+
+    return main(args)
+
+
+def _compare(args) -> int:
+    from armsim.compare import main
+
+    return main(args)
+
+
+def _relative(p: Path) -> str:
+    try:
+        return str(p.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m armsim", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run scenarios, write CSV and plots, print the figures of merit")
+    p.add_argument("scenario", nargs="+", type=Path)
+    p.add_argument("--out", type=Path, help="output directory (default results/<name>/)")
+    p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=_run)
+    p = sub.add_parser("check", help="check scenario files without running them")
+    p.add_argument("scenario", nargs="+", type=Path)
+    p.set_defaults(func=_check)
+    p = sub.add_parser("sweep", help="Monte-Carlo uncertainty sweep of a scenario on Dask")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--runs", type=int, help="number of runs (default: the scenario's [sweep] runs)")
+    p.add_argument("--first-seed", type=int, help="seed of the first run (default: [sweep] first_seed)")
+    p.add_argument("--uncertainty", type=float, help="uncertainty fraction (default: [sweep] uncertainty)")
+    p.add_argument(
+        "--noise", action="store_true", help="add the [sweep] measurement noise (or --noise-q-std)"
+    )
+    p.add_argument("--noise-q-std", type=float, help="angle noise [rad]; implies --noise")
+    p.add_argument("--workers", type=int, default=2, help="local cluster size (default 2, one per core)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
+    p.add_argument("--out", type=Path, help="output directory (default results/sweep-<name>/)")
+    p.set_defaults(func=_sweep)
+    p = sub.add_parser("compare", help="run every thesis scenario and write docs/thesis-comparison.md")
+    p.add_argument("--scenarios", type=Path, default=ROOT / "scenarios")
+    p.add_argument("--out", type=Path, default=ROOT / "docs")
+    p.add_argument("--only", nargs="*", help="scenario names to include (default all)")
+    p.set_defaults(func=_compare)
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ScenarioError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,275 @@
+"""Runs a scenario: the co-simulation, its figures of merit, the CSV and the plots."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import read_model_description
+
+from armsim.cosim import CONTROLLER, PLANT, closed_loop, joint_matrix, open_loop
+from armsim.scenario import Scenario
+
+# The motor constants the limits and the torque-mode equivalents need (MODEL.md §3).
+MOTOR_CONSTANTS = ("V_max", "i_peak", "tau_peak", "N_gear", "K_m", "K_g", "R_a")
+
+
+def simulate(s: Scenario, plant_params: dict | None = None, progress: bool = False, **fmus) -> dict:
+    """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps)."""
+    plant = {**s.plant, **(plant_params or {})}
+    if s.loop == "open":
+        return open_loop(
+            plant,
+            mode=s.mode,
+            step=s.step,
+            stop_time=s.stop_time,
+            progress=progress,
+            **_only(fmus, "plant_fmu"),
+        )
+    return closed_loop(
+        plant,
+        s.controller_parameters(),
+        mode=s.mode,
+        step=s.step,
+        stop_time=s.stop_time,
+        progress=progress,
+        **fmus,
+    )
+
+
+def _only(fmus: dict, key: str) -> dict:
+    return {key: fmus[key]} if key in fmus else {}
+
+
+def motor_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
+    """The nominal motor constants of the scenario's plant (defaults from its modelDescription)."""
+    starts = {
+        v.name: float(v.start) for v in read_model_description(str(plant_fmu)).modelVariables if v.start
+    }
+    return {name: float(s.plant.get(name, starts[name])) for name in MOTOR_CONSTANTS}
+
+
+def tracking_error(r: dict) -> np.ndarray:
+    """max over the joints of |q − q_ref| at every communication point."""
+    return np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
+
+
+def estimation_error(r: dict) -> np.ndarray:
+    """max over the six states of |x − x̂|."""
+    q_err = np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
+    qd_err = np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
+    return np.maximum(q_err, qd_err)
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, bound: float) -> float:
+    """The first time after which err stays below bound (inf if it never does)."""
+    above = np.nonzero(~(err < bound))[0]
+    if len(above) == 0:
+        return float(t[0])
+    return float(t[above[-1] + 1]) if above[-1] + 1 < len(t) else math.inf
+
+
+def actuator_signals(s: Scenario, r: dict, motors: dict) -> dict[str, np.ndarray]:
+    """Voltage, current and torque per joint. In motor mode what the plant applied; in torque
+    mode what DC motors would need to deliver the torque (steady state: i = τ/(N K_m),
+    V = R_a i + K_g N q̇), to hold against the motors' limits."""
+    tau = joint_matrix(r, "tau_motor")
+    if s.mode == "motor":
+        return {"V": joint_matrix(r, "V_applied"), "i": joint_matrix(r, "i"), "tau": tau}
+    current = tau / (motors["N_gear"] * motors["K_m"])
+    volts = motors["R_a"] * current + motors["K_g"] * motors["N_gear"] * joint_matrix(r, "qd")
+    return {"V": volts, "i": current, "tau": tau}
+
+
+@dataclass
+class Merit:
+    """The figures of merit of one run (NaN where a figure does not apply)."""
+
+    max_tracking_error: float
+    final_tracking_error: float
+    estimation_settling_time: float
+    peak_V: float
+    peak_i: float
+    peak_tau: float
+    saturated_fraction: float
+    fallbacks: int
+    max_riccati_residual: float
+    energy_dissipated: float
+    finite: bool
+
+    LABELS = {
+        "max_tracking_error": ("max tracking error |q - q_ref|", "rad"),
+        "final_tracking_error": ("final tracking error", "rad"),
+        "estimation_settling_time": ("estimation error below the bound from", "s"),
+        "peak_V": ("peak |V|", "V"),
+        "peak_i": ("peak |i|", "A"),
+        "peak_tau": ("peak |tau|", "N.m"),
+        "saturated_fraction": ("time with a voltage at V_max", "fraction"),
+        "fallbacks": ("gain fallbacks", ""),
+        "max_riccati_residual": ("max Riccati residual", ""),
+        "energy_dissipated": ("energy dissipated", "J"),
+    }
+
+    def rows(self) -> list[tuple[str, str]]:
+        out = []
+        for key, (label, unit) in self.LABELS.items():
+            value = getattr(self, key)
+            if isinstance(value, float) and math.isnan(value):
+                continue
+            text = (
+                f"{value}"
+                if isinstance(value, int)
+                else f"{value:.3e}"
+                if key.endswith("error")
+                else f"{value:.4g}"
+            )
+            out.append((label, f"{text} {unit}".strip()))
+        return out
+
+
+def merit(s: Scenario, r: dict, motors: dict) -> Merit:
+    t = r["time"]
+    nan = float("nan")
+    act = actuator_signals(s, r, motors)
+    finite = bool(np.all(np.isfinite(joint_matrix(r, "q"))))
+    energy = r["energy"]
+    closed = s.loop == "closed"
+    track = tracking_error(r) if closed else None
+    if closed and s.uses_observer:
+        settle = settling_time(t, estimation_error(r), s.settle_bound)
+    else:
+        settle = nan
+    saturated = np.abs(act["V"]) >= motors["V_max"] * (1 - 1e-12)
+    return Merit(
+        max_tracking_error=float(track.max()) if closed else nan,
+        final_tracking_error=float(track[-1]) if closed else nan,
+        estimation_settling_time=settle,
+        peak_V=float(np.abs(act["V"]).max()),
+        peak_i=float(np.abs(act["i"]).max()),
+        peak_tau=float(np.abs(act["tau"]).max()),
+        saturated_fraction=float(saturated.any(axis=1).mean()) if s.mode == "motor" else nan,
+        fallbacks=int(r["ctrl.gain_fallbacks"][-1]) if closed else 0,
+        max_riccati_residual=float(r["ctrl.riccati_residual"].max()) if closed else nan,
+        energy_dissipated=float(energy[0] - energy[-1]) if not closed else nan,
+        finite=finite,
+    )
+
+
+def write_csv(r: dict, path: Path):
+    names = list(r)
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        w.writerows(np.column_stack([r[n] for n in names]).tolist())
+
+
+# --- plots ---
+
+
+def _joints(ax, t, data, label, style="-", **kw):
+    for k in range(3):
+        ax.plot(t, data[:, k], style, color=f"C{k}", label=f"{label}{k + 1}" if label else None, **kw)
+
+
+def _panel(ax, name: str, s: Scenario, r: dict):
+    t = r["time"]
+    closed = s.loop == "closed"
+    if name in ("angles", "speeds"):
+        base, unit = ("q", "rad") if name == "angles" else ("qd", "rad/s")
+        _joints(ax, t, joint_matrix(r, base), "θ" if name == "angles" else "θ'")
+        if closed:
+            _joints(ax, t, joint_matrix(r, f"ctrl.{base}_ref"), "", "--", lw=0.8)
+            if s.uses_observer:
+                _joints(ax, t, joint_matrix(r, f"ctrl.{base}_hat"), "", ":", lw=1.2)
+        key = "reference dashed" + (", estimate dotted" if s.uses_observer else "") if closed else ""
+        ax.set_title(f"Joint {name}" + (f" ({key})" if key else ""), fontsize=9)
+        ax.set_ylabel(f"{base} [{unit}]")
+    elif name == "tracking_error":
+        ax.semilogy(t, np.maximum(np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")), 1e-16))
+        ax.set_ylabel("|q - q_ref| [rad]")
+        ax.set_title("Tracking error per joint", fontsize=9)
+    elif name == "estimation":
+        ax.semilogy(t, np.maximum(np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")), 1e-16))
+        ax.semilogy(
+            t, np.maximum(np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")), 1e-16), "--"
+        )
+        ax.axhline(s.settle_bound, color="r", lw=0.8)
+        ax.set_ylabel("|x - x_hat|")
+        ax.set_title("Estimation error (solid: angles, dashed: speeds; red: bound)", fontsize=9)
+    elif name == "torque":
+        _joints(ax, t, joint_matrix(r, "tau_motor"), "τ")
+        ax.set_ylabel("tau [N.m]")
+        ax.set_title("Joint torques", fontsize=9)
+    elif name == "energy":
+        ax.plot(t, r["energy"][0] - r["energy"], color="k")
+        ax.set_ylabel("E(0) - E(t) [J]")
+        ax.set_title("Energy dissipated", fontsize=9)
+    elif name == "tip":
+        ax.plot(t, r["tip_x"], label="x")
+        ax.plot(t, r["tip_y"], label="y")
+        ax.set_ylabel("tip [m]")
+        ax.set_title("End-effector position", fontsize=9)
+    ax.grid(True)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
+
+
+def plot(s: Scenario, r: dict, motors: dict, out: Path) -> list[Path]:
+    """Writes <name>.png (the scenario's panels) and <name>-actuators.png (V, i, τ against the
+    motors' limits)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, axes = plt.subplots(
+        len(s.panels), 1, sharex=True, figsize=(8, 2.3 * len(s.panels) + 0.6), squeeze=False
+    )
+    for ax, name in zip(axes[:, 0], s.panels, strict=True):
+        _panel(ax, name, s, r)
+    axes[-1, 0].set_xlabel("time [s]")
+    fig.suptitle(s.title, fontsize=10)
+    fig.tight_layout()
+    paths.append(out / f"{s.name}.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    act = actuator_signals(s, r, motors)
+    needed = "" if s.mode == "motor" else " needed by the torque command (torque mode, steady-state motor)"
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
+    for ax, key, unit, limit in (
+        (axes[0], "V", "V", motors["V_max"]),
+        (axes[1], "i", "A", motors["i_peak"]),
+        (axes[2], "tau", "N.m", motors["tau_peak"]),
+    ):
+        _joints(ax, r["time"], act[key], key)
+        ax.axhline(limit, color="r", lw=0.8)
+        ax.axhline(-limit, color="r", lw=0.8)
+        ax.set_ylabel(f"{key} [{unit}]")
+        ax.grid(True)
+        ax.legend(fontsize=7, loc="best")
+    axes[0].set_title(f"Motor voltage, current and torque{needed} (red: limits)", fontsize=9)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    paths.append(out / f"{s.name}-actuators.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    return paths
+
+
+def run(
+    s: Scenario, out: Path, progress: bool = True, plant_fmu: Path = PLANT, controller_fmu: Path = CONTROLLER
+):
+    """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths)."""
+    fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
+    r = simulate(s, progress=progress, **fmus)
+    motors = motor_constants(s, plant_fmu)
+    m = merit(s, r, motors)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / f"{s.name}.csv"
+    write_csv(r, csv_path)
+    return r, m, [csv_path, *plot(s, r, motors, out)]

@@ -1,0 +1,418 @@
+"""Scenario files: one TOML file per experiment (format 1, documented in scenarios/README.md).
+
+A scenario sets the loop (closed or open), the actuator mode, the communication step and stop
+time, the reference, any ArmPlant and SdreController parameter by its FMI name, the plot panels,
+the figures of merit and the defaults of a Monte-Carlo sweep. Every field is checked when the
+file is loaded, against the schema below and against the two FMUs' modelDescription.xml; a wrong
+field is an error that names the file, the table and the field.
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import read_model_description
+
+from armsim.cosim import CONTROLLER, PLANT
+
+FORMAT = 1
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the file and the field."""
+
+
+# --- numbers: a number, or a string with an arithmetic expression over numbers, pi and deg ---
+
+_OPERATORS = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.USub: operator.neg,
+    ast.UAdd: operator.pos,
+}
+_CONSTANTS = {"pi": math.pi, "deg": math.pi / 180}
+
+
+def _evaluate(node):
+    if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        return node.value
+    if isinstance(node, ast.Name) and node.id in _CONSTANTS:
+        return _CONSTANTS[node.id]
+    if isinstance(node, ast.BinOp) and type(node.op) in _OPERATORS:
+        return _OPERATORS[type(node.op)](_evaluate(node.left), _evaluate(node.right))
+    if isinstance(node, ast.UnaryOp) and type(node.op) in _OPERATORS:
+        return _OPERATORS[type(node.op)](_evaluate(node.operand))
+    raise ValueError
+
+
+def number(value) -> float:
+    """A TOML number, or an expression string such as "pi/6" or "10*deg"."""
+    if isinstance(value, bool):
+        raise ValueError("a boolean is not a number")
+    if isinstance(value, int | float):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            result = _evaluate(ast.parse(value, mode="eval").body)
+        except (SyntaxError, ValueError, ZeroDivisionError):
+            raise ValueError(f"{value!r} is not a number or an expression over numbers, pi and deg") from None
+        return float(result)
+    raise ValueError(f"{value!r} is not a number")
+
+
+# --- the schema of the fixed tables ---
+
+
+@dataclass(frozen=True)
+class Field:
+    kind: str  # "str", "number", "int", "bool", "vec3", "choice", "list"
+    default: object = None
+    doc: str = ""
+    choices: tuple = ()
+    required: bool = False
+
+
+TOP = {
+    "format": Field("int", required=True, doc="scenario format version, 1"),
+    "title": Field("str", required=True, doc="one line: what the experiment is"),
+    "description": Field("str", "", doc="a paragraph shown in the results page"),
+}
+SIMULATION = {
+    "loop": Field("choice", "closed", choices=("closed", "open"), doc="closed: controller drives plant"),
+    "mode": Field("choice", "motor", choices=("motor", "torque"), doc="motor: V drives DC motors"),
+    "step": Field("number", 1e-3, doc="communication step [s]"),
+    "stop_time": Field("number", 3.0, doc="simulated time [s]"),
+}
+REFERENCE_KINDS = ("quintic", "fixed_point", "cartesian")
+REFERENCE = {
+    "kind": Field("choice", "quintic", choices=REFERENCE_KINDS, doc="how the reference is made"),
+    # quintic and cartesian
+    "t_start": Field("number", None, doc="start time of the quintic [s]"),
+    "t_final": Field("number", None, doc="end time of the quintic [s]"),
+    "q_start": Field("vec3", None, doc="quintic start angles [rad]"),
+    "qd_start": Field("vec3", None, doc="quintic start speeds [rad/s]"),
+    "qdd_start": Field("vec3", None, doc="quintic start accelerations [rad/s2]"),
+    "qd_goal": Field("vec3", None, doc="quintic goal speeds [rad/s]"),
+    "qdd_goal": Field("vec3", None, doc="quintic goal accelerations [rad/s2]"),
+    # quintic
+    "q_goal": Field("vec3", None, doc="quintic goal angles [rad]"),
+    # fixed_point
+    "goal": Field("vec3", None, doc="fixed set point [rad] (a step: no path)"),
+    # cartesian
+    "tip_goal": Field("vec3", None, doc="Cartesian goal (x [m], y [m], phi [rad])"),
+    "elbow": Field("int", None, doc="elbow branch, +1 or -1"),
+}
+# Which reference fields each kind accepts.
+REFERENCE_FIELDS = {
+    "quintic": {
+        "kind",
+        "t_start",
+        "t_final",
+        "q_start",
+        "qd_start",
+        "qdd_start",
+        "q_goal",
+        "qd_goal",
+        "qdd_goal",
+    },
+    "fixed_point": {"kind", "goal"},
+    "cartesian": {"kind", "t_start", "t_final", "q_start", "qd_start", "qdd_start", "qd_goal", "qdd_goal"}
+    | {"tip_goal", "elbow"},
+}
+PANELS = ("angles", "speeds", "estimation", "tracking_error", "torque", "energy", "tip")
+PLOT = {
+    "panels": Field("list", None, choices=PANELS, doc="panels of the main figure, top to bottom"),
+}
+MERIT = {
+    "settle_bound": Field("number", 1e-3, doc="estimation error bound for the settling time"),
+}
+SWEEP = {
+    "runs": Field("int", 20, doc="number of runs (seeds first_seed, first_seed + 1, ...)"),
+    "first_seed": Field("int", 1, doc="seed of the first run"),
+    "uncertainty": Field("number", 0.2, doc="parametric uncertainty fraction (0.2 = +-20 %)"),
+    "uncertainty_mode": Field("choice", "once", choices=("once", "every_step"), doc="draw once or per step"),
+    "noise_q_std": Field("number", 0.0, doc="angle measurement noise [rad] (seeded like the plant)"),
+    "noise_qd_std": Field("number", 0.0, doc="speed measurement noise [rad/s]"),
+    "divergence": Field("number", 0.5, doc="tracking error [rad] above which a run counts as diverged"),
+}
+THESIS = {
+    "section": Field("str", "", doc="the thesis section and table"),
+    "figures": Field("str", "", doc="the thesis figures this reproduces"),
+    "reports": Field("str", "", doc="what the thesis reports, in words"),
+    "comparison": Field("str", "", doc="how our result compares, and why it differs"),
+}
+TABLES = {
+    "simulation": SIMULATION,
+    "reference": REFERENCE,
+    "plot": PLOT,
+    "merit": MERIT,
+    "sweep": SWEEP,
+    "thesis": THESIS,
+}
+# Parameters the runner sets itself, and where a scenario sets them instead.
+RESERVED = {
+    "actuator_mode": "[simulation] mode",
+    "output_mode": "[simulation] mode",
+    "reference_mode": "[reference] kind",
+    "target_space": "[reference] kind",
+    **{name: "[reference]" for name in ("t_start", "t_final", "q_start", "qd_start", "qdd_start")},
+    **{name: "[reference]" for name in ("q_goal", "qd_goal", "qdd_goal", "elbow")},
+    **{name: "[reference] tip_goal" for name in ("tip_goal_x", "tip_goal_y", "tip_goal_phi")},
+}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    runs: int
+    first_seed: int
+    uncertainty: float
+    uncertainty_mode: str
+    noise_q_std: float
+    noise_qd_std: float
+    divergence: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    path: Path
+    title: str
+    description: str
+    loop: str
+    mode: str
+    step: float
+    stop_time: float
+    reference: dict
+    plant: dict = field(default_factory=dict)
+    controller: dict = field(default_factory=dict)
+    panels: tuple = ()
+    settle_bound: float = 1e-3
+    sweep: Sweep | None = None
+    thesis: dict = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.path.stem
+
+    @property
+    def uses_observer(self) -> bool:
+        return self.loop == "closed" and bool(self.controller.get("use_observer", True))
+
+    def controller_parameters(self) -> dict:
+        """The controller's start values: the [controller] table plus the reference's."""
+        return {**self.controller, **self.reference}
+
+
+class _Checker:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, where: str, message: str):
+        raise ScenarioError(f"{self.path}: {where}: {message}")
+
+    def value(self, where: str, spec: Field, value):
+        try:
+            if spec.kind == "str":
+                if not isinstance(value, str):
+                    raise ValueError(f"expected a string, got {value!r}")
+                return value
+            if spec.kind == "number":
+                return number(value)
+            if spec.kind == "int":
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise ValueError(f"expected an integer, got {value!r}")
+                return value
+            if spec.kind == "bool":
+                if not isinstance(value, bool):
+                    raise ValueError(f"expected true or false, got {value!r}")
+                return value
+            if spec.kind == "choice":
+                if value not in spec.choices:
+                    raise ValueError(f"expected one of {', '.join(map(repr, spec.choices))}, got {value!r}")
+                return value
+            if spec.kind == "vec3":
+                if not isinstance(value, list) or len(value) != 3:
+                    raise ValueError(f"expected a list of 3 numbers, got {value!r}")
+                return [number(v) for v in value]
+            if spec.kind == "list":
+                if not isinstance(value, list) or any(v not in spec.choices for v in value):
+                    raise ValueError(
+                        f"expected a list of {', '.join(map(repr, spec.choices))}, got {value!r}"
+                    )
+                return list(value)
+        except ValueError as e:
+            self.fail(where, str(e))
+        raise AssertionError(spec.kind)
+
+    def table(self, name: str, schema: dict, data) -> dict:
+        where = f"[{name}]" if name else "top level"
+        if not isinstance(data, dict):
+            self.fail(where, "expected a table")
+        for key in data:
+            if key not in schema:
+                known = (
+                    ", ".join(schema)
+                    if name
+                    else ", ".join([*schema, *(f"[{t}]" for t in (*TABLES, "plant", "controller"))])
+                )
+                self.fail(f"{where} {key}", f"unknown field (known: {known})")
+        out = {}
+        for key, spec in schema.items():
+            if key in data:
+                out[key] = self.value(f"{where} {key}", spec, data[key])
+            elif spec.required:
+                self.fail(f"{where} {key}", "missing (required)")
+            else:
+                out[key] = spec.default
+        return out
+
+
+class ParameterTable:
+    """The parameters of one FMU, from its modelDescription.xml: array name → FMI names and type."""
+
+    def __init__(self, fmu: Path):
+        if not Path(fmu).exists():
+            raise FileNotFoundError(f"{fmu} not found: build the FMUs with `cargo run -p fmu-pack`")
+        md = read_model_description(str(fmu))
+        self.model = md.modelName
+        self.arrays: dict[str, list] = {}
+        for v in md.modelVariables:
+            if v.causality in ("parameter", "input"):
+                base = v.name.split("[")[0]
+                self.arrays.setdefault(base, []).append(v)
+
+    def expand(self, check: _Checker, table: str, data: dict) -> dict:
+        """{"Q": [..6], "R": 0.05, "use_observer": false} → {"Q[1]": …, "R[1]": 0.05, …}."""
+        if not isinstance(data, dict):
+            check.fail(f"[{table}]", "expected a table")
+        out = {}
+        for key, value in data.items():
+            where = f"[{table}] {key}"
+            if key in RESERVED:
+                check.fail(where, f"set by the runner; use {RESERVED[key]}")
+            if key not in self.arrays:
+                close = sorted(n for n in self.arrays if n.lower() == key.lower())
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                check.fail(where, f"{self.model} has no parameter or input {key!r}{hint}")
+            variables = self.arrays[key]
+            if variables[0].causality == "input" and not key.endswith("_in"):
+                check.fail(where, f"{key!r} is an input of {self.model}, connected by the master")
+            values = value if isinstance(value, list) else [value] * len(variables)
+            if len(values) != len(variables):
+                check.fail(where, f"expected {len(variables)} values (or one for all), got {len(values)}")
+            for var, item in zip(variables, values, strict=True):
+                out[var.name] = check.value(where, _FMI_KINDS[var.type], item)
+        return out
+
+
+_FMI_KINDS = {"Real": Field("number"), "Integer": Field("int"), "Boolean": Field("bool")}
+
+
+def _reference(check: _Checker, data: dict, loop: str) -> dict:
+    """The [reference] table as controller start values."""
+    if loop == "open":
+        if data:
+            check.fail("[reference]", "an open-loop scenario has no reference (remove the table)")
+        return {}
+    ref = check.table("reference", REFERENCE, data)
+    kind = ref["kind"]
+    for key in data:
+        if key not in REFERENCE_FIELDS[kind]:
+            check.fail(f"[reference] {key}", f"not a field of kind = {kind!r}")
+    out = {}
+    if kind == "fixed_point":
+        if ref["goal"] is None:
+            check.fail("[reference] goal", "missing (required for kind = 'fixed_point')")
+        out["reference_mode"] = 1
+        for k in range(3):
+            out[f"q_ref_in[{k + 1}]"] = ref["goal"][k]
+            out[f"qd_ref_in[{k + 1}]"] = 0.0
+            out[f"qdd_ref_in[{k + 1}]"] = 0.0
+        return out
+    out["reference_mode"] = 0
+    if kind == "cartesian":
+        if ref["tip_goal"] is None:
+            check.fail("[reference] tip_goal", "missing (required for kind = 'cartesian')")
+        out["target_space"] = 1
+        for name, value in zip(("tip_goal_x", "tip_goal_y", "tip_goal_phi"), ref["tip_goal"], strict=True):
+            out[name] = value
+        if ref["elbow"] is not None:
+            if ref["elbow"] not in (-1, 1):
+                check.fail("[reference] elbow", f"expected +1 or -1, got {ref['elbow']}")
+            out["elbow"] = ref["elbow"]
+    for name in ("t_start", "t_final"):
+        if ref[name] is not None:
+            out[name] = ref[name]
+    for name in ("q_start", "qd_start", "qdd_start", "q_goal", "qd_goal", "qdd_goal"):
+        if ref[name] is not None:
+            for k in range(3):
+                out[f"{name}[{k + 1}]"] = ref[name][k]
+    return out
+
+
+def default_panels(loop: str, observer: bool) -> tuple:
+    if loop == "open":
+        return ("angles", "speeds", "energy")
+    return ("angles", "speeds", "tracking_error") + (("estimation",) if observer else ())
+
+
+def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTROLLER) -> Scenario:
+    """Reads and checks a scenario file. Raises ScenarioError naming the file and the field."""
+    path = Path(path)
+    check = _Checker(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    tables = (*TABLES, "plant", "controller")
+    top = check.table("", TOP, {key: value for key, value in data.items() if key not in tables})
+    for name in tables:
+        if name in data and not isinstance(data[name], dict):
+            check.fail(f"[{name}]", "expected a table")
+    if top["format"] != FORMAT:
+        check.fail("format", f"this armsim reads format {FORMAT}, the file says {top['format']}")
+    sim = check.table("simulation", SIMULATION, data.get("simulation", {}))
+    if sim["step"] <= 0 or sim["stop_time"] <= 0:
+        check.fail("[simulation]", "step and stop_time must be positive")
+    if sim["step"] > sim["stop_time"]:
+        check.fail("[simulation] step", "longer than stop_time")
+    plant = ParameterTable(plant_fmu).expand(check, "plant", data.get("plant", {}))
+    if sim["loop"] == "open":
+        if "controller" in data:
+            check.fail("[controller]", "an open-loop scenario has no controller (remove the table)")
+        controller = {}
+    else:
+        controller = ParameterTable(controller_fmu).expand(check, "controller", data.get("controller", {}))
+    reference = _reference(check, data.get("reference", {}), sim["loop"])
+    plot = check.table("plot", PLOT, data.get("plot", {}))
+    merit = check.table("merit", MERIT, data.get("merit", {}))
+    sweep = check.table("sweep", SWEEP, data.get("sweep", {}))
+    if sweep["runs"] < 1:
+        check.fail("[sweep] runs", "at least 1")
+    thesis = check.table("thesis", THESIS, data.get("thesis", {}))
+    observer = sim["loop"] == "closed" and bool(controller.get("use_observer", True))
+    return Scenario(
+        path=path,
+        title=top["title"],
+        description=top["description"],
+        loop=sim["loop"],
+        mode=sim["mode"],
+        step=sim["step"],
+        stop_time=sim["stop_time"],
+        reference=reference,
+        plant=plant,
+        controller=controller,
+        panels=tuple(plot["panels"]) if plot["panels"] else default_panels(sim["loop"], observer),
+        settle_bound=merit["settle_bound"],
+        sweep=Sweep(**sweep),
+        thesis=thesis,
+    )
