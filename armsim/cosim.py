@@ -87,10 +87,12 @@ class Instance:
         return read
 
     def free(self):
+        """Terminates (when the instance still can) and frees; never masks an earlier error."""
         try:
             self.fmu.terminate()
-        finally:
-            self.fmu.freeInstance()
+        except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
+            pass
+        self.fmu.freeInstance()
 
 
 class Progress:

@@ -90,19 +90,22 @@ class Merit:
 
     max_tracking_error: float
     final_tracking_error: float
+    set_point_settling_time: float
     estimation_settling_time: float
     peak_V: float
     peak_i: float
     peak_tau: float
     saturated_fraction: float
-    fallbacks: int
+    fallbacks: float
     max_riccati_residual: float
     energy_dissipated: float
+    max_energy_rise: float
     finite: bool
 
     LABELS = {
         "max_tracking_error": ("max tracking error |q - q_ref|", "rad"),
         "final_tracking_error": ("final tracking error", "rad"),
+        "set_point_settling_time": ("within 1 % of the set-point step from", "s"),
         "estimation_settling_time": ("estimation error below the bound from", "s"),
         "peak_V": ("peak |V|", "V"),
         "peak_i": ("peak |i|", "A"),
@@ -111,6 +114,7 @@ class Merit:
         "fallbacks": ("gain fallbacks", ""),
         "max_riccati_residual": ("max Riccati residual", ""),
         "energy_dissipated": ("energy dissipated", "J"),
+        "max_energy_rise": ("largest energy rise over one step", "J"),
     }
 
     def rows(self) -> list[tuple[str, str]]:
@@ -133,27 +137,38 @@ class Merit:
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     t = r["time"]
     nan = float("nan")
-    act = actuator_signals(s, r, motors)
     finite = bool(np.all(np.isfinite(joint_matrix(r, "q"))))
     energy = r["energy"]
     closed = s.loop == "closed"
-    track = tracking_error(r) if closed else None
-    if closed and s.uses_observer:
+    if not closed:
+        return Merit(
+            *[nan] * 10,
+            energy_dissipated=float(energy[0] - energy[-1]),
+            max_energy_rise=float(np.diff(energy).max()),
+            finite=finite,
+        )
+    act = actuator_signals(s, r, motors)
+    track = tracking_error(r)
+    if s.uses_observer:
         settle = settling_time(t, estimation_error(r), s.settle_bound)
     else:
         settle = nan
     saturated = np.abs(act["V"]) >= motors["V_max"] * (1 - 1e-12)
     return Merit(
-        max_tracking_error=float(track.max()) if closed else nan,
-        final_tracking_error=float(track[-1]) if closed else nan,
+        max_tracking_error=float(track.max()),
+        final_tracking_error=float(track[-1]),
+        set_point_settling_time=settling_time(t, track / track[0], 0.01)
+        if s.reference_kind == "fixed_point"
+        else nan,
         estimation_settling_time=settle,
         peak_V=float(np.abs(act["V"]).max()),
         peak_i=float(np.abs(act["i"]).max()),
         peak_tau=float(np.abs(act["tau"]).max()),
         saturated_fraction=float(saturated.any(axis=1).mean()) if s.mode == "motor" else nan,
-        fallbacks=int(r["ctrl.gain_fallbacks"][-1]) if closed else 0,
-        max_riccati_residual=float(r["ctrl.riccati_residual"].max()) if closed else nan,
-        energy_dissipated=float(energy[0] - energy[-1]) if not closed else nan,
+        fallbacks=float(r["ctrl.gain_fallbacks"][-1]),
+        max_riccati_residual=float(r["ctrl.riccati_residual"].max()),
+        energy_dissipated=nan,
+        max_energy_rise=nan,
         finite=finite,
     )
 
@@ -237,6 +252,8 @@ def plot(s: Scenario, r: dict, motors: dict, out: Path) -> list[Path]:
     paths.append(out / f"{s.name}.png")
     fig.savefig(paths[-1], dpi=100)
     plt.close(fig)
+    if s.loop == "open":
+        return paths
 
     act = actuator_signals(s, r, motors)
     needed = "" if s.mode == "motor" else " needed by the torque command (torque mode, steady-state motor)"

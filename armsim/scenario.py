@@ -190,6 +190,7 @@ class Scenario:
     step: float
     stop_time: float
     reference: dict
+    reference_kind: str | None = None
     plant: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
     panels: tuple = ()
@@ -409,6 +410,7 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
         step=sim["step"],
         stop_time=sim["stop_time"],
         reference=reference,
+        reference_kind=data.get("reference", {}).get("kind", "quintic") if sim["loop"] == "closed" else None,
         plant=plant,
         controller=controller,
         panels=tuple(plot["panels"]) if plot["panels"] else default_panels(sim["loop"], observer),
