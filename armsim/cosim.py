@@ -7,6 +7,7 @@ fmi2DoStep(t_k, h) on both. Every output of both FMUs is recorded at every commu
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time as wallclock
 from collections.abc import Callable
@@ -93,6 +94,7 @@ class Instance:
         except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
             pass
         self.fmu.freeInstance()
+        shutil.rmtree(self.dir, ignore_errors=True)
 
 
 class Progress:

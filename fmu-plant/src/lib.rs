@@ -67,6 +67,22 @@ impl ArmPlant {
         let dx = self.plant.derivative(x, &u);
         v.set_array(QDD, plant::omega(&dx).into());
         v.set_array(DI, plant::current(&dx).into());
+        self.write_parameters_in_use(v);
+    }
+
+    fn write_parameters_in_use(&self, v: &mut Values) {
+        let p = self.plant.params();
+        v.set_array(M_ACTUAL, p.arm.m);
+        v.set_array(L_ACTUAL, p.arm.l);
+        v.set_array(CM_ACTUAL, p.arm.cm);
+        v.set_array(I_ACTUAL, p.arm.inertia);
+        let motor = |f: fn(&arm_model::params::MotorParams) -> f64| p.motors.each_ref().map(f);
+        v.set_array(B_V_ACTUAL, motor(|m| m.b_v));
+        v.set_array(J_M_ACTUAL, motor(|m| m.j_m));
+        v.set_array(K_M_ACTUAL, motor(|m| m.k_m));
+        v.set_array(K_G_ACTUAL, motor(|m| m.k_g));
+        v.set_array(R_A_ACTUAL, motor(|m| m.r_a));
+        v.set_array(L_A_ACTUAL, motor(|m| m.l_a));
     }
 }
 
@@ -75,7 +91,7 @@ impl Model for ArmPlant {
         model_name: "ArmPlant",
         model_identifier: "ArmPlant",
         // Change this whenever the variable table changes.
-        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
+        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -183,6 +199,6 @@ fmi2_export::export_fmi2!(ArmPlant);
 
 fmi2_export::pin_interface!(
     ArmPlant,
-    "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10003}",
-    3236504845407841239
+    "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
+    2311768523421492534
 );

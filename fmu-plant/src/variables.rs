@@ -3,11 +3,20 @@
 //! SdreController's nominal model.
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
-use fmi2_export::{Causality, Dep, Start, VarDef};
+use fmi2_export::{Causality, Dep, Start, VarDef, Variability};
 
 /// A computed variable that is not an output: the state derivatives of Model Exchange.
 const LOCAL: VarDef = VarDef {
     causality: Causality::Local,
+    ..OUT
+};
+
+/// The plant's parameters in use (MODEL.md §5): the nominal ones, or the uncertainty's draw,
+/// which changes at communication points only (every step in `uncertainty_mode` = 1).
+const DRAWN: VarDef = VarDef {
+    variability: Variability::Discrete,
+    depends: &[],
+    initial_depends: &[Dep::AllKnowns],
     ..OUT
 };
 
@@ -52,6 +61,17 @@ arm_interface::arm_variables! {
     QDD: Real[3] as LOCAL { name: "qdd", description: "Joint acceleration of joint {k}: the derivative of qd[{k}]", unit: Some("rad/s2"), derivative_of: Some(QD), depends: &[Dep::All(Q), Dep::All(QD), Dep::All(CURRENT), Dep::All(TAU)], initial_depends: &[Dep::AllKnowns] }
     DI: Real[3] as LOCAL { name: "di", description: "Rate of change of the armature current of motor {k}: the derivative of i[{k}] (0 in torque mode)", unit: Some("A/s"), derivative_of: Some(CURRENT), depends: &[Dep::Same(V), Dep::Same(CURRENT), Dep::Same(QD)], initial_depends: &[Dep::AllKnowns] }
     ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), depends: &[Dep::All(Q), Dep::All(QD)], initial_depends: ENERGY_DEPS }
+
+    M_ACTUAL: Real[3] as DRAWN { name: "m_actual", description: "Mass of link {k} in use: m[{k}], or its uncertainty draw", unit: Some("kg") }
+    L_ACTUAL: Real[3] as DRAWN { name: "l_actual", description: "Length of link {k} in use: l[{k}], or its uncertainty draw", unit: Some("m") }
+    CM_ACTUAL: Real[3] as DRAWN { name: "cm_actual", description: "Centre-of-mass fraction of link {k} in use: cm[{k}], or its uncertainty draw" }
+    I_ACTUAL: Real[3] as DRAWN { name: "I_actual", description: "Inertia of link {k} in use (follows the m and l draws)", unit: Some("kg.m2") }
+    B_V_ACTUAL: Real[3] as DRAWN { name: "b_v_actual", description: "Rotor viscous friction of motor {k} in use: b_v, or its uncertainty draw", unit: Some("N.m.s/rad") }
+    J_M_ACTUAL: Real[3] as DRAWN { name: "J_m_actual", description: "Rotor inertia of motor {k} in use: J_m, or its uncertainty draw", unit: Some("kg.m2") }
+    K_M_ACTUAL: Real[3] as DRAWN { name: "K_m_actual", description: "Torque constant of motor {k} in use: K_m, or its uncertainty draw", unit: Some("N.m/A") }
+    K_G_ACTUAL: Real[3] as DRAWN { name: "K_g_actual", description: "Back-EMF constant of motor {k} in use: K_g, or its uncertainty draw", unit: Some("V.s/rad") }
+    R_A_ACTUAL: Real[3] as DRAWN { name: "R_a_actual", description: "Armature resistance of motor {k} in use: R_a, or its uncertainty draw", unit: Some("Ohm") }
+    L_A_ACTUAL: Real[3] as DRAWN { name: "L_a_actual", description: "Armature inductance of motor {k} in use: L_a, or its uncertainty draw", unit: Some("H") }
 
     ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
     Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }

@@ -1,0 +1,259 @@
+"""Monte-Carlo sweeps of a scenario on Dask: N runs with the parametric uncertainty (and optionally
+measurement noise) drawn from N seeds.
+
+A local cluster (one single-threaded worker process per core by default) runs the sweep unless a
+scheduler address is given. The workers need no checkout: the scenario travels as an object, the
+two FMUs as bytes (scattered once to every worker, cached per worker process) and, on a remote
+cluster, the armsim package as an uploaded zip. Every run yields a row, "ok", "diverged" or
+"failed" (with the error), never dropped.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import sys
+import tempfile
+import time
+import zipfile
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import numpy as np
+
+from armsim.cosim import CONTROLLER, PLANT, ROOT, joint_matrix
+from armsim.scenario import Scenario, load
+
+# The plant's parameters in use (ArmPlant outputs), written to the table for every run.
+DRAWN = [f"{name}_actual" for name in ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")]
+ENVELOPE_POINTS = 400
+
+_fmu_cache: dict[str, Path] = {}
+
+
+def _fmu_file(name: str, blob: bytes) -> Path:
+    """The FMU's bytes as a file, written once per worker process."""
+    key = hashlib.sha256(blob).hexdigest()
+    if key not in _fmu_cache:
+        folder = Path(tempfile.mkdtemp(prefix="armsim-fmu-"))
+        path = folder / name
+        path.write_bytes(blob)
+        _fmu_cache[key] = path
+    return _fmu_cache[key]
+
+
+def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
+    sw = s.sweep
+    out = {
+        "uncertainty": sw.uncertainty,
+        "uncertainty_mode": 0 if sw.uncertainty_mode == "once" else 1,
+        "uncertainty_seed": seed,
+    }
+    if noise:
+        out.update({"noise_q_std": sw.noise_q_std, "noise_qd_std": sw.noise_qd_std, "noise_seed": seed})
+    return out
+
+
+def run_one(s: Scenario, seed: int, noise: bool, plant_blob: bytes, controller_blob: bytes) -> dict:
+    """One run of the sweep (executes on a worker). Never raises: failures become rows."""
+    from armsim.run import merit, motor_constants, simulate, tracking_error
+
+    row = {"seed": seed, "status": "ok", "message": ""}
+    row.update(plant_overrides(s, seed, noise))
+    started = time.monotonic()
+    try:
+        fmus = {
+            "plant_fmu": _fmu_file("ArmPlant.fmu", plant_blob),
+            "controller_fmu": _fmu_file("SdreController.fmu", controller_blob),
+        }
+        r = simulate(s, plant_params=plant_overrides(s, seed, noise), **fmus)
+        m = merit(s, r, motor_constants(s, fmus["plant_fmu"]))
+        row.update({k: v for k, v in asdict(m).items() if k != "finite"})
+        # once: the draw; every step: the mean over the run of the values in use
+        for name in DRAWN:
+            for k, value in enumerate(joint_matrix(r, name).mean(axis=0)):
+                row[f"{name}[{k + 1}]"] = float(value)
+        track = tracking_error(r)
+        tail = track[int(0.9 * len(track)) :]
+        if not m.finite or not np.all(np.isfinite(track)):
+            row.update(status="diverged", message="non-finite angles")
+        elif tail.max() > s.sweep.divergence:
+            row.update(status="diverged", message=f"tracking error {tail.max():.3g} rad at the end")
+        grid = np.linspace(0, len(track) - 1, min(ENVELOPE_POINTS, len(track))).round().astype(int)
+        row["_time"], row["_track"] = r["time"][grid], track[grid]
+    except Exception as e:  # noqa: BLE001 - a failed run is a result, recorded with its error
+        row.update(status="failed", message=f"{type(e).__name__}: {e}")
+    row["wall_time"] = time.monotonic() - started
+    return row
+
+
+def _package_zip() -> str:
+    """armsim as a zip for Client.upload_file (remote workers import it from there)."""
+    path = Path(tempfile.mkdtemp(prefix="armsim-pkg-")) / "armsim.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        for f in (ROOT / "armsim").glob("*.py"):
+            z.write(f, f"armsim/{f.name}")
+    return str(path)
+
+
+def client_for(workers: int, scheduler: str | None):
+    """A Dask client: to the given scheduler, or to a new local cluster of `workers` processes."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+        client.upload_file(_package_zip())
+        return client, None
+    # Local workers import armsim from this checkout.
+    os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+    )
+    return Client(cluster), cluster
+
+
+def sweep(
+    s: Scenario,
+    seeds: list[int],
+    noise: bool = False,
+    workers: int = 2,
+    scheduler: str | None = None,
+    progress: bool = True,
+    plant_fmu: Path = PLANT,
+    controller_fmu: Path = CONTROLLER,
+) -> tuple[list[dict], dict]:
+    """Runs the scenario once per seed on Dask. Returns the rows (ordered by seed) and a summary
+    with the wall time and the throughput."""
+    from dask.distributed import as_completed
+
+    client, cluster = client_for(workers, scheduler)
+    try:
+        n_workers = len(client.scheduler_info()["workers"])
+        blobs = client.scatter(
+            [Path(plant_fmu).read_bytes(), Path(controller_fmu).read_bytes()], broadcast=True
+        )
+        started = time.monotonic()
+        futures = [client.submit(run_one, s, seed, noise, *blobs, pure=False) for seed in seeds]
+        rows, bad = [], 0
+        for future in as_completed(futures):
+            row = future.result()
+            rows.append(row)
+            bad += row["status"] != "ok"
+            if progress:
+                rate = len(rows) / (time.monotonic() - started)
+                print(
+                    f"\r  {len(rows)}/{len(seeds)} runs, {bad} not ok, {rate:.2f} runs/s",
+                    end="",
+                    file=sys.stderr,
+                    flush=True,
+                )
+        elapsed = time.monotonic() - started
+        if progress:
+            print(file=sys.stderr)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    rows.sort(key=lambda r: r["seed"])
+    return rows, {
+        "runs": len(rows),
+        "workers": n_workers,
+        "wall_time": elapsed,
+        "runs_per_s": len(rows) / elapsed,
+    }
+
+
+def write_table(rows: list[dict], path: Path):
+    columns = [c for c in rows[0] if not c.startswith("_")]
+    for row in rows:
+        columns += [c for c in row if c not in columns and not c.startswith("_")]
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, columns, restval="")
+        w.writeheader()
+        w.writerows([{c: row.get(c, "") for c in columns} for row in rows])
+
+
+def plot_envelope(s: Scenario, rows: list[dict], path: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if "_track" in r and r["status"] == "ok"]
+    fig, ax = plt.subplots(figsize=(8, 4))
+    if ok:
+        t = ok[0]["_time"]
+        errors = np.array([np.maximum(r["_track"], 1e-16) for r in ok])
+        ax.fill_between(t, errors.min(axis=0), errors.max(axis=0), color="C0", alpha=0.3, label="min-max")
+        ax.fill_between(
+            t, *np.percentile(errors, [10, 90], axis=0), color="C0", alpha=0.5, label="10-90 % of runs"
+        )
+        ax.plot(t, np.median(errors, axis=0), color="C0", label="median")
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=errors.max() * 1e-5)
+    for r in rows:
+        if r["status"] == "diverged" and "_track" in r:
+            ax.plot(r["_time"], np.maximum(r["_track"], 1e-16), color="r", lw=0.8)
+    bad = sum(r["status"] != "ok" for r in rows)
+    ax.set_title(
+        f"{s.name}: tracking error max_k |q_k - q_ref,k| over {len(rows)} runs ({bad} not ok, red: diverged)",
+        fontsize=9,
+    )
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("tracking error [rad]")
+    ax.grid(True)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(args) -> int:
+    s = load(args.scenario)
+    sw = s.sweep
+    changes = {}
+    if args.uncertainty is not None:
+        changes["uncertainty"] = args.uncertainty
+    if args.noise_q_std is not None:
+        changes["noise_q_std"] = args.noise_q_std
+    if changes:
+        s = replace(s, sweep=replace(sw, **changes))
+    noise = args.noise or args.noise_q_std is not None
+    runs = args.runs if args.runs is not None else sw.runs
+    first = args.first_seed if args.first_seed is not None else sw.first_seed
+    if runs < 1:
+        print("error: --runs must be at least 1", file=sys.stderr)
+        return 2
+    seeds = list(range(first, first + runs))
+    where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
+    print(
+        f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}), "
+        f" uncertainty +-{100 * s.sweep.uncertainty:g} %"
+        f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, on {where}"
+    )
+    rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler)
+    out = args.out or ROOT / "results" / f"sweep-{s.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    table, figure = out / "sweep.csv", out / "envelope.png"
+    write_table(rows, table)
+    plot_envelope(s, rows, figure)
+    counts = {status: sum(r["status"] == status for r in rows) for status in ("ok", "diverged", "failed")}
+    print(f"  {counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed")
+    ok = [r for r in rows if r["status"] == "ok"]
+    if ok:
+        worst_max = max(r["max_tracking_error"] for r in ok)
+        worst_final = max(r["final_tracking_error"] for r in ok)
+        print(f"  worst max tracking error {worst_max:.3e} rad, worst final {worst_final:.3e} rad")
+    for r in rows:
+        if r["status"] != "ok":
+            print(f"  seed {r['seed']}: {r['status']}: {r['message']}")
+    print(
+        f"  {summary['runs']} runs in {summary['wall_time']:.1f} s on {summary['workers']} workers:"
+        f" {summary['runs_per_s']:.2f} runs/s"
+    )
+    print(f"  wrote {table} and {figure}")
+    if counts["failed"] == len(rows):
+        print("error: every run failed (see the messages above)", file=sys.stderr)
+        return 1
+    return 0
