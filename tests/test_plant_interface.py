@@ -11,6 +11,12 @@ INPUTS = vec("V") + vec("tau")
 OUTPUTS = (
     vec("q") + vec("qd") + vec("q_meas") + vec("qd_meas") + vec("i") + vec("tau_motor") + vec("V_applied")
 ) + ["tip_x", "tip_y", "tip_phi", "energy"]
+# Added beyond INTERFACE.md: the parameters in use (the uncertainty's draw).
+DRAWN = [
+    f"{name}_actual[{k}]"
+    for name in ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")
+    for k in (1, 2, 3)
+]
 PARAMETERS = (
     ["actuator_mode"]
     + vec("m") + vec("l") + vec("cm") + vec("I") + vec("mu")
@@ -76,7 +82,8 @@ def test_model_structure_states_true_dependencies():
     assert derivatives["di[3]"] == ["V[3]", "qd[3]", "i[3]"]
     assert set(derivatives["qdd[1]"]) == set(vec("q") + vec("qd") + vec("i") + vec("tau"))
     initial = {u.variable.name: u.dependencies for u in md.initialUnknowns}
-    assert set(initial) == set(OUTPUTS + vec("qdd") + vec("di"))
+    assert set(initial) == set(OUTPUTS + DRAWN + vec("qdd") + vec("di"))
+    assert all(deps[name] == [] for name in DRAWN), "the draw depends on no input or state"
     assert initial["qdd[1]"] is None, "no dependencies attribute: depends on all knowns"
     initial = {name: [d.name for d in deps or []] for name, deps in initial.items()}
     assert initial["q[2]"] == ["q0[2]"]

@@ -1,0 +1,253 @@
+"""Scenario files, the runner CLI, Monte-Carlo sweeps on Dask and the comparison page (issue 6)."""
+
+import csv
+import math
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support import CONTROLLER, PLANT, description
+
+from armsim import scenario as sc
+from armsim.run import merit, motor_constants, simulate
+from armsim.sweep import run_one
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+MINIMAL = 'format = 1\ntitle = "t"\n'
+
+
+def armsim(*args, cwd=ROOT):
+    return subprocess.run(
+        [sys.executable, "-m", "armsim", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+
+
+def write(tmp_path, text, name="case.toml"):
+    path = tmp_path / name
+    path.write_text(MINIMAL + text)
+    return path
+
+
+# --- the files and the format ---
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_every_scenario_file_loads(path):
+    s = sc.load(path)
+    assert s.title and s.thesis["section"] and s.thesis["reports"], "the comparison page needs these"
+
+
+def test_every_thesis_experiment_has_a_scenario():
+    figures = " ".join(sc.load(p).thesis["figures"] for p in SCENARIOS)
+    for wanted in ("17", "18-19", "21-24", "25-26", "27-28", "29-30", "34", "35", "36", "37-38"):
+        assert f"Figure {wanted}" in figures or f"Figures {wanted}" in figures, wanted
+    for wanted in ("39", "40", "41", "42", "43", "44", "46-47", "48-49", "50-51"):
+        assert f"Figure {wanted}" in figures or f"Figures {wanted}" in figures, wanted
+    names = {p.stem for p in SCENARIOS}
+    assert {"default", "table4-fixed-point-r0.1", "table4-fixed-point-r1e-3"} <= names
+
+
+def test_the_format_documentation_lists_every_field():
+    doc = (ROOT / "scenarios" / "README.md").read_text()
+    for table in (sc.TOP, *sc.TABLES.values()):
+        for name in table:
+            assert f"`{name}`" in doc, name
+
+
+def test_fields_become_fmi_start_values():
+    s = sc.load(ROOT / "scenarios" / "table7-control4.toml")
+    assert s.controller["Q[2]"] == 1e3 and s.controller["R[3]"] == 0.5
+    assert s.controller["measured[2]"] is False and s.controller["x_hat0[6]"] == 0.0
+    assert s.reference["q_goal[1]"] == pytest.approx(math.radians(10))
+    assert s.reference["reference_mode"] == 0 and s.step == 5e-5
+    fixed = sc.load(ROOT / "scenarios" / "table4-fixed-point-r0.1.toml").reference
+    assert fixed["reference_mode"] == 1 and fixed["q_ref_in[3]"] == pytest.approx(math.pi / 3)
+
+
+def test_numbers_may_be_expressions_but_nothing_else():
+    assert sc.number("pi/6") == math.pi / 6
+    assert sc.number("10*deg") == pytest.approx(math.radians(10))
+    assert sc.number("-2*pi/3 + 1e-3") == pytest.approx(-2 * math.pi / 3 + 1e-3)
+    for bad in ("__import__('os')", "pi.real", "open", "1/0", "[1]", True):
+        with pytest.raises(ValueError):
+            sc.number(bad)
+
+
+BAD = [
+    ('colour = "red"\n', "top level colour: unknown field"),
+    ('[simulation]\nmode = "servo"\n', "[simulation] mode: expected one of 'motor', 'torque'"),
+    ('[simulation]\nstep = "fast"\n', "[simulation] step: 'fast' is not a number"),
+    ("[controller]\nQx = 1\n", "[controller] Qx: SdreController has no parameter or input 'Qx'"),
+    ("[controller]\nq = 1\n", "(did you mean 'Q'?)"),
+    ("[controller]\nQ = [1, 2, 3]\n", "[controller] Q: expected 6 values (or one for all), got 3"),
+    ("[controller]\nuse_observer = 1\n", "[controller] use_observer: expected true or false, got 1"),
+    ("[controller]\nelbow = 1.5\n", "[controller] elbow: set by the runner; use [reference]"),
+    ("[controller]\noutput_mode = 1\n", "[controller] output_mode: set by the runner; use [simulation] mode"),
+    ("[controller]\nq_meas = 0\n", "[controller] q_meas: 'q_meas' is an input of SdreController"),
+    ("[plant]\nmass = 1\n", "[plant] mass: ArmPlant has no parameter or input 'mass'"),
+    ("[plant]\nuncertainty_seed = 1.5\n", "[plant] uncertainty_seed: expected an integer"),
+    ('[reference]\nkind = "fixed_point"\n', "[reference] goal: missing (required for kind = 'fixed_point')"),
+    ("[reference]\ngoal = [1, 2, 3]\n", "[reference] goal: not a field of kind = 'quintic'"),
+    ("[reference]\nq_goal = [1, 2]\n", "[reference] q_goal: expected a list of 3 numbers"),
+    ('[plot]\npanels = ["angles", "colour"]\n', "[plot] panels: expected a list of"),
+    ("[sweep]\nruns = 0\n", "[sweep] runs: at least 1"),
+    (
+        '[simulation]\nloop = "open"\n[controller]\nQ = 1\n',
+        "[controller]: an open-loop scenario has no controller",
+    ),
+    ("simulation = 3\n", "[simulation]: expected a table"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD, ids=[m.split(":")[0] for _, m in BAD])
+def test_a_wrong_field_names_the_file_and_the_field(tmp_path, text, message):
+    path = write(tmp_path, text)
+    with pytest.raises(sc.ScenarioError) as e:
+        sc.load(path)
+    assert str(e.value).startswith(f"{path}: ")
+    assert message in str(e.value)
+
+
+def test_missing_format_bad_toml_and_another_version(tmp_path):
+    for text, message in (
+        ('title = "t"\n', "top level format: missing (required)"),
+        ("format = 1\ntitle = \n", "not valid TOML"),
+        ('format = 2\ntitle = "t"\n', "this armsim reads format 1, the file says 2"),
+    ):
+        path = tmp_path / "case.toml"
+        path.write_text(text)
+        with pytest.raises(sc.ScenarioError, match=r"case\.toml: .*") as e:
+            sc.load(path)
+        assert message in str(e.value)
+    with pytest.raises(sc.ScenarioError, match="no such scenario file"):
+        sc.load(tmp_path / "absent.toml")
+
+
+def test_the_cli_reports_a_wrong_field_and_exits_2(tmp_path):
+    path = write(tmp_path, "[controller]\nQ = [1, 2]\n")
+    p = armsim("run", path)
+    assert p.returncode == 2
+    assert f"error: {path}: [controller] Q: expected 6 values" in p.stderr
+
+
+# --- running ---
+
+
+def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
+    p = armsim("run", "scenarios/default.toml", "--out", tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "(100 %)" in p.stderr, "progress is shown"
+    with (tmp_path / "default.csv").open() as f:
+        rows = list(csv.reader(f))
+    header = rows[0]
+    for md, prefix in ((description(PLANT), ""), (description(CONTROLLER), "ctrl.")):
+        outputs = [prefix + v.name for v in md.modelVariables if v.causality == "output"]
+        assert set(outputs) <= set(header)
+    assert len(rows) == 1 + 3001
+    data = {name: np.array([float(r[j]) for r in rows[1:]]) for j, name in enumerate(header)}
+    assert abs(data["q[1]"][-1] - math.pi / 6) < 1e-6
+    assert np.abs(data["ctrl.V[2]"]).max() <= 12.0
+    for png in ("default.png", "default-actuators.png"):
+        blob = (tmp_path / png).read_bytes()
+        assert blob[:8] == b"\x89PNG\r\n\x1a\n" and len(blob) > 20_000
+    out = p.stdout
+    for label in ("max tracking error", "final tracking error", "estimation error below the bound from"):
+        assert label in out
+    for label in ("peak |V|", "peak |i|", "peak |tau|", "gain fallbacks", "max Riccati residual"):
+        assert label in out
+    settle = float(out.split("estimation error below the bound from")[1].split()[0])
+    assert 0.1 <= settle <= 0.25, "MODEL.md 8: 0.16-0.19 s"
+
+
+def test_figures_of_merit_against_the_recorded_signals():
+    s = sc.load(ROOT / "scenarios" / "actuators-mask3-all-joints.toml")
+    r = simulate(s)
+    m = merit(s, r, motor_constants(s))
+    volts = np.column_stack([r[f"V_applied[{k}]"] for k in (1, 2, 3)])
+    current = np.column_stack([r[f"i[{k}]"] for k in (1, 2, 3)])
+    assert m.peak_V == np.abs(volts).max() == 12.0
+    assert m.peak_i == np.abs(current).max()
+    assert 0 < m.saturated_fraction < 0.5
+    # 6.6.3: every joint moved with the observer on both speeds overruns the 1.44 A peak current
+    assert m.peak_i > 1.44
+    one = sc.load(ROOT / "scenarios" / "actuators-mask3.toml")
+    m_one = merit(one, simulate(one), motor_constants(one))
+    assert m_one.peak_i < 1.44, "one joint moved (6.69): within the limit"
+    assert m_one.final_tracking_error < 1e-6 and m_one.set_point_settling_time < 1.0
+
+
+def test_open_loop_scenario_only_dissipates():
+    s = sc.load(ROOT / "scenarios" / "open-loop.toml")
+    m = merit(s, simulate(s), motor_constants(s))
+    assert m.max_energy_rise <= 1e-12
+    assert m.energy_dissipated == pytest.approx(0.0284, abs=5e-4)
+    assert math.isnan(m.max_tracking_error) and math.isnan(m.peak_V)
+
+
+# --- sweeps ---
+
+
+def blobs():
+    return PLANT.read_bytes(), CONTROLLER.read_bytes()
+
+
+def test_a_failing_run_is_recorded_not_dropped():
+    s = sc.load(ROOT / "scenarios" / "default.toml")
+    row = run_one(s, 3, False, b"not a zip file", CONTROLLER.read_bytes())
+    assert row["seed"] == 3 and row["status"] == "failed" and row["message"]
+
+
+def test_a_diverging_run_is_recorded_as_diverged():
+    # Table 5 weights in torque mode at a 1 ms hold: unstable (MODEL.md 7: needs < 0.116 ms).
+    s = sc.load(ROOT / "scenarios" / "table5-set4.toml")
+    s = replace(s, step=1e-3, stop_time=1.0, sweep=replace(s.sweep, uncertainty=0.0))
+    row = run_one(s, 1, False, *blobs())
+    assert row["status"] in ("diverged", "failed"), row
+    assert row["message"]
+
+
+def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
+    p = armsim("sweep", "scenarios/default.toml", "--runs", 4, "--workers", 2, "--out", tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "4/4 runs" in p.stderr
+    assert "4 ok, 0 diverged, 0 failed" in p.stdout and "runs/s" in p.stdout
+    with (tmp_path / "sweep.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [int(r["seed"]) for r in rows] == [1, 2, 3, 4]
+    masses = {r["m_actual[1]"] for r in rows}
+    assert len(masses) == 4, "each seed draws its own plant"
+    for r in rows:
+        assert r["status"] == "ok" and float(r["uncertainty"]) == 0.2
+        assert 0.8 * 0.275 <= float(r["m_actual[1]"]) <= 1.2 * 0.275
+        assert float(r["max_tracking_error"]) < 0.1
+        assert float(r["final_tracking_error"]) > 1e-5, "a perturbed plant leaves an offset (MODEL.md 5)"
+    # the same seed on the single-process path gives the same run
+    s = sc.load(ROOT / "scenarios" / "default.toml")
+    again = run_one(s, 2, False, *blobs())
+    assert again["final_tracking_error"] == float(rows[1]["final_tracking_error"])
+    assert (tmp_path / "envelope.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# --- the results page ---
+
+
+def test_compare_writes_the_page_with_both_columns(tmp_path):
+    p = armsim("compare", "--only", "default", "open-loop", "--out", tmp_path)
+    assert p.returncode == 0, p.stderr
+    page = (tmp_path / "thesis-comparison.md").read_text()
+    assert "| the thesis reports | we measure |" in page
+    assert sc.load(ROOT / "scenarios" / "open-loop.toml").title in page
+    assert "energy dissipated" in page and "max tracking error" in page
+    for image in ("figures/default/default.png", "figures/default/default-actuators.png"):
+        assert f"]({image})" in page and (tmp_path / image).exists()
+    assert not list(tmp_path.rglob("*.csv"))
+    p = armsim("compare", "--only", "nonesuch", "--out", tmp_path)
+    assert p.returncode == 2 and "no scenario named nonesuch" in p.stderr
