@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The main job: build the FMUs and run the default simulation, writing results/ (CSV and PNG).
+# The main job: build the FMUs and run the default scenario (scenarios/default.toml), writing
+# results/default/ (CSV of every variable, PNG plots) and printing the figures of merit.
+# Options go to `armsim run`: ./run.sh --stop-time 5 --step 5e-4
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
 cargo run --quiet -p fmu-pack
-.venv/bin/python examples/closed_loop.py "$@"
+.venv/bin/python -m armsim run scenarios/default.toml "$@"

@@ -13,6 +13,6 @@ echo "== packaging the FMUs" >&2
 cargo run --quiet -p fmu-pack
 cargo build --release --quiet -p fmu-master
 echo "== Python tests (fmpy)" >&2
-.venv/bin/ruff check tests examples armsim bench
-.venv/bin/ruff format --check tests examples armsim bench
+.venv/bin/ruff check tests armsim bench
+.venv/bin/ruff format --check tests armsim bench
 .venv/bin/python -m pytest tests "$@"

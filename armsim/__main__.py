@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from armsim.cosim import ROOT
@@ -24,10 +25,19 @@ def _run(args) -> int:
 
     for path in args.scenario:
         s = load(path)
+        changes = {k: v for k, v in (("step", args.step), ("stop_time", args.stop_time)) if v is not None}
+        if any(v <= 0 for v in changes.values()):
+            print("error: --step and --stop-time must be positive", file=sys.stderr)
+            return 2
+        s = replace(s, **changes)
         out = args.out or RESULTS / s.name
         print(f"{s.name}: {s.title}")
         print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s")
-        _, merit, written = run(s, out, progress=not args.quiet)
+        try:
+            _, merit, written = run(s, out, progress=not args.quiet)
+        except Exception as e:  # noqa: BLE001 - an FMU error (its logger has printed the details)
+            print(f"error: {s.name}: the simulation failed: {e}", file=sys.stderr)
+            return 1
         for label, value in merit.rows():
             print(f"  {label:<40} {value}")
         for p in written:
@@ -72,6 +82,8 @@ def main(argv=None) -> int:
     p = sub.add_parser("run", help="run scenarios, write CSV and plots, print the figures of merit")
     p.add_argument("scenario", nargs="+", type=Path)
     p.add_argument("--out", type=Path, help="output directory (default results/<name>/)")
+    p.add_argument("--step", type=float, help="communication step [s] instead of the scenario's")
+    p.add_argument("--stop-time", type=float, help="simulated time [s] instead of the scenario's")
     p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=_run)
     p = sub.add_parser("check", help="check scenario files without running them")

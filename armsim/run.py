@@ -202,6 +202,10 @@ def _panel(ax, name: str, s: Scenario, r: dict):
         key = "reference dashed" + (", estimate dotted" if s.uses_observer else "") if closed else ""
         ax.set_title(f"Joint {name}" + (f" ({key})" if key else ""), fontsize=9)
         ax.set_ylabel(f"{base} [{unit}]")
+    elif name == "accelerations":
+        _joints(ax, t, np.gradient(joint_matrix(r, "qd"), t, axis=0), "θ''")
+        ax.set_ylabel("qdd [rad/s2]")
+        ax.set_title("Joint accelerations (differentiated from the recorded speeds)", fontsize=9)
     elif name == "tracking_error":
         ax.semilogy(t, np.maximum(np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")), 1e-16))
         ax.set_ylabel("|q - q_ref| [rad]")

@@ -142,7 +142,7 @@ def test_the_cli_reports_a_wrong_field_and_exits_2(tmp_path):
 
 
 def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
-    p = armsim("run", "scenarios/default.toml", "--out", tmp_path)
+    p = armsim("run", "scenarios/default.toml", "--out", tmp_path, "--stop-time", 2.5)
     assert p.returncode == 0, p.stderr
     assert "(100 %)" in p.stderr, "progress is shown"
     with (tmp_path / "default.csv").open() as f:
@@ -151,7 +151,7 @@ def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
     for md, prefix in ((description(PLANT), ""), (description(CONTROLLER), "ctrl.")):
         outputs = [prefix + v.name for v in md.modelVariables if v.causality == "output"]
         assert set(outputs) <= set(header)
-    assert len(rows) == 1 + 3001
+    assert len(rows) == 1 + 2501, "--stop-time overrides the scenario's 3 s"
     data = {name: np.array([float(r[j]) for r in rows[1:]]) for j, name in enumerate(header)}
     assert abs(data["q[1]"][-1] - math.pi / 6) < 1e-6
     assert np.abs(data["ctrl.V[2]"]).max() <= 12.0
