@@ -15,13 +15,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from armsim.cosim import ROOT
+from armsim.run import BACKENDS
 from armsim.scenario import ScenarioError, load
 
 RESULTS = ROOT / "results"
 
 
 def _run(args) -> int:
-    from armsim.run import run
+    from armsim.run import resolve_backend, run
 
     for path in args.scenario:
         s = load(path)
@@ -32,9 +33,10 @@ def _run(args) -> int:
         s = replace(s, **changes)
         out = args.out or RESULTS / s.name
         print(f"{s.name}: {s.title}")
-        print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s")
+        backend = resolve_backend(args.backend, s)
+        print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({backend} master)")
         try:
-            _, merit, written = run(s, out, progress=not args.quiet)
+            _, merit, written = run(s, out, progress=not args.quiet, backend=args.backend)
         except Exception as e:  # noqa: BLE001 - an FMU error (its logger has printed the details)
             print(f"error: {s.name}: the simulation failed: {e}", file=sys.stderr)
             return 1
@@ -74,6 +76,16 @@ def _relative(p: Path) -> str:
         return str(p)
 
 
+def add_backend(p):
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="auto",
+        help="the master: fmpy, or the native arm-master (the same results bit for bit, faster;"
+        " closed loops only); auto (default) = native when it is built",
+    )
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m armsim", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -85,6 +97,7 @@ def main(argv=None) -> int:
     p.add_argument("--step", type=float, help="communication step [s] instead of the scenario's")
     p.add_argument("--stop-time", type=float, help="simulated time [s] instead of the scenario's")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    add_backend(p)
     p.set_defaults(func=_run)
     p = sub.add_parser("check", help="check scenario files without running them")
     p.add_argument("scenario", nargs="+", type=Path)
@@ -101,16 +114,18 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2, help="local cluster size (default 2, one per core)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--out", type=Path, help="output directory (default results/sweep-<name>/)")
+    add_backend(p)
     p.set_defaults(func=_sweep)
     p = sub.add_parser("compare", help="run every thesis scenario and write docs/thesis-comparison.md")
     p.add_argument("--scenarios", type=Path, default=ROOT / "scenarios")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
     p.add_argument("--only", nargs="*", help="scenario names to include (default all)")
+    add_backend(p)
     p.set_defaults(func=_compare)
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, FileNotFoundError) as e:
+    except (ScenarioError, FileNotFoundError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
 

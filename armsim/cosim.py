@@ -8,7 +8,9 @@ fmi2DoStep(t_k, h) on both. Every output of both FMUs is recorded at every commu
 from __future__ import annotations
 
 import shutil
+import subprocess
 import sys
+import tempfile
 import time as wallclock
 from collections.abc import Callable
 from pathlib import Path
@@ -20,6 +22,7 @@ from fmpy.fmi2 import FMU2Slave
 ROOT = Path(__file__).resolve().parents[1]
 PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
 CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
+NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
 # mode: (plant actuator_mode, controller output_mode, the command's name)
 MODES = {"motor": (0, 0, "V"), "torque": (1, 1, "tau")}
@@ -173,6 +176,50 @@ def closed_loop(
     out = _table(times, plant_names, rows_p)
     out.update(_table(times, ctrl_names, rows_c, CONTROLLER_PREFIX))
     return out
+
+
+def _master_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+def native_closed_loop(
+    plant_params: dict | None = None,
+    controller_params: dict | None = None,
+    *,
+    mode: str = "motor",
+    step: float = 1e-3,
+    stop_time: float = 3.0,
+    plant_fmu: Path = PLANT,
+    controller_fmu: Path = CONTROLLER,
+    progress: bool = False,
+    master: Path = NATIVE_MASTER,
+) -> dict[str, np.ndarray]:
+    """`closed_loop` driven by the native master (fmu-master's arm-master, on the rust-fmi
+    importer): the same calling order and the same record, bit for bit, several times faster."""
+    if not Path(master).exists():
+        raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
+    with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
+        out = Path(tmp) / "run.csv"
+        cmd = [str(master), "--plant", str(plant_fmu), "--controller", str(controller_fmu), "--mode", mode]
+        cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
+        cmd += ["--progress"] if progress else []
+        for flag, params in (("--plant-param", plant_params), ("--controller-param", controller_params)):
+            for name, value in (params or {}).items():
+                cmd += [flag, f"{name}={_master_value(value)}"]
+        run = subprocess.run(
+            cmd, stdout=subprocess.DEVNULL, stderr=None if progress else subprocess.PIPE, text=True
+        )
+        if run.returncode != 0:
+            detail = (run.stderr or "").strip().splitlines()
+            raise RuntimeError(
+                f"arm-master failed: {detail[-1] if detail else f'exit status {run.returncode}'}"
+            )
+        with out.open() as f:
+            names = f.readline().strip().split(",")
+        data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+    return {name: data[:, j] for j, name in enumerate(names)}
 
 
 def open_loop(

@@ -10,16 +10,40 @@ from pathlib import Path
 import numpy as np
 from fmpy import read_model_description
 
-from armsim.cosim import CONTROLLER, PLANT, closed_loop, joint_matrix, open_loop
+from armsim.cosim import (
+    CONTROLLER,
+    NATIVE_MASTER,
+    PLANT,
+    closed_loop,
+    joint_matrix,
+    native_closed_loop,
+    open_loop,
+)
 from armsim.scenario import Scenario
 
 # The motor constants the limits and the torque-mode equivalents need (MODEL.md §3).
 MOTOR_CONSTANTS = ("V_max", "i_peak", "tau_peak", "N_gear", "K_m", "K_g", "R_a")
 
 
-def simulate(s: Scenario, plant_params: dict | None = None, progress: bool = False, **fmus) -> dict:
-    """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps)."""
+BACKENDS = ("auto", "fmpy", "native")
+
+
+def resolve_backend(backend: str, s: Scenario) -> str:
+    """auto: the native master when it is built and the loop is closed, else fmpy."""
+    if backend == "auto":
+        return "native" if s.loop == "closed" and NATIVE_MASTER.exists() else "fmpy"
+    if backend == "native" and s.loop == "open":
+        raise ValueError(f"{s.name}: the native master runs closed loops only; use --backend fmpy")
+    return backend
+
+
+def simulate(
+    s: Scenario, plant_params: dict | None = None, progress: bool = False, backend: str = "fmpy", **fmus
+) -> dict:
+    """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps).
+    `backend`: "fmpy" (armsim.cosim's master), "native" (arm-master) or "auto"."""
     plant = {**s.plant, **(plant_params or {})}
+    backend = resolve_backend(backend, s)
     if s.loop == "open":
         return open_loop(
             plant,
@@ -29,7 +53,7 @@ def simulate(s: Scenario, plant_params: dict | None = None, progress: bool = Fal
             progress=progress,
             **_only(fmus, "plant_fmu"),
         )
-    return closed_loop(
+    return (native_closed_loop if backend == "native" else closed_loop)(
         plant,
         s.controller_parameters(),
         mode=s.mode,
@@ -283,11 +307,16 @@ def plot(s: Scenario, r: dict, motors: dict, out: Path) -> list[Path]:
 
 
 def run(
-    s: Scenario, out: Path, progress: bool = True, plant_fmu: Path = PLANT, controller_fmu: Path = CONTROLLER
+    s: Scenario,
+    out: Path,
+    progress: bool = True,
+    backend: str = "auto",
+    plant_fmu: Path = PLANT,
+    controller_fmu: Path = CONTROLLER,
 ):
     """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths)."""
     fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
-    r = simulate(s, progress=progress, **fmus)
+    r = simulate(s, progress=progress, backend=backend, **fmus)
     motors = motor_constants(s, plant_fmu)
     m = merit(s, r, motors)
     out.mkdir(parents=True, exist_ok=True)

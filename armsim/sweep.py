@@ -3,8 +3,9 @@ measurement noise) drawn from N seeds.
 
 A local cluster (one single-threaded worker process per core by default) runs the sweep unless a
 scheduler address is given. The workers need no checkout: the scenario travels as an object, the
-two FMUs as bytes (scattered once to every worker, cached per worker process) and, on a remote
-cluster, the armsim package as an uploaded zip. Every run yields a row, "ok", "diverged" or
+two FMUs (and the native master, when it runs the loops) as bytes, scattered once to every
+worker and cached per worker process, and, on a remote cluster, the armsim package as an
+uploaded zip. Every run yields a row, "ok", "diverged" or
 "failed" (with the error), never dropped.
 """
 
@@ -22,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import CONTROLLER, PLANT, ROOT, joint_matrix
+from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
+from armsim.run import resolve_backend
 from armsim.scenario import Scenario, load
 
 # The plant's parameters in use (ArmPlant outputs), written to the table for every run.
@@ -55,8 +57,16 @@ def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     return out
 
 
-def run_one(s: Scenario, seed: int, noise: bool, plant_blob: bytes, controller_blob: bytes) -> dict:
-    """One run of the sweep (executes on a worker). Never raises: failures become rows."""
+def run_one(
+    s: Scenario,
+    seed: int,
+    noise: bool,
+    plant_blob: bytes,
+    controller_blob: bytes,
+    master_blob: bytes | None = None,
+) -> dict:
+    """One run of the sweep (executes on a worker). Never raises: failures become rows. With
+    `master_blob` (the arm-master executable) the run uses the native master."""
     from armsim.run import merit, motor_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
@@ -67,7 +77,12 @@ def run_one(s: Scenario, seed: int, noise: bool, plant_blob: bytes, controller_b
             "plant_fmu": _fmu_file("ArmPlant.fmu", plant_blob),
             "controller_fmu": _fmu_file("SdreController.fmu", controller_blob),
         }
-        r = simulate(s, plant_params=plant_overrides(s, seed, noise), **fmus)
+        backend = "fmpy"
+        if master_blob is not None:
+            fmus["master"] = _fmu_file("arm-master", master_blob)
+            fmus["master"].chmod(0o755)
+            backend = "native"
+        r = simulate(s, plant_params=plant_overrides(s, seed, noise), backend=backend, **fmus)
         m = merit(s, r, motor_constants(s, fmus["plant_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
@@ -120,6 +135,7 @@ def sweep(
     workers: int = 2,
     scheduler: str | None = None,
     progress: bool = True,
+    backend: str = "auto",
     plant_fmu: Path = PLANT,
     controller_fmu: Path = CONTROLLER,
 ) -> tuple[list[dict], dict]:
@@ -130,9 +146,10 @@ def sweep(
     client, cluster = client_for(workers, scheduler)
     try:
         n_workers = len(client.scheduler_info()["workers"])
-        blobs = client.scatter(
-            [Path(plant_fmu).read_bytes(), Path(controller_fmu).read_bytes()], broadcast=True
-        )
+        files = [Path(plant_fmu), Path(controller_fmu)]
+        if resolve_backend(backend, s) == "native":
+            files.append(NATIVE_MASTER)
+        blobs = client.scatter([f.read_bytes() for f in files], broadcast=True)
         started = time.monotonic()
         futures = [client.submit(run_one, s, seed, noise, *blobs, pure=False) for seed in seeds]
         rows, bad = [], 0
@@ -227,12 +244,13 @@ def main(args) -> int:
         return 2
     seeds = list(range(first, first + runs))
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
+    backend = resolve_backend(args.backend, s)
     print(
         f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}), "
         f" uncertainty +-{100 * s.sweep.uncertainty:g} %"
-        f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, on {where}"
+        f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, {backend} master, on {where}"
     )
-    rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler)
+    rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler, backend=args.backend)
     out = args.out or ROOT / "results" / f"sweep-{s.name}"
     out.mkdir(parents=True, exist_ok=True)
     table, figure = out / "sweep.csv", out / "envelope.png"

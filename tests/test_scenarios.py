@@ -184,6 +184,16 @@ def test_figures_of_merit_against_the_recorded_signals():
     assert m_one.final_tracking_error < 1e-6 and m_one.set_point_settling_time < 1.0
 
 
+@pytest.mark.parametrize("name", ["default", "table7-control6"])
+def test_the_native_master_records_the_same_run_bit_for_bit(name):
+    s = replace(sc.load(ROOT / "scenarios" / f"{name}.toml"), stop_time=0.5)
+    native, python = simulate(s, backend="native"), simulate(s, backend="fmpy")
+    assert list(native) == list(python), "the same variables, in the same order"
+    for column in python:
+        assert np.array_equal(native[column], python[column]), column
+    assert np.abs(python["q[1]"]).max() > 1e-3, "the arm moves"
+
+
 def test_open_loop_scenario_only_dissipates():
     s = sc.load(ROOT / "scenarios" / "open-loop.toml")
     m = merit(s, simulate(s), motor_constants(s))

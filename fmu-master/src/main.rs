@@ -3,11 +3,13 @@
 //!
 //! ```text
 //! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
-//!            [--stop-time T] [--out FILE.csv] [--record-every N]
+//!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress]
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
 //! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu, motor mode, 1 ms, 3 s,
-//! results/native.csv, every step recorded. Values are written with 17 significant digits.
+//! results/native.csv, every step recorded. A row holds every output of both FMUs (the
+//! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
+//! digits.
 
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
@@ -27,6 +29,7 @@ struct Options {
     stop_time: f64,
     out: PathBuf,
     record_every: u64,
+    progress: bool,
     plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
 }
@@ -35,7 +38,7 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--record-every N] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
 }
@@ -49,6 +52,7 @@ fn parse_args() -> Options {
         stop_time: 3.0,
         out: "results/native.csv".into(),
         record_every: 1,
+        progress: false,
         plant_params: Vec::new(),
         controller_params: Vec::new(),
     };
@@ -86,6 +90,7 @@ fn parse_args() -> Options {
                     .filter(|n| *n > 0)
                     .unwrap_or_else(|| usage("--record-every needs a whole number > 0"))
             }
+            "--progress" => o.progress = true,
             "--plant-param" => o.plant_params.push(pair(value())),
             "--controller-param" => o.controller_params.push(pair(value())),
             "-h" | "--help" => usage("help requested"),
@@ -106,6 +111,69 @@ struct Fmu {
     name: String,
     instance: InstanceCS,
     variables: Variables,
+    /// The outputs in modelDescription order: what a row of the CSV records.
+    outputs: Vec<String>,
+}
+
+/// Reads a list of variables of mixed types into one row of floats, one get call per type.
+struct Recorder {
+    reals: (Vec<u32>, Vec<usize>, Vec<f64>),
+    integers: (Vec<u32>, Vec<usize>, Vec<i32>),
+    booleans: (Vec<u32>, Vec<usize>, Vec<i32>),
+}
+
+impl Recorder {
+    fn new(fmu: &Fmu, names: &[String]) -> Result<Self, String> {
+        let mut r = Recorder {
+            reals: Default::default(),
+            integers: Default::default(),
+            booleans: Default::default(),
+        };
+        for (pos, name) in names.iter().enumerate() {
+            let (vr, kind) = &fmu.variables[name];
+            let group = match kind.as_str() {
+                "Real" => (&mut r.reals.0, &mut r.reals.1),
+                "Integer" => (&mut r.integers.0, &mut r.integers.1),
+                "Boolean" => (&mut r.booleans.0, &mut r.booleans.1),
+                k => {
+                    return Err(format!(
+                        "{}: cannot record {name}, a {k} variable",
+                        fmu.name
+                    ))
+                }
+            };
+            group.0.push(*vr);
+            group.1.push(pos);
+        }
+        r.reals.2 = vec![0.0; r.reals.0.len()];
+        r.integers.2 = vec![0; r.integers.0.len()];
+        r.booleans.2 = vec![0; r.booleans.0.len()];
+        Ok(r)
+    }
+
+    fn read(&mut self, fmu: &mut Fmu, row: &mut [f64]) -> Result<(), String> {
+        let fail = |e: &dyn std::fmt::Display| format!("{} get: {e}", fmu.name);
+        let (vrs, pos, values) = &mut self.reals;
+        fmu.instance.get_real(vrs, values).map_err(|e| fail(&e))?;
+        pos.iter()
+            .zip(values.iter())
+            .for_each(|(&p, &v)| row[p] = v);
+        let (vrs, pos, values) = &mut self.integers;
+        fmu.instance
+            .get_integer(vrs, values)
+            .map_err(|e| fail(&e))?;
+        pos.iter()
+            .zip(values.iter())
+            .for_each(|(&p, &v)| row[p] = v as f64);
+        let (vrs, pos, values) = &mut self.booleans;
+        fmu.instance
+            .get_boolean(vrs, values)
+            .map_err(|e| fail(&e))?;
+        pos.iter()
+            .zip(values.iter())
+            .for_each(|(&p, &v)| row[p] = v as f64);
+        Ok(())
+    }
 }
 
 fn kind(v: &ScalarVariable) -> &'static str {
@@ -119,17 +187,20 @@ fn kind(v: &ScalarVariable) -> &'static str {
 }
 
 impl Fmu {
-    fn load(path: &PathBuf) -> Result<(Fmi2Import, Variables), String> {
+    fn load(path: &PathBuf) -> Result<(Fmi2Import, Variables, Vec<String>), String> {
         let import: Fmi2Import = fmi::import::from_path(path)
             .map_err(|e| format!("cannot load {}: {e}", path.display()))?;
-        let variables = import
-            .model_description()
-            .model_variables
-            .variables
+        let all = &import.model_description().model_variables.variables;
+        let variables = all
             .iter()
             .map(|v| (v.name.clone(), (v.value_reference, kind(v).to_string())))
             .collect();
-        Ok((import, variables))
+        let outputs = all
+            .iter()
+            .filter(|v| v.causality == fmi::schema::fmi2::Causality::Output)
+            .map(|v| v.name.clone())
+            .collect();
+        Ok((import, variables, outputs))
     }
 
     fn vr(&self, name: &str) -> Result<u32, String> {
@@ -166,8 +237,8 @@ impl Fmu {
 }
 
 fn run(o: &Options) -> Result<(), String> {
-    let (plant_import, plant_vars) = Fmu::load(&o.plant)?;
-    let (ctrl_import, ctrl_vars) = Fmu::load(&o.controller)?;
+    let (plant_import, plant_vars, plant_outputs) = Fmu::load(&o.plant)?;
+    let (ctrl_import, ctrl_vars, ctrl_outputs) = Fmu::load(&o.controller)?;
     let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
     let mut plant = Fmu {
         name: "plant".into(),
@@ -175,6 +246,7 @@ fn run(o: &Options) -> Result<(), String> {
             .instantiate_cs("plant", false, true)
             .map_err(|e| fail("instantiate plant", &e))?,
         variables: plant_vars,
+        outputs: plant_outputs,
     };
     let mut ctrl = Fmu {
         name: "controller".into(),
@@ -182,6 +254,7 @@ fn run(o: &Options) -> Result<(), String> {
             .instantiate_cs("controller", false, true)
             .map_err(|e| fail("instantiate controller", &e))?,
         variables: ctrl_vars,
+        outputs: ctrl_outputs,
     };
     let (mode, command) = if o.motor_mode {
         ("0", "V")
@@ -226,19 +299,9 @@ fn run(o: &Options) -> Result<(), String> {
     let cmd_in = names(command)
         .map(|n| plant.vr(&n))
         .collect::<Result<Vec<_>, _>>()?;
-    let rec_plant: Vec<String> = ["q", "qd"].iter().flat_map(|b| names(b)).collect();
-    let rec_ctrl: Vec<String> = ["V", "tau", "q_hat", "qd_hat", "q_ref"]
-        .iter()
-        .flat_map(|b| names(b))
-        .collect();
-    let rec_plant_vr = rec_plant
-        .iter()
-        .map(|n| plant.vr(n))
-        .collect::<Result<Vec<_>, _>>()?;
-    let rec_ctrl_vr = rec_ctrl
-        .iter()
-        .map(|n| ctrl.vr(n))
-        .collect::<Result<Vec<_>, _>>()?;
+    let (rec_plant, rec_ctrl) = (plant.outputs.clone(), ctrl.outputs.clone());
+    let mut plant_recorder = Recorder::new(&plant, &rec_plant)?;
+    let mut ctrl_recorder = Recorder::new(&ctrl, &rec_ctrl)?;
 
     if let Some(dir) = o.out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| fail(&dir.display().to_string(), &e))?;
@@ -253,7 +316,7 @@ fn run(o: &Options) -> Result<(), String> {
 
     let steps = (o.stop_time / o.step).round() as u64;
     let (mut y, mut u) = (vec![0.0; 6], vec![0.0; 3]);
-    let (mut rp, mut rc) = (vec![0.0; rec_plant_vr.len()], vec![0.0; rec_ctrl_vr.len()]);
+    let (mut rp, mut rc) = (vec![0.0; rec_plant.len()], vec![0.0; rec_ctrl.len()]);
     let started = Instant::now();
     for k in 0..=steps {
         let t = k as f64 * o.step;
@@ -272,13 +335,8 @@ fn run(o: &Options) -> Result<(), String> {
             .set_real(&cmd_in, &u)
             .map_err(|e| fail("plant set", &e))?;
         if k % o.record_every == 0 || k == steps {
-            plant
-                .instance
-                .get_real(&rec_plant_vr, &mut rp)
-                .map_err(|e| fail("plant get", &e))?;
-            ctrl.instance
-                .get_real(&rec_ctrl_vr, &mut rc)
-                .map_err(|e| fail("controller get", &e))?;
+            plant_recorder.read(&mut plant, &mut rp)?;
+            ctrl_recorder.read(&mut ctrl, &mut rc)?;
             let row: Vec<String> = std::iter::once(t)
                 .chain(rp.iter().copied())
                 .chain(rc.iter().copied())
@@ -288,6 +346,12 @@ fn run(o: &Options) -> Result<(), String> {
         }
         if k == steps {
             break;
+        }
+        if o.progress && k % (steps / 20).max(1) == 0 {
+            eprint!(
+                "\r  t = {t:7.3} s  ({:3.0} %)",
+                100.0 * k as f64 / steps as f64
+            );
         }
         plant
             .instance
@@ -299,6 +363,9 @@ fn run(o: &Options) -> Result<(), String> {
     }
     csv.flush().map_err(|e| fail("write", &e))?;
     let wall = started.elapsed().as_secs_f64();
+    if o.progress {
+        eprintln!("\r  t = {:7.3} s  (100 %) in {wall:.1} s", o.stop_time);
+    }
     eprintln!(
         "arm-master: {steps} steps of {} s ({} s simulated) in {wall:.6} s wall ({:.0}x real time); wrote {}",
         o.step,
