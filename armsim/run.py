@@ -213,6 +213,11 @@ def _joints(ax, t, data, label, style="-", **kw):
         ax.plot(t, data[:, k], style, color=f"C{k}", label=f"{label}{k + 1}" if label else None, **kw)
 
 
+def _error(r: dict, actual: str, other: str) -> np.ndarray:
+    """|actual − other| per joint, floored for a log axis."""
+    return np.maximum(np.abs(joint_matrix(r, actual) - joint_matrix(r, other)), 1e-16)
+
+
 def _panel(ax, name: str, s: Scenario, r: dict):
     t = r["time"]
     closed = s.loop == "closed"
@@ -231,14 +236,14 @@ def _panel(ax, name: str, s: Scenario, r: dict):
         ax.set_ylabel("qdd [rad/s2]")
         ax.set_title("Joint accelerations (differentiated from the recorded speeds)", fontsize=9)
     elif name == "tracking_error":
-        ax.semilogy(t, np.maximum(np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")), 1e-16))
+        _joints(ax, t, _error(r, "q", "ctrl.q_ref"), "joint ")
+        ax.set_yscale("log")
         ax.set_ylabel("|q - q_ref| [rad]")
         ax.set_title("Tracking error per joint", fontsize=9)
     elif name == "estimation":
-        ax.semilogy(t, np.maximum(np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")), 1e-16))
-        ax.semilogy(
-            t, np.maximum(np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")), 1e-16), "--"
-        )
+        _joints(ax, t, _error(r, "q", "ctrl.q_hat"), "θ")
+        _joints(ax, t, _error(r, "qd", "ctrl.qd_hat"), "θ'", "--")
+        ax.set_yscale("log")
         ax.axhline(s.settle_bound, color="r", lw=0.8)
         ax.set_ylabel("|x - x_hat|")
         ax.set_title("Estimation error (solid: angles, dashed: speeds; red: bound)", fontsize=9)
