@@ -135,12 +135,17 @@ def closed_loop(
     plant_fmu: Path = PLANT,
     controller_fmu: Path = CONTROLLER,
     progress: bool = False,
+    master: Path | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
     third-party plant needs only the INTERFACE.md names) and of the controller (prefixed
     "ctrl."), sampled at every communication point (the command is the one applied over
     [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and Boolean outputs
-    are recorded as floats."""
+    are recorded as floats. With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
+    native master runs the same loop: same calling order, same record, bit for bit, faster."""
+    if master is not None:
+        args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
+        return _native_loop(*args, master)
     actuator_mode, output_mode, command = MODES[mode]
     plant = Instance(plant_fmu, "plant")
     ctrl = Instance(controller_fmu, "controller")
@@ -184,20 +189,10 @@ def _master_value(value) -> str:
     return repr(float(value)) if isinstance(value, float) else str(value)
 
 
-def native_closed_loop(
-    plant_params: dict | None = None,
-    controller_params: dict | None = None,
-    *,
-    mode: str = "motor",
-    step: float = 1e-3,
-    stop_time: float = 3.0,
-    plant_fmu: Path = PLANT,
-    controller_fmu: Path = CONTROLLER,
-    progress: bool = False,
-    master: Path = NATIVE_MASTER,
-) -> dict[str, np.ndarray]:
-    """`closed_loop` driven by the native master (fmu-master's arm-master, on the rust-fmi
-    importer): the same calling order and the same record, bit for bit, several times faster."""
+def _native_loop(
+    plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress, master
+):
+    """The loop in the native master (fmu-master's arm-master, on the rust-fmi importer)."""
     if not Path(master).exists():
         raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:

@@ -16,7 +16,6 @@ from armsim.cosim import (
     PLANT,
     closed_loop,
     joint_matrix,
-    native_closed_loop,
     open_loop,
 )
 from armsim.scenario import Scenario
@@ -53,7 +52,11 @@ def simulate(
             progress=progress,
             **_only(fmus, "plant_fmu"),
         )
-    return (native_closed_loop if backend == "native" else closed_loop)(
+    if backend == "native":
+        fmus.setdefault("master", NATIVE_MASTER)
+    else:
+        fmus.pop("master", None)
+    return closed_loop(
         plant,
         s.controller_parameters(),
         mode=s.mode,

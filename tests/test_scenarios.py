@@ -218,9 +218,9 @@ def test_a_failing_run_is_recorded_not_dropped():
 def test_a_diverging_run_is_recorded_as_diverged():
     # Table 5 weights in torque mode at a 1 ms hold: unstable (MODEL.md 7: needs < 0.116 ms).
     s = sc.load(ROOT / "scenarios" / "table5-set4.toml")
-    s = replace(s, step=1e-3, stop_time=1.0, sweep=replace(s.sweep, uncertainty=0.0))
+    s = replace(s, step=1e-3, stop_time=0.02, sweep=replace(s.sweep, uncertainty=0.0))
     row = run_one(s, 1, False, *blobs())
-    assert row["status"] in ("diverged", "failed"), row
+    assert row["status"] == "diverged", row
     assert row["message"]
 
 
