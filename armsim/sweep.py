@@ -237,6 +237,13 @@ def main(args) -> int:
     if changes:
         s = replace(s, sweep=replace(sw, **changes))
     noise = args.noise or args.noise_q_std is not None
+    if noise and s.sweep.noise_q_std == 0 and s.sweep.noise_qd_std == 0:
+        print(
+            f"error: --noise: {s.path} sets no noise; give --noise-q-std"
+            " or [sweep] noise_q_std / noise_qd_std",
+            file=sys.stderr,
+        )
+        return 2
     runs = args.runs if args.runs is not None else sw.runs
     first = args.first_seed if args.first_seed is not None else sw.first_seed
     if runs < 1:

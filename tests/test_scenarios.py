@@ -209,6 +209,20 @@ def blobs():
     return PLANT.read_bytes(), CONTROLLER.read_bytes()
 
 
+def test_noise_in_a_sweep_run_is_seeded_by_the_run():
+    s = sc.load(ROOT / "scenarios" / "default.toml")
+    s = replace(s, stop_time=0.5, sweep=replace(s.sweep, noise_q_std=1e-4))
+    rows = [run_one(s, seed, True, *blobs()) for seed in (5, 5, 6)]
+    assert all(
+        r["status"] == "ok" and r["noise_q_std"] == 1e-4 and r["noise_seed"] == r["seed"] for r in rows
+    )
+    assert (
+        rows[0]["final_tracking_error"] == rows[1]["final_tracking_error"] != rows[2]["final_tracking_error"]
+    )
+    quiet = run_one(s, 5, False, *blobs())
+    assert "noise_q_std" not in quiet and quiet["final_tracking_error"] != rows[0]["final_tracking_error"]
+
+
 def test_a_failing_run_is_recorded_not_dropped():
     s = sc.load(ROOT / "scenarios" / "default.toml")
     row = run_one(s, 3, False, b"not a zip file", CONTROLLER.read_bytes())
