@@ -145,6 +145,7 @@ def sweep(
 
     client, cluster = client_for(workers, scheduler)
     try:
+        client.wait_for_workers(1, timeout=120)
         n_workers = len(client.scheduler_info()["workers"])
         files = [Path(plant_fmu), Path(controller_fmu)]
         if resolve_backend(backend, s) == "native":
@@ -253,11 +254,15 @@ def main(args) -> int:
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
     backend = resolve_backend(args.backend, s)
     print(
-        f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}), "
+        f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}),"
         f" uncertainty +-{100 * s.sweep.uncertainty:g} %"
         f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, {backend} master, on {where}"
     )
-    rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler, backend=args.backend)
+    try:
+        rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler, backend=args.backend)
+    except (OSError, TimeoutError) as e:
+        print(f"error: Dask: {e} (is the scheduler running, and has a worker joined it?)", file=sys.stderr)
+        return 1
     out = args.out or ROOT / "results" / f"sweep-{s.name}"
     out.mkdir(parents=True, exist_ok=True)
     table, figure = out / "sweep.csv", out / "envelope.png"

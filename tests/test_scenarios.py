@@ -1,9 +1,12 @@
 """Scenario files, the runner CLI, Monte-Carlo sweeps on Dask and the comparison page (issue 6)."""
 
 import csv
+import json
 import math
+import os
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -258,6 +261,48 @@ def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
     again = run_one(s, 2, False, *blobs())
     assert again["final_tracking_error"] == float(rows[1]["final_tracking_error"])
     assert (tmp_path / "envelope.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_sweep_on_a_running_scheduler_whose_worker_has_no_checkout(tmp_path):
+    """The --scheduler path: a scheduler and a worker started apart (on loopback), the worker in
+    an empty folder without armsim on its path; the FMUs, the native master and the armsim code
+    reach it through Dask."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    dask = [str(Path(sys.executable).parent / "dask")]
+    info = tmp_path / "scheduler.json"
+    common = {"cwd": tmp_path, "env": env, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen(
+        [
+            *dask,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            info,
+        ],
+        **common,
+    )
+    worker = None
+    try:
+        for _ in range(200):
+            if info.exists() and info.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        worker = subprocess.Popen(
+            [*dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], **common
+        )
+        p = armsim("sweep", "scenarios/default.toml", "--runs", 2, "--scheduler", address, "--out", tmp_path)
+        assert p.returncode == 0, p.stderr
+        assert "2 ok, 0 diverged, 0 failed" in p.stdout and "on 1 workers" in p.stdout
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                process.terminate()
+                process.wait(timeout=30)
 
 
 # --- the results page ---
