@@ -24,6 +24,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 from reference_model import ReferenceArm, _christoffel, controller_sdc, damping, gravity  # noqa: E402
 
 from armsim.cosim import closed_loop  # noqa: E402
+from armsim.scenario import load  # noqa: E402
+from armsim.sweep import sweep  # noqa: E402
 
 CRITERION = ROOT / "target" / "criterion"
 PROBLEMS = ROOT / "target" / "bench" / "riccati-problems.json"
@@ -163,6 +165,8 @@ def main():
             str(MASTER),
             "--stop-time",
             str(loop_time),
+            "--record-every",
+            "1000",
             "--out",
             str(ROOT / "target" / "bench" / "native.csv"),
         ]
@@ -189,6 +193,20 @@ def main():
             last = np.genfromtxt(out, delimiter=",", names=True, deletechars="")[-1]
             error = max(abs(last[f"q[{k}]"] - np.pi / 6) for k in (1, 2, 3))
             scaling.append((stop, h, float(np.median(walls)), float(error)))
+
+    # Monte-Carlo sweep throughput: the default scenario with ±20 % uncertainty, on a local Dask
+    # cluster; timed from the first submission to the last result (cluster start-up excluded).
+    throughput = []  # (backend, workers, runs, wall [s], runs/s)
+    scenario = load(ROOT / "scenarios" / "default.toml")
+    n_runs = 4 if args.quick else 20
+    for backend, workers in (("native", 1), ("native", 2), ("fmpy", 1), ("fmpy", 2)):
+        if backend == "native" and not MASTER.exists():
+            continue
+        rows_, summary = sweep(
+            scenario, list(range(1, n_runs + 1)), workers=workers, progress=False, backend=backend
+        )
+        assert all(r["status"] == "ok" for r in rows_), [r["message"] for r in rows_ if r["status"] != "ok"]
+        throughput.append((backend, workers, n_runs, summary["wall_time"], summary["runs_per_s"]))
 
     def fmt(t):
         return f"{t * 1e6:.2f} µs" if t < 1e-3 else (f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s")
@@ -223,6 +241,28 @@ def main():
             cells = [f"{stop:g} s", f"{h * 1e3:g} ms", str(n), fmt(wall), fmt(wall / n)]
             cells += [f"{stop / wall:.0f}×", f"{error:.1e} rad"]
             lines.append("| " + " | ".join(cells) + " |")
+    if throughput:
+        lines += [
+            "",
+            "## Monte-Carlo sweep throughput (`armsim sweep`, Dask local cluster)",
+            "",
+            f"`scenarios/default.toml` (3 s at 1 ms, motor mode, observer), ±20 % uncertainty, {n_runs} seeds;",
+            "timed from the first submission to the last result (the cluster's start-up excluded).",
+            "",
+            "| master | workers | runs | wall time | runs per second | speed-up over 1 worker |",
+            "|---|---|---|---|---|---|",
+        ]
+        single = {b: rate for b, w, _, _, rate in throughput if w == 1}
+        for backend, workers, runs, wall, rate in throughput:
+            cells = [
+                backend,
+                str(workers),
+                str(runs),
+                fmt(wall),
+                f"{rate:.2f}",
+                f"{rate / single[backend]:.2f}×",
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
         f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)}, the cost of"
@@ -234,7 +274,8 @@ def main():
         "- The pure-Python SDRE update uses the sympy-derived model of tests/reference_model.py, a numpy",
         "  controllability rank test and scipy's CARE; the pure-Python loop integrates that model with RK4",
         "  (0.1 ms) and runs full-state SDRE every 1 ms.",
-        "- The native master's time includes starting the process, loading both FMUs and writing the CSV.",
+        "- The native master's time includes starting the process and loading both FMUs; it records",
+        "  every 1000th step (the scaling table records only the last).",
         "",
     ]
     args.out.write_text("\n".join(lines))
