@@ -246,8 +246,9 @@ def main():
             "",
             "## Monte-Carlo sweep throughput (`armsim sweep`, Dask local cluster)",
             "",
-            f"`scenarios/default.toml` (3 s at 1 ms, motor mode, observer), ±20 % uncertainty, {n_runs} seeds;",
-            "timed from the first submission to the last result (the cluster's start-up excluded).",
+            f"`scenarios/default.toml` (3 s at 1 ms, motor mode, observer), ±20 % uncertainty,"
+            f" {n_runs} seeds: timed from the first submission to the last result (the cluster's start-up",
+            "excluded).",
             "",
             "| master | workers | runs | wall time | runs per second | speed-up over 1 worker |",
             "|---|---|---|---|---|---|",
