@@ -65,7 +65,7 @@ impl SdreController {
     /// warm-started from the last solution, K = R⁻¹ Bᵀ P. On failure the previous gain is kept
     /// and counted.
     pub fn update_gain(&self, x: &Vector6, state: &mut GainState) -> Result<(), GainFailure> {
-        let result = self.try_gain(x, state);
+        let result = self.try_gain(x, &mut state.history);
         match result {
             Ok((gain, p, residual)) => {
                 state.gain = Some(gain);
@@ -85,7 +85,7 @@ impl SdreController {
     fn try_gain(
         &self,
         x: &Vector6,
-        state: &GainState,
+        history: &mut History,
     ) -> Result<(Gain, Matrix6, f64), GainFailure> {
         let (q, qd) = split(x);
         let (a, m_inv) = tracking_error_sdc(&self.dynamics, &q, &qd)
@@ -100,8 +100,7 @@ impl SdreController {
             return Err(GainFailure::NotControllable);
         }
         let g = on_speeds(&(m_inv * Matrix3::from_diagonal(&self.r_inv) * m_inv));
-        let sol = state
-            .history
+        let sol = history
             .solve(&a, &g, &self.q)
             .map_err(GainFailure::Riccati)?;
         // K = R⁻¹ Bᵀ P: row j of Bᵀ P is Σ_i M⁻¹_ij P[2i+1, :].
