@@ -124,9 +124,11 @@ impl SdreObserver {
 
     /// Observability of (A(x̂), C), by the rank test on (Aᵀ, Cᵀ).
     pub fn observable_at(&self, x_hat: &Vector6) -> bool {
-        let Some(a) = self.sdc(x_hat) else {
-            return false;
-        };
+        self.sdc(x_hat).is_some_and(|a| self.observable_with(&a))
+    }
+
+    /// Observability of (A, C) for the observer's A.
+    fn observable_with(&self, a: &Matrix6) -> bool {
         let mut ct = SMatrix::<f64, 6, 6>::zeros();
         let mut used = 0;
         for (i, _) in self.measured.iter().enumerate().filter(|(_, m)| **m) {
@@ -142,16 +144,13 @@ impl SdreObserver {
         x_hat: &Vector6,
         state: &mut ObserverGain,
     ) -> Result<(), ObserverFailure> {
-        let result = if !self.observable_at(x_hat) {
-            Err(ObserverFailure::NotObservable)
-        } else {
-            let a = self
-                .sdc(x_hat)
-                .ok_or(ObserverFailure::Riccati(RiccatiError::NonFinite))?;
-            state
+        // A(x̂) once, for the rank test and the Riccati equation.
+        let result = match self.sdc(x_hat) {
+            Some(a) if self.observable_with(&a) => state
                 .history
                 .solve(&a.transpose(), &self.c_rinv_c, &self.q_obs)
-                .map_err(ObserverFailure::Riccati)
+                .map_err(ObserverFailure::Riccati),
+            _ => Err(ObserverFailure::NotObservable),
         };
         match result {
             Ok(sol) => {
@@ -207,12 +206,47 @@ impl SdreObserver {
 }
 
 /// Φ(h L) L with Φ(Z) = ∫₀¹ e^{−sZ} ds = Σ (−Z)ⁿ/(n+1)!. (L here is the expanded 6×6 gain, so
-/// L C = L.) Computed by scaling and squaring on 6×6 matrices: Φ and e^{−Y} for Y = Z/2ˢ with
-/// ‖Y‖₁ ≤ 1/4 from a Taylor series of order 12 (truncation below 1e-17), then s doublings
-/// Φ(2Y) = Φ(Y)(I + e^{−Y})/2, e^{−2Y} = (e^{−Y})². About three times cheaper than the
-/// exponential of the 12×12 block matrix [[−Z, I], [0, 0]], which the tests compare it with.
+/// L C = L.) Only the k columns of the measured states are nonzero: with L = L_m S (L_m their
+/// 6×k block, S the k×6 selection), Φ(h L_m S) L_m S = L_m Φ(h S L_m) S, since
+/// (L_m S)ⁿ L_m = L_m (S L_m)ⁿ, so Φ is taken of the k×k matrix h S L_m (3×3 for positions
+/// only) instead of the 6×6 h L. See [`phi`] for Φ itself.
 pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
-    let z = l * h;
+    let mut cols = [0; 6];
+    let mut k = 0;
+    for j in 0..6 {
+        if l.column(j).iter().any(|x| *x != 0.0) {
+            cols[k] = j;
+            k += 1;
+        }
+    }
+    match k {
+        0 => Matrix6::zeros(),
+        1 => reduced::<1>(l, h, &cols),
+        2 => reduced::<2>(l, h, &cols),
+        3 => reduced::<3>(l, h, &cols),
+        4 => reduced::<4>(l, h, &cols),
+        5 => reduced::<5>(l, h, &cols),
+        _ => phi(&(l * h)) * l,
+    }
+}
+
+/// L_m Φ(h S L_m) S for the K nonzero columns `cols` of L.
+fn reduced<const K: usize>(l: &Matrix6, h: f64, cols: &[usize; 6]) -> Matrix6 {
+    let l_m = SMatrix::<f64, 6, K>::from_fn(|i, c| l[(i, cols[c])]);
+    let m = SMatrix::<f64, K, K>::from_fn(|r, c| l_m[(cols[r], c)]);
+    let block = l_m * phi(&(m * h));
+    let mut out = Matrix6::zeros();
+    for (c, &col) in cols.iter().enumerate().take(K) {
+        out.set_column(col, &block.column(c));
+    }
+    out
+}
+
+/// Φ(Z) = Σ (−Z)ⁿ/(n+1)! by scaling and squaring: Φ and e^{−Y} for Y = Z/2ˢ with ‖Y‖₁ ≤ 1/4
+/// from a Taylor series of order 12 (truncation below 1e-17), then s doublings
+/// Φ(2Y) = Φ(Y)(I + e^{−Y})/2, e^{−2Y} = (e^{−Y})². About three times cheaper than the
+/// exponential of the block matrix [[−Z, I], [0, 0]], which the tests compare it with.
+fn phi<const K: usize>(z: &SMatrix<f64, K, K>) -> SMatrix<f64, K, K> {
     let norm = z.lp_norm(1);
     let doublings = if norm > 0.25 {
         (norm / 0.25).log2().ceil() as i32
@@ -220,7 +254,7 @@ pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
         0
     };
     let y = z / 2f64.powi(doublings);
-    let id = Matrix6::identity();
+    let id = SMatrix::<f64, K, K>::identity();
     // Horner: Φ(Y) = I − Y/2! + Y²/3! − … = I − Y/2 (I − Y/3 (I − Y/4 (…))).
     let mut phi = id;
     for n in (2..=13).rev() {
@@ -231,7 +265,7 @@ pub fn sampled_gain(l: &Matrix6, h: f64) -> Matrix6 {
         phi = phi * (id + e) * 0.5;
         e = e * e;
     }
-    phi * l
+    phi
 }
 
 #[cfg(test)]
@@ -283,6 +317,23 @@ mod tests {
             "{}",
             (got - reference).norm() / reference.norm()
         );
+        // Positions measured only: three nonzero columns, the reduced 3×3 path.
+        let mut positions = full;
+        for j in [1, 3, 5] {
+            positions.set_column(j, &Vector6::zeros());
+        }
+        aug.fixed_view_mut::<6, 6>(0, 0)
+            .copy_from(&(-1e-3 * positions));
+        let reference = aug.exp().fixed_view::<6, 6>(0, 6).into_owned() * positions;
+        let got = sampled_gain(&positions, 1e-3);
+        assert!(
+            (got - reference).norm() < 1e-10 * reference.norm(),
+            "{}",
+            (got - reference).norm() / reference.norm()
+        );
+        for j in [1, 3, 5] {
+            assert_eq!(got.column(j), Vector6::zeros().column(0));
+        }
     }
 
     #[test]
