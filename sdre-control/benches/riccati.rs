@@ -132,13 +132,13 @@ fn bench(c: &mut Criterion) {
         c.bench_function(&format!("CARE cold solve ({label})"), |b| {
             b.iter(|| solve_cold(black_box(&a1), black_box(&g1), black_box(&q)))
         });
-        // One iteration is one solve of the sequence from 1 s to 2 s, in order (restarting
-        // from the state at 1 s after 2 s), so the median is the mean cost per solve with the
-        // refactorizations and fallbacks where they fall.
+        // One iteration is one solve of the sequence from 1 s to 2 s, in order, cycling through
+        // it across all samples (restarting from the state at 1 s after 2 s), so every sample
+        // is a mean over a long stretch of the sequence, with the refactorizations and
+        // fallbacks where they fall.
+        let (mut h, mut k) = (history, 0);
         c.bench_function(&format!("CARE warm solve ({label})"), |b| {
             b.iter_custom(|iters| {
-                let mut h = history;
-                let mut k = 0;
                 let start = Instant::now();
                 for _ in 0..iters {
                     if k == after.len() {
