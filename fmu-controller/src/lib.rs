@@ -194,8 +194,9 @@ impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
         model_name: "SdreController",
         model_identifier: "SdreController",
-        // Change this whenever the variable table changes.
-        guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0001}",
+        // Change this whenever the variable table or the layout of the FMU state changes (a
+        // serialized state names the GUID it was made by; another GUID is refused).
+        guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0002}",
         description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (MODEL.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -286,6 +287,6 @@ fmi2_export::export_fmi2!(SdreControllerFmu);
 
 fmi2_export::pin_interface!(
     SdreControllerFmu,
-    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0001}",
+    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0002}",
     16059175144332899333
 );

@@ -90,7 +90,8 @@ impl Model for ArmPlant {
     const INFO: ModelInfo = ModelInfo {
         model_name: "ArmPlant",
         model_identifier: "ArmPlant",
-        // Change this whenever the variable table changes.
+        // Change this whenever the variable table or the layout of the FMU state changes (a
+        // serialized state names the GUID it was made by; another GUID is refused).
         guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
