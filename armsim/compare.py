@@ -6,6 +6,7 @@ The page and its figures (docs/figures/) are generated; the words come from each
 
 from __future__ import annotations
 
+import math
 import platform
 import sys
 import time
@@ -30,6 +31,22 @@ hold against their limits: 12 V, 1.44 A, 2.3 N.m.
 """
 
 
+def _cell(text: str) -> str:
+    """Text for a markdown table cell (a bare | would end the cell)."""
+    return text.replace("|", "\\|")
+
+
+def _number(x: float, spec: str = ".2e") -> str:
+    return "-" if math.isnan(x) else format(x, spec)
+
+
+def _thesis_order(s) -> tuple:
+    """The default scenario first, then by thesis section (6.1 < 6.2 < … < 6.6.3), then by name."""
+    section = s.thesis["section"].split(",")[0].split(" ")[0]
+    numbers = tuple(int(x) for x in section.split(".") if x.isdigit())
+    return (s.name != "default", numbers, s.name)
+
+
 def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
     t = s.thesis
     lines = [f"## {s.title}", ""]
@@ -42,7 +59,8 @@ def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
         lines += [" ".join(s.description.split()), ""]
     lines += ["| the thesis reports | we measure |", "|---|---|"]
     measured = "<br>".join(f"{label}: {value}" for label, value in merit.rows())
-    lines.append(f"| {' '.join(t['reports'].split()) or '-'} | {measured} |")
+    reports = " ".join(t["reports"].split()) or "-"
+    lines.append(f"| {_cell(reports)} | {_cell(measured)} |")
     lines.append("")
     if t["comparison"]:
         lines += [f"**Comparison.** {' '.join(t['comparison'].split())}", ""]
@@ -54,7 +72,7 @@ def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
 
 def main(args) -> int:
     paths = sorted(Path(args.scenarios).glob("*.toml"))
-    scenarios = [load(p) for p in paths]
+    scenarios = sorted((load(p) for p in paths), key=_thesis_order)
     if args.only:
         unknown = set(args.only) - {s.name for s in scenarios}
         if unknown:
@@ -67,7 +85,7 @@ def main(args) -> int:
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}"
-    sections, failed = [], []
+    sections, failed, summary = [], [], []
     for n, s in enumerate(scenarios, 1):
         print(f"[{n}/{len(scenarios)}] {s.name}: {s.stop_time:g} s at {s.step:g} s", file=sys.stderr)
         started = time.monotonic()
@@ -82,11 +100,23 @@ def main(args) -> int:
             if p.suffix == ".csv":
                 p.unlink()  # the CSV files are large; `armsim run` writes them
         sections.append(_section(s, merit, pngs, out, time.monotonic() - started))
+        peaks = f"{_number(merit.peak_tau, '.3g')} | {_number(merit.peak_i, '.3g')}"
+        summary.append(
+            f"| `{s.name}` | {s.thesis['figures'] or '-'} | {s.mode}, {s.step:g} s |"
+            f" {_number(merit.final_tracking_error)} | {peaks} |"
+        )
     page = out / "thesis-comparison.md"
     master = {"native": "the native master arm-master", "fmpy": "the fmpy master armsim.cosim"}
     used = {master[resolve_backend(args.backend, s)] for s in scenarios}
     text = HEADER.format(machine=machine, backend=" and ".join(sorted(used)))
-    page.write_text(text + "\n" + "\n".join(sections))
+    overview = [
+        "| scenario | thesis | input, step | final tracking error [rad] | peak \\|τ\\| [N.m]"
+        " | peak \\|i\\| [A] |",
+        "|---|---|---|---|---|---|",
+        *summary,
+        "",
+    ]
+    page.write_text(text + "\n" + "\n".join(overview) + "\n" + "\n".join(sections))
     print(f"wrote {page} and {len(scenarios)} figure folders under {figures}")
     if failed:
         print(f"error: {len(failed)} scenario(s) failed: {', '.join(failed)}", file=sys.stderr)

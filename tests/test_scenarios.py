@@ -314,7 +314,9 @@ def test_compare_writes_the_page_with_both_columns(tmp_path):
     page = (tmp_path / "thesis-comparison.md").read_text()
     assert "| the thesis reports | we measure |" in page
     assert sc.load(ROOT / "scenarios" / "open-loop.toml").title in page
-    assert "energy dissipated" in page and "max tracking error" in page
+    assert "energy dissipated" in page and "max tracking error \\|q - q_ref\\|" in page, "| escaped in cells"
+    assert page.index("## Default") < page.index("## Open loop"), "the default first, then thesis order"
+    assert "| `open-loop` | Figure 17 | torque, 0.001 s | - |" in page
     for image in ("figures/default/default.png", "figures/default/default-actuators.png"):
         assert f"]({image})" in page and (tmp_path / image).exists()
     assert not list(tmp_path.rglob("*.csv"))
