@@ -16,28 +16,30 @@ from pathlib import Path
 
 from armsim.cosim import ROOT
 from armsim.run import BACKENDS
-from armsim.scenario import ScenarioError, load
+from armsim.scenario import ScenarioError, check_timing, load
 
 RESULTS = ROOT / "results"
 
 
 def _run(args) -> int:
-    from armsim.run import resolve_backend, run
+    from armsim.run import SimulationError, resolve_backend, run
 
     for path in args.scenario:
         s = load(path)
         changes = {k: v for k, v in (("step", args.step), ("stop_time", args.stop_time)) if v is not None}
-        if any(v <= 0 for v in changes.values()):
-            print("error: --step and --stop-time must be positive", file=sys.stderr)
-            return 2
         s = replace(s, **changes)
+        try:
+            check_timing(s.step, s.stop_time)
+        except ValueError as e:
+            print(f"error: --step/--stop-time: {e}", file=sys.stderr)
+            return 2
         out = args.out or RESULTS / s.name
         print(f"{s.name}: {s.title}")
         backend = resolve_backend(args.backend, s)
         print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({backend} master)")
         try:
             _, merit, written = run(s, out, progress=not args.quiet, backend=args.backend)
-        except Exception as e:  # noqa: BLE001 - an FMU error (its logger has printed the details)
+        except SimulationError as e:
             print(f"error: {s.name}: the simulation failed: {e}", file=sys.stderr)
             return 1
         for label, value in merit.rows():
@@ -51,10 +53,17 @@ def _run(args) -> int:
 
 
 def _check(args) -> int:
+    """Checks every file given, reporting each; exit status 2 if any is wrong."""
+    bad = 0
     for path in args.scenario:
-        s = load(path)
+        try:
+            s = load(path)
+        except ScenarioError as e:
+            print(f"error: {e}", file=sys.stderr)
+            bad += 1
+            continue
         print(f"{s.path}: ok ({s.title})")
-    return 0
+    return 2 if bad else 0
 
 
 def _sweep(args) -> int:
@@ -74,6 +83,13 @@ def _relative(p: Path) -> str:
         return str(p.resolve().relative_to(Path.cwd()))
     except ValueError:
         return str(p)
+
+
+def _positive(text: str) -> int:
+    n = int(text)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n} is not at least 1")
+    return n
 
 
 def add_backend(p):
@@ -111,7 +127,7 @@ def main(argv=None) -> int:
         "--noise", action="store_true", help="add the [sweep] measurement noise (or --noise-q-std)"
     )
     p.add_argument("--noise-q-std", type=float, help="angle noise [rad]; implies --noise")
-    p.add_argument("--workers", type=int, default=2, help="local cluster size (default 2, one per core)")
+    p.add_argument("--workers", type=_positive, default=2, help="local cluster size (default 2)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--out", type=Path, help="output directory (default results/sweep-<name>/)")
     add_backend(p)

@@ -136,19 +136,30 @@ def closed_loop(
     controller_fmu: Path = CONTROLLER,
     progress: bool = False,
     master: Path | None = None,
+    abort_error: float | None = None,
+    time_limit: float | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
     third-party plant needs only the INTERFACE.md names) and of the controller (prefixed
     "ctrl."), sampled at every communication point (the command is the one applied over
     [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and Boolean outputs
     are recorded as floats. With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
-    native master runs the same loop: same calling order, same record, bit for bit, faster."""
+    native master runs the same loop: same calling order, same record, bit for bit, faster.
+
+    `abort_error`: end the run early (the record stops there) once max_k |q_k − q_ref,k| exceeds
+    it or is not finite; `time_limit`: raise TimeoutError after that many seconds of wall time.
+    Both keep a diverging run, which the plant's adaptive integrator makes very slow, short."""
+    limits = {"abort_error": abort_error, "time_limit": time_limit}
     if master is not None:
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
-        return _native_loop(*args, master)
+        return _native_loop(*args, master, limits)
     actuator_mode, output_mode, command = MODES[mode]
     plant = Instance(plant_fmu, "plant")
-    ctrl = Instance(controller_fmu, "controller")
+    try:
+        ctrl = Instance(controller_fmu, "controller")
+    except BaseException:
+        plant.free()
+        raise
     try:
         mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
         plant.initialize({**mode_param, **(plant_params or {})})
@@ -159,16 +170,26 @@ def closed_loop(
         cmd_in = plant.vrs(vec(command))
         plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
         read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
+        q_at = [plant_names.index(name) for name in vec("q")]
+        q_ref_at = [ctrl_names.index(name) for name in vec("q_ref")]
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
         rows_p, rows_c = [], []
         bar = Progress(progress, n, stop_time)
+        deadline = None if time_limit is None else wallclock.monotonic() + time_limit
         for k in range(n + 1):
             t = times[k]
             ctrl.fmu.setReal(meas_in, plant.fmu.getReal(meas_out))
             plant.fmu.setReal(cmd_in, ctrl.fmu.getReal(cmd_out))
             rows_p.append(read_plant())
             rows_c.append(read_ctrl())
+            if abort_error is not None:
+                errors = [abs(rows_p[-1][i] - rows_c[-1][j]) for i, j in zip(q_at, q_ref_at, strict=True)]
+                if not all(e <= abort_error for e in errors):  # NaN fails the test too
+                    times = times[: k + 1]
+                    break
+            if deadline is not None and k % 100 == 0 and wallclock.monotonic() > deadline:
+                raise TimeoutError(f"stopped at t = {t:g} s after the time limit of {time_limit:g} s")
             if k == n:
                 break
             plant.fmu.doStep(t, step)
@@ -190,7 +211,16 @@ def _master_value(value) -> str:
 
 
 def _native_loop(
-    plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress, master
+    plant_params,
+    controller_params,
+    mode,
+    step,
+    stop_time,
+    plant_fmu,
+    controller_fmu,
+    progress,
+    master,
+    limits,
 ):
     """The loop in the native master (fmu-master's arm-master, on the rust-fmi importer)."""
     if not Path(master).exists():
@@ -200,17 +230,26 @@ def _native_loop(
         cmd = [str(master), "--plant", str(plant_fmu), "--controller", str(controller_fmu), "--mode", mode]
         cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
         cmd += ["--progress"] if progress else []
+        if limits.get("abort_error") is not None:
+            cmd += ["--abort-error", repr(limits["abort_error"])]
         for flag, params in (("--plant-param", plant_params), ("--controller-param", controller_params)):
             for name, value in (params or {}).items():
                 cmd += [flag, f"{name}={_master_value(value)}"]
-        run = subprocess.run(
-            cmd, stdout=subprocess.DEVNULL, stderr=None if progress else subprocess.PIPE, text=True
-        )
-        if run.returncode != 0:
-            detail = (run.stderr or "").strip().splitlines()
-            raise RuntimeError(
-                f"arm-master failed: {detail[-1] if detail else f'exit status {run.returncode}'}"
+        try:
+            run = subprocess.run(
+                cmd,
+                stdout=subprocess.DEVNULL,
+                stderr=None if progress else subprocess.PIPE,
+                text=True,
+                timeout=limits.get("time_limit"),
             )
+        except subprocess.TimeoutExpired:
+            raise TimeoutError(
+                f"arm-master: stopped after the time limit of {limits['time_limit']:g} s"
+            ) from None
+        if run.returncode != 0:
+            detail = "\n".join((run.stderr or "").strip().splitlines()[-5:])
+            raise RuntimeError(f"arm-master failed (exit status {run.returncode}): {detail or 'see above'}")
         with out.open() as f:
             names = f.readline().strip().split(",")
         data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)

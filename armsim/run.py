@@ -27,6 +27,10 @@ MOTOR_CONSTANTS = ("V_max", "i_peak", "tau_peak", "N_gear", "K_m", "K_g", "R_a")
 BACKENDS = ("auto", "fmpy", "native")
 
 
+class SimulationError(RuntimeError):
+    """An FMU or the native master refused or failed the run (the FMU's logger says why)."""
+
+
 def resolve_backend(backend: str, s: Scenario) -> str:
     """auto: the native master when it is built and the loop is closed, else fmpy."""
     if backend == "auto":
@@ -37,10 +41,16 @@ def resolve_backend(backend: str, s: Scenario) -> str:
 
 
 def simulate(
-    s: Scenario, plant_params: dict | None = None, progress: bool = False, backend: str = "fmpy", **fmus
+    s: Scenario,
+    plant_params: dict | None = None,
+    progress: bool = False,
+    backend: str = "fmpy",
+    limits: dict | None = None,
+    **fmus,
 ) -> dict:
     """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps).
-    `backend`: "fmpy" (armsim.cosim's master), "native" (arm-master) or "auto"."""
+    `backend`: "fmpy" (armsim.cosim's master), "native" (arm-master) or "auto". `limits`:
+    closed_loop's abort_error and time_limit."""
     plant = {**s.plant, **(plant_params or {})}
     backend = resolve_backend(backend, s)
     if s.loop == "open":
@@ -56,15 +66,21 @@ def simulate(
         fmus.setdefault("master", NATIVE_MASTER)
     else:
         fmus.pop("master", None)
-    return closed_loop(
-        plant,
-        s.controller_parameters(),
-        mode=s.mode,
-        step=s.step,
-        stop_time=s.stop_time,
-        progress=progress,
-        **fmus,
-    )
+    try:
+        return closed_loop(
+            plant,
+            s.controller_parameters(),
+            mode=s.mode,
+            step=s.step,
+            stop_time=s.stop_time,
+            progress=progress,
+            **(limits or {}),
+            **fmus,
+        )
+    except (FileNotFoundError, TimeoutError):
+        raise
+    except Exception as e:  # noqa: BLE001 - fmpy's and the master's errors, all of them the FMUs'
+        raise SimulationError(str(e)) from e
 
 
 def _only(fmus: dict, key: str) -> dict:
@@ -97,6 +113,17 @@ def settling_time(t: np.ndarray, err: np.ndarray, bound: float) -> float:
     if len(above) == 0:
         return float(t[0])
     return float(t[above[-1] + 1]) if above[-1] + 1 < len(t) else math.inf
+
+
+def set_point_settling_time(r: dict) -> float:
+    """The time from which every joint stays within 1 % of its own step to the set point; a
+    joint held where it starts is measured against the largest step (NaN if nothing moves)."""
+    q, goal = joint_matrix(r, "q"), joint_matrix(r, "ctrl.q_ref")
+    steps = np.abs(goal[0] - q[0])
+    if steps.max() == 0:
+        return float("nan")
+    scale = np.where(steps > 0, steps, steps.max())
+    return settling_time(r["time"], (np.abs(q - goal) / scale).max(axis=1), 0.01)
 
 
 def actuator_signals(s: Scenario, r: dict, motors: dict) -> dict[str, np.ndarray]:
@@ -184,9 +211,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     return Merit(
         max_tracking_error=float(track.max()),
         final_tracking_error=float(track[-1]),
-        set_point_settling_time=settling_time(t, track / track[0], 0.01)
-        if s.reference_kind == "fixed_point"
-        else nan,
+        set_point_settling_time=set_point_settling_time(r) if s.reference_kind == "fixed_point" else nan,
         estimation_settling_time=settle,
         peak_V=float(np.abs(act["V"]).max()),
         peak_i=float(np.abs(act["i"]).max()),

@@ -47,25 +47,31 @@ def _evaluate(node):
     if isinstance(node, ast.Name) and node.id in _CONSTANTS:
         return _CONSTANTS[node.id]
     if isinstance(node, ast.BinOp) and type(node.op) in _OPERATORS:
-        return _OPERATORS[type(node.op)](_evaluate(node.left), _evaluate(node.right))
+        left, right = _evaluate(node.left), _evaluate(node.right)
+        if isinstance(node.op, ast.Pow) and abs(right) > 64:
+            raise ValueError  # no 9**9**9: exponents stay small
+        return _OPERATORS[type(node.op)](left, right)
     if isinstance(node, ast.UnaryOp) and type(node.op) in _OPERATORS:
         return _OPERATORS[type(node.op)](_evaluate(node.operand))
     raise ValueError
 
 
 def number(value) -> float:
-    """A TOML number, or an expression string such as "pi/6" or "10*deg"."""
+    """A finite TOML number, or an expression string such as "pi/6" or "10*deg"."""
     if isinstance(value, bool):
         raise ValueError("a boolean is not a number")
     if isinstance(value, int | float):
-        return float(value)
-    if isinstance(value, str):
+        result = float(value)
+    elif isinstance(value, str):
         try:
-            result = _evaluate(ast.parse(value, mode="eval").body)
-        except (SyntaxError, ValueError, ZeroDivisionError):
+            result = float(_evaluate(ast.parse(value, mode="eval").body))
+        except (SyntaxError, ValueError, ZeroDivisionError, OverflowError, TypeError):
             raise ValueError(f"{value!r} is not a number or an expression over numbers, pi and deg") from None
-        return float(result)
-    raise ValueError(f"{value!r} is not a number")
+    else:
+        raise ValueError(f"{value!r} is not a number")
+    if not math.isfinite(result):
+        raise ValueError(f"{value!r} is not a finite number")
+    return result
 
 
 # --- the schema of the fixed tables ---
@@ -78,6 +84,8 @@ class Field:
     doc: str = ""
     choices: tuple = ()
     required: bool = False
+    min: float | None = None  # inclusive bounds of numbers and integers
+    max: float | None = None
 
 
 TOP = {
@@ -88,8 +96,8 @@ TOP = {
 SIMULATION = {
     "loop": Field("choice", "closed", choices=("closed", "open"), doc="closed: controller drives plant"),
     "mode": Field("choice", "motor", choices=("motor", "torque"), doc="motor: V drives DC motors"),
-    "step": Field("number", 1e-3, doc="communication step [s]"),
-    "stop_time": Field("number", 3.0, doc="simulated time [s]"),
+    "step": Field("number", 1e-3, doc="communication step [s]", min=1e-9),
+    "stop_time": Field("number", 3.0, doc="simulated time [s]", min=1e-9),
 }
 REFERENCE_KINDS = ("quintic", "fixed_point", "cartesian")
 REFERENCE = {
@@ -132,16 +140,21 @@ PLOT = {
     "panels": Field("list", None, choices=PANELS, doc="panels of the main figure, top to bottom"),
 }
 MERIT = {
-    "settle_bound": Field("number", 1e-3, doc="estimation error bound for the settling time"),
+    "settle_bound": Field("number", 1e-3, doc="estimation error bound for the settling time", min=1e-300),
 }
 SWEEP = {
-    "runs": Field("int", 20, doc="number of runs (seeds first_seed, first_seed + 1, ...)"),
-    "first_seed": Field("int", 1, doc="seed of the first run"),
-    "uncertainty": Field("number", 0.2, doc="parametric uncertainty fraction (0.2 = +-20 %)"),
+    "runs": Field("int", 20, doc="number of runs (seeds first_seed, first_seed + 1, ...)", min=1),
+    "first_seed": Field("int", 1, doc="seed of the first run", min=0),
+    "uncertainty": Field("number", 0.2, doc="parametric uncertainty fraction (0.2 = +-20 %)", min=0, max=0.9),
     "uncertainty_mode": Field("choice", "once", choices=("once", "every_step"), doc="draw once or per step"),
-    "noise_q_std": Field("number", 0.0, doc="angle measurement noise [rad] (seeded like the plant)"),
-    "noise_qd_std": Field("number", 0.0, doc="speed measurement noise [rad/s]"),
-    "divergence": Field("number", 0.5, doc="tracking error [rad] above which a run counts as diverged"),
+    "noise_q_std": Field("number", 0.0, doc="angle measurement noise [rad] (seeded like the plant)", min=0),
+    "noise_qd_std": Field("number", 0.0, doc="speed measurement noise [rad/s]", min=0),
+    "divergence": Field(
+        "number", 0.5, doc="tracking error [rad] above which a run counts as diverged", min=1e-300
+    ),
+    "time_limit": Field(
+        "number", 300.0, doc="wall time [s] after which a run is stopped and failed", min=1e-3
+    ),
 }
 THESIS = {
     "section": Field("str", "", doc="the thesis section and table"),
@@ -166,6 +179,7 @@ RESERVED = {
     **{name: "[reference]" for name in ("t_start", "t_final", "q_start", "qd_start", "qdd_start")},
     **{name: "[reference]" for name in ("q_goal", "qd_goal", "qdd_goal", "elbow")},
     **{name: "[reference] tip_goal" for name in ("tip_goal_x", "tip_goal_y", "tip_goal_phi")},
+    **{name: "[reference] kind = 'fixed_point'" for name in ("q_ref_in", "qd_ref_in", "qdd_ref_in")},
 }
 
 
@@ -178,6 +192,7 @@ class Sweep:
     noise_q_std: float
     noise_qd_std: float
     divergence: float
+    time_limit: float
 
 
 @dataclass(frozen=True)
@@ -224,12 +239,15 @@ class _Checker:
                 if not isinstance(value, str):
                     raise ValueError(f"expected a string, got {value!r}")
                 return value
-            if spec.kind == "number":
-                return number(value)
-            if spec.kind == "int":
-                if isinstance(value, bool) or not isinstance(value, int):
+            if spec.kind in ("number", "int"):
+                if spec.kind == "int" and (isinstance(value, bool) or not isinstance(value, int)):
                     raise ValueError(f"expected an integer, got {value!r}")
-                return value
+                x = value if spec.kind == "int" else number(value)
+                if (spec.min is not None and x < spec.min) or (spec.max is not None and x > spec.max):
+                    low = "-inf" if spec.min is None else f"{spec.min:g}"
+                    high = "inf" if spec.max is None else f"{spec.max:g}"
+                    raise ValueError(f"{x:g} is outside [{low}, {high}]")
+                return x
             if spec.kind == "bool":
                 if not isinstance(value, bool):
                     raise ValueError(f"expected true or false, got {value!r}")
@@ -358,6 +376,17 @@ def _reference(check: _Checker, data: dict, loop: str) -> dict:
     return out
 
 
+def check_timing(step: float, stop_time: float):
+    """The communication grid: positive, finite, and a whole number of steps."""
+    if not (math.isfinite(step) and math.isfinite(stop_time) and step > 0 and stop_time > 0):
+        raise ValueError(f"step ({step:g}) and stop_time ({stop_time:g}) must be positive and finite")
+    if step > stop_time:
+        raise ValueError(f"step ({step:g}) is longer than stop_time ({stop_time:g})")
+    n = stop_time / step
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise ValueError(f"stop_time ({stop_time:g}) is not a whole number of steps ({step:g})")
+
+
 def default_panels(loop: str, observer: bool) -> tuple:
     if loop == "open":
         return ("angles", "speeds", "energy")
@@ -369,11 +398,14 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     path = Path(path)
     check = _Checker(path)
     try:
-        data = tomllib.loads(path.read_text())
+        with path.open("rb") as f:
+            data = tomllib.load(f)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as e:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read it: {e.strerror or e}") from None
     tables = (*TABLES, "plant", "controller")
     top = check.table("", TOP, {key: value for key, value in data.items() if key not in tables})
     for name in tables:
@@ -382,10 +414,10 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     if top["format"] != FORMAT:
         check.fail("format", f"this armsim reads format {FORMAT}, the file says {top['format']}")
     sim = check.table("simulation", SIMULATION, data.get("simulation", {}))
-    if sim["step"] <= 0 or sim["stop_time"] <= 0:
-        check.fail("[simulation]", "step and stop_time must be positive")
-    if sim["step"] > sim["stop_time"]:
-        check.fail("[simulation] step", "longer than stop_time")
+    try:
+        check_timing(sim["step"], sim["stop_time"])
+    except ValueError as e:
+        check.fail("[simulation]", str(e))
     plant = ParameterTable(plant_fmu).expand(check, "plant", data.get("plant", {}))
     if sim["loop"] == "open":
         if "controller" in data:
@@ -397,10 +429,25 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     plot = check.table("plot", PLOT, data.get("plot", {}))
     merit = check.table("merit", MERIT, data.get("merit", {}))
     sweep = check.table("sweep", SWEEP, data.get("sweep", {}))
-    if sweep["runs"] < 1:
-        check.fail("[sweep] runs", "at least 1")
+    given = data.get("sweep", {})
+    if "uncertainty" not in given and plant.get("uncertainty"):
+        sweep["uncertainty"] = plant["uncertainty"]
+    if "uncertainty_mode" not in given and "uncertainty_mode" in plant:
+        sweep["uncertainty_mode"] = ("once", "every_step")[plant["uncertainty_mode"] != 0]
     thesis = check.table("thesis", THESIS, data.get("thesis", {}))
     observer = sim["loop"] == "closed" and bool(controller.get("use_observer", True))
+    if plot["panels"] is not None:
+        if not plot["panels"]:
+            check.fail("[plot] panels", "empty (leave it out for the default panels)")
+        needs = {"tracking_error": "a closed loop", "estimation": "the observer (use_observer = true)"}
+        for panel, need in needs.items():
+            if panel in plot["panels"] and not (
+                observer if panel == "estimation" else sim["loop"] == "closed"
+            ):
+                check.fail("[plot] panels", f"{panel!r} needs {need}")
+    t0, tf = reference.get("t_start", 0.0), reference.get("t_final", 2.0)
+    if reference.get("reference_mode") == 0 and not t0 < tf:
+        check.fail("[reference] t_final", f"must be later than t_start ({tf:g} <= {t0:g})")
     return Scenario(
         path=path,
         title=top["title"],

@@ -1,19 +1,22 @@
 """Monte-Carlo sweeps of a scenario on Dask: N runs with the parametric uncertainty (and optionally
 measurement noise) drawn from N seeds.
 
-A local cluster (one single-threaded worker process per core by default) runs the sweep unless a
-scheduler address is given. The workers need no checkout: the scenario travels as an object, the
-two FMUs (and the native master, when it runs the loops) as bytes, scattered once to every
-worker and cached per worker process, and, on a remote cluster, the armsim package as an
-uploaded zip. Every run yields a row, "ok", "diverged" or
-"failed" (with the error), never dropped.
+A local cluster (two single-threaded worker processes by default, one per core here) runs the
+sweep unless a scheduler address is given. The workers need no checkout: the scenario travels
+as an object, the two FMUs (and the native master, when it runs the loops) as bytes, scattered
+once to every worker and cached per worker process, and, on a remote cluster, the armsim
+package as an uploaded zip. Every run yields a row, "ok", "diverged" or "failed" (with the
+error), never dropped: a run is stopped once its tracking error exceeds 100 times
+[sweep] divergence, or after [sweep] time_limit seconds.
 """
 
 from __future__ import annotations
 
+import atexit
 import csv
 import hashlib
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -32,14 +35,18 @@ DRAWN = [f"{name}_actual" for name in ("m", "l", "cm", "I", "b_v", "J_m", "K_m",
 ENVELOPE_POINTS = 400
 
 _fmu_cache: dict[str, Path] = {}
+_cache_dir: list[Path] = []  # one folder per worker process, removed when the process exits
 
 
 def _fmu_file(name: str, blob: bytes) -> Path:
-    """The FMU's bytes as a file, written once per worker process."""
+    """The file's bytes (an FMU, or the native master) as a file, written once per process."""
     key = hashlib.sha256(blob).hexdigest()
     if key not in _fmu_cache:
-        folder = Path(tempfile.mkdtemp(prefix="armsim-fmu-"))
-        path = folder / name
+        if not _cache_dir:
+            _cache_dir.append(Path(tempfile.mkdtemp(prefix="armsim-fmu-")))
+            atexit.register(shutil.rmtree, _cache_dir[0], True)
+        path = _cache_dir[0] / key[:16] / name
+        path.parent.mkdir()
         path.write_bytes(blob)
         _fmu_cache[key] = path
     return _fmu_cache[key]
@@ -82,7 +89,10 @@ def run_one(
             fmus["master"] = _fmu_file("arm-master", master_blob)
             fmus["master"].chmod(0o755)
             backend = "native"
-        r = simulate(s, plant_params=plant_overrides(s, seed, noise), backend=backend, **fmus)
+        # Stop a diverging run early: its tracking error only grows, and the plant's adaptive
+        # integrator slows down on an exploding trajectory.
+        limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
+        r = simulate(s, plant_params=plant_overrides(s, seed, noise), backend=backend, limits=limits, **fmus)
         m = merit(s, r, motor_constants(s, fmus["plant_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
@@ -93,6 +103,11 @@ def run_one(
         tail = track[int(0.9 * len(track)) :]
         if not m.finite or not np.all(np.isfinite(track)):
             row.update(status="diverged", message="non-finite angles")
+        elif r["time"][-1] < s.stop_time * (1 - 1e-12):
+            t_end = r["time"][-1]
+            row.update(
+                status="diverged", message=f"tracking error {track[-1]:.3g} rad at t = {t_end:g} s: stopped"
+            )
         elif tail.max() > s.sweep.divergence:
             row.update(status="diverged", message=f"tracking error {tail.max():.3g} rad at the end")
         grid = np.linspace(0, len(track) - 1, min(ENVELOPE_POINTS, len(track))).round().astype(int)
@@ -103,13 +118,14 @@ def run_one(
     return row
 
 
-def _package_zip() -> str:
-    """armsim as a zip for Client.upload_file (remote workers import it from there)."""
-    path = Path(tempfile.mkdtemp(prefix="armsim-pkg-")) / "armsim.zip"
-    with zipfile.ZipFile(path, "w") as z:
-        for f in (ROOT / "armsim").glob("*.py"):
-            z.write(f, f"armsim/{f.name}")
-    return str(path)
+def _upload_package(client):
+    """armsim as a zip for the workers (remote workers import it from there)."""
+    with tempfile.TemporaryDirectory(prefix="armsim-pkg-") as tmp:
+        path = Path(tmp) / "armsim.zip"
+        with zipfile.ZipFile(path, "w") as z:
+            for f in (ROOT / "armsim").glob("*.py"):
+                z.write(f, f"armsim/{f.name}")
+        client.upload_file(str(path))
 
 
 def client_for(workers: int, scheduler: str | None):
@@ -118,7 +134,7 @@ def client_for(workers: int, scheduler: str | None):
 
     if scheduler:
         client = Client(scheduler, timeout="20s")
-        client.upload_file(_package_zip())
+        _upload_package(client)
         return client, None
     # Local workers import armsim from this checkout.
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
@@ -154,8 +170,12 @@ def sweep(
         started = time.monotonic()
         futures = [client.submit(run_one, s, seed, noise, *blobs, pure=False) for seed in seeds]
         rows, bad = [], 0
+        seed_of = {future.key: seed for future, seed in zip(futures, seeds, strict=True)}
         for future in as_completed(futures):
-            row = future.result()
+            try:
+                row = future.result()
+            except Exception as e:  # noqa: BLE001 - a lost worker (a crash): the run is a failed row
+                row = {"seed": seed_of[future.key], "status": "failed", "message": f"{type(e).__name__}: {e}"}
             rows.append(row)
             bad += row["status"] != "ok"
             if progress:
@@ -229,6 +249,9 @@ def plot_envelope(s: Scenario, rows: list[dict], path: Path):
 
 def main(args) -> int:
     s = load(args.scenario)
+    if s.loop != "closed":
+        print(f"error: {s.path}: a sweep needs a closed loop (this scenario is open)", file=sys.stderr)
+        return 2
     sw = s.sweep
     changes = {}
     if args.uncertainty is not None:

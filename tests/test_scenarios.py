@@ -15,6 +15,7 @@ import pytest
 from support import CONTROLLER, PLANT, description
 
 from armsim import scenario as sc
+from armsim.cosim import NATIVE_MASTER
 from armsim.run import merit, motor_constants, simulate
 from armsim.sweep import run_one
 
@@ -101,7 +102,33 @@ BAD = [
     ("[reference]\ngoal = [1, 2, 3]\n", "[reference] goal: not a field of kind = 'quintic'"),
     ("[reference]\nq_goal = [1, 2]\n", "[reference] q_goal: expected a list of 3 numbers"),
     ('[plot]\npanels = ["angles", "colour"]\n', "[plot] panels: expected a list of"),
-    ("[sweep]\nruns = 0\n", "[sweep] runs: at least 1"),
+    ("[sweep]\nruns = 0\n", "[sweep] runs: 0 is outside [1, inf]"),
+    ("[sweep]\nuncertainty = -0.5\n", "[sweep] uncertainty: -0.5 is outside [0, 0.9]"),
+    ("[sweep]\nnoise_q_std = -1\n", "[sweep] noise_q_std: -1 is outside [0, inf]"),
+    ("[merit]\nsettle_bound = 0\n", "[merit] settle_bound: 0 is outside"),
+    (
+        "[simulation]\nstep = 0.3\nstop_time = 1.0\n",
+        "[simulation]: stop_time (1) is not a whole number of steps (0.3)",
+    ),
+    ("[simulation]\nstep = -1e-3\n", "[simulation] step: -0.001 is outside"),
+    ('[simulation]\nstep = "10**400"\n', "[simulation] step: '10**400' is not a number"),
+    ('[simulation]\nstep = "9**9**9"\n', "[simulation] step: '9**9**9' is not a number"),
+    ("[simulation]\nstop_time = nan\n", "[simulation] stop_time: nan is not a finite number"),
+    ("[plant]\nq0 = inf\n", "[plant] q0: inf is not a finite number"),
+    (
+        "[controller]\nq_ref_in = 0\n",
+        "[controller] q_ref_in: set by the runner; use [reference] kind = 'fixed_point'",
+    ),
+    (
+        '[controller]\nuse_observer = false\n[plot]\npanels = ["estimation"]\n',
+        "[plot] panels: 'estimation' needs the observer",
+    ),
+    (
+        '[simulation]\nloop = "open"\n[plot]\npanels = ["tracking_error"]\n',
+        "'tracking_error' needs a closed loop",
+    ),
+    ("[plot]\npanels = []\n", "[plot] panels: empty"),
+    ("[reference]\nt_start = 3.0\n", "[reference] t_final: must be later than t_start (2 <= 3)"),
     (
         '[simulation]\nloop = "open"\n[controller]\nQ = 1\n',
         "[controller]: an open-loop scenario has no controller",
@@ -132,6 +159,35 @@ def test_missing_format_bad_toml_and_another_version(tmp_path):
         assert message in str(e.value)
     with pytest.raises(sc.ScenarioError, match="no such scenario file"):
         sc.load(tmp_path / "absent.toml")
+    with pytest.raises(sc.ScenarioError, match=f"{tmp_path}: cannot read it"):
+        sc.load(tmp_path)
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(sc.ScenarioError, match="binary.toml: not valid TOML"):
+        sc.load(binary)
+
+
+def test_sweep_uncertainty_defaults_to_the_plant_table(tmp_path):
+    s = sc.load(write(tmp_path, "[plant]\nuncertainty = 0.1\nuncertainty_mode = 1\n"))
+    assert s.sweep.uncertainty == 0.1 and s.sweep.uncertainty_mode == "every_step"
+    s = sc.load(
+        write(tmp_path, '[plant]\nuncertainty = 0.1\n[sweep]\nuncertainty = 0.3\nuncertainty_mode = "once"\n')
+    )
+    assert s.sweep.uncertainty == 0.3 and s.sweep.uncertainty_mode == "once"
+
+
+def test_check_reports_every_bad_file_and_run_checks_overrides(tmp_path):
+    bad = [write(tmp_path, "[controller]\nQx = 1\n", "a.toml"), write(tmp_path, "colour = 1\n", "b.toml")]
+    p = armsim("check", bad[0], "scenarios/default.toml", bad[1])
+    assert p.returncode == 2
+    assert "a.toml: [controller] Qx" in p.stderr and "b.toml: top level colour" in p.stderr
+    assert "default.toml: ok" in p.stdout
+    p = armsim("run", "scenarios/default.toml", "--step", "3e-4", "--stop-time", "1")
+    assert p.returncode == 2 and "not a whole number of steps" in p.stderr
+    p = armsim("sweep", "scenarios/open-loop.toml", "--runs", 2)
+    assert p.returncode == 2 and "a sweep needs a closed loop" in p.stderr
+    p = armsim("sweep", "scenarios/default.toml", "--workers", 0)
+    assert p.returncode == 2 and "0 is not at least 1" in p.stderr
 
 
 def test_the_cli_reports_a_wrong_field_and_exits_2(tmp_path):
@@ -235,10 +291,21 @@ def test_a_failing_run_is_recorded_not_dropped():
 def test_a_diverging_run_is_recorded_as_diverged():
     # Table 5 weights in torque mode at a 1 ms hold: unstable (MODEL.md 7: needs < 0.116 ms).
     s = sc.load(ROOT / "scenarios" / "table5-set4.toml")
-    s = replace(s, step=1e-3, stop_time=0.02, sweep=replace(s.sweep, uncertainty=0.0))
-    row = run_one(s, 1, False, *blobs())
-    assert row["status"] == "diverged", row
-    assert row["message"]
+    s = replace(s, step=1e-3, stop_time=1.0, sweep=replace(s.sweep, uncertainty=0.0))
+    for master in ([], [NATIVE_MASTER.read_bytes()]):
+        row = run_one(s, 1, False, *blobs(), *master)
+        assert row["status"] == "diverged", row
+        assert "stopped" in row["message"], "ended early, at 100 times [sweep] divergence"
+        assert row["wall_time"] < 30
+
+
+def test_a_run_over_its_time_limit_is_recorded_as_failed():
+    s = sc.load(ROOT / "scenarios" / "table5-set4.toml")
+    s = replace(s, sweep=replace(s.sweep, time_limit=0.2))
+    for master in ([], [NATIVE_MASTER.read_bytes()]):
+        row = run_one(s, 1, False, *blobs(), *master)
+        assert row["status"] == "failed" and "time limit of 0.2 s" in row["message"], row
+        assert row["wall_time"] < 5
 
 
 def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):

@@ -3,11 +3,13 @@
 //!
 //! ```text
 //! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
-//!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress]
+//!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E]
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
 //! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu, motor mode, 1 ms, 3 s,
-//! results/native.csv, every step recorded. A row holds every output of both FMUs (the
+//! results/native.csv, every step recorded. `--abort-error E` ends the run (exit status 0, the
+//! CSV up to that point) once max_k |q_k − q_ref,k| exceeds E or is not finite: a diverging
+//! run would otherwise take the plant's integrator a very long time. A row holds every output of both FMUs (the
 //! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
 //! digits.
 
@@ -30,6 +32,7 @@ struct Options {
     out: PathBuf,
     record_every: u64,
     progress: bool,
+    abort_error: Option<f64>,
     plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
 }
@@ -38,7 +41,7 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
 }
@@ -53,6 +56,7 @@ fn parse_args() -> Options {
         out: "results/native.csv".into(),
         record_every: 1,
         progress: false,
+        abort_error: None,
         plant_params: Vec::new(),
         controller_params: Vec::new(),
     };
@@ -91,6 +95,7 @@ fn parse_args() -> Options {
                     .unwrap_or_else(|| usage("--record-every needs a whole number > 0"))
             }
             "--progress" => o.progress = true,
+            "--abort-error" => o.abort_error = Some(number(value())),
             "--plant-param" => o.plant_params.push(pair(value())),
             "--controller-param" => o.controller_params.push(pair(value())),
             "-h" | "--help" => usage("help requested"),
@@ -302,6 +307,13 @@ fn run(o: &Options) -> Result<(), String> {
     let (rec_plant, rec_ctrl) = (plant.outputs.clone(), ctrl.outputs.clone());
     let mut plant_recorder = Recorder::new(&plant, &rec_plant)?;
     let mut ctrl_recorder = Recorder::new(&ctrl, &rec_ctrl)?;
+    let q_vr = names("q")
+        .map(|n| plant.vr(&n))
+        .collect::<Result<Vec<_>, _>>()?;
+    let q_ref_vr = names("q_ref")
+        .map(|n| ctrl.vr(&n))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (mut q, mut q_ref) = (vec![0.0; 3], vec![0.0; 3]);
 
     if let Some(dir) = o.out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| fail(&dir.display().to_string(), &e))?;
@@ -334,7 +346,22 @@ fn run(o: &Options) -> Result<(), String> {
             .instance
             .set_real(&cmd_in, &u)
             .map_err(|e| fail("plant set", &e))?;
-        if k % o.record_every == 0 || k == steps {
+        let mut aborted = false;
+        if let Some(bound) = o.abort_error {
+            plant
+                .instance
+                .get_real(&q_vr, &mut q)
+                .map_err(|e| fail("plant get", &e))?;
+            ctrl.instance
+                .get_real(&q_ref_vr, &mut q_ref)
+                .map_err(|e| fail("controller get", &e))?;
+            let error = (0..3).map(|j| (q[j] - q_ref[j]).abs()).fold(0.0, f64::max);
+            if !(error <= bound) || q.iter().any(|x| !x.is_finite()) {
+                eprintln!("arm-master: stopped at t = {t}: tracking error {error:e} rad above --abort-error {bound}");
+                aborted = true;
+            }
+        }
+        if k % o.record_every == 0 || k == steps || aborted {
             plant_recorder.read(&mut plant, &mut rp)?;
             ctrl_recorder.read(&mut ctrl, &mut rc)?;
             let row: Vec<String> = std::iter::once(t)
@@ -344,7 +371,7 @@ fn run(o: &Options) -> Result<(), String> {
                 .collect();
             writeln!(csv, "{}", row.join(",")).map_err(|e| fail("write", &e))?;
         }
-        if k == steps {
+        if k == steps || aborted {
             break;
         }
         if o.progress && k % (steps / 20).max(1) == 0 {
