@@ -356,7 +356,7 @@ fn run(o: &Options) -> Result<(), String> {
                 .get_real(&q_ref_vr, &mut q_ref)
                 .map_err(|e| fail("controller get", &e))?;
             let error = (0..3).map(|j| (q[j] - q_ref[j]).abs()).fold(0.0, f64::max);
-            if !(error <= bound) || q.iter().any(|x| !x.is_finite()) {
+            if error > bound || q.iter().any(|x| !x.is_finite()) {
                 eprintln!("arm-master: stopped at t = {t}: tracking error {error:e} rad above --abort-error {bound}");
                 aborted = true;
             }
