@@ -226,8 +226,9 @@ def _native_loop(
     if not Path(master).exists():
         raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
-        out = Path(tmp) / "run.csv"
+        out = Path(tmp) / "run.f64"
         cmd = [str(master), "--plant", str(plant_fmu), "--controller", str(controller_fmu), "--mode", mode]
+        cmd += ["--binary"]
         cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
         cmd += ["--progress"] if progress else []
         if limits.get("abort_error") is not None:
@@ -250,9 +251,9 @@ def _native_loop(
         if run.returncode != 0:
             detail = "\n".join((run.stderr or "").strip().splitlines()[-5:])
             raise RuntimeError(f"arm-master failed (exit status {run.returncode}): {detail or 'see above'}")
-        with out.open() as f:
-            names = f.readline().strip().split(",")
-        data = np.loadtxt(out, delimiter=",", skiprows=1, ndmin=2)
+        with out.open("rb") as f:  # a header line, then the rows as little-endian f64
+            names = f.readline().decode().strip().split(",")
+            data = np.fromfile(f, dtype="<f8").reshape(-1, len(names))
     return {name: data[:, j] for j, name in enumerate(names)}
 
 

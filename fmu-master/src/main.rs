@@ -4,12 +4,15 @@
 //! ```text
 //! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
 //!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E]
+//!            [--binary]
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
 //! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu, motor mode, 1 ms, 3 s,
 //! results/native.csv, every step recorded. `--abort-error E` ends the run (exit status 0, the
 //! CSV up to that point) once max_k |q_k − q_ref,k| exceeds E or is not finite: a diverging
-//! run would otherwise take the plant's integrator a very long time. A row holds every output of both FMUs (the
+//! run would otherwise take the plant's integrator a very long time. `--binary` writes the same
+//! header line followed by the rows as little-endian f64 instead of text (exact, and an order of
+//! magnitude cheaper to write and to read). A row holds every output of both FMUs (the
 //! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
 //! digits.
 
@@ -33,6 +36,7 @@ struct Options {
     record_every: u64,
     progress: bool,
     abort_error: Option<f64>,
+    binary: bool,
     plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
 }
@@ -41,7 +45,7 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
 }
@@ -57,6 +61,7 @@ fn parse_args() -> Options {
         record_every: 1,
         progress: false,
         abort_error: None,
+        binary: false,
         plant_params: Vec::new(),
         controller_params: Vec::new(),
     };
@@ -96,6 +101,7 @@ fn parse_args() -> Options {
             }
             "--progress" => o.progress = true,
             "--abort-error" => o.abort_error = Some(number(value())),
+            "--binary" => o.binary = true,
             "--plant-param" => o.plant_params.push(pair(value())),
             "--controller-param" => o.controller_params.push(pair(value())),
             "-h" | "--help" => usage("help requested"),
@@ -364,12 +370,18 @@ fn run(o: &Options) -> Result<(), String> {
         if k % o.record_every == 0 || k == steps || aborted {
             plant_recorder.read(&mut plant, &mut rp)?;
             ctrl_recorder.read(&mut ctrl, &mut rc)?;
-            let row: Vec<String> = std::iter::once(t)
+            let row = std::iter::once(t)
                 .chain(rp.iter().copied())
-                .chain(rc.iter().copied())
-                .map(|x| format!("{x:.17e}"))
-                .collect();
-            writeln!(csv, "{}", row.join(",")).map_err(|e| fail("write", &e))?;
+                .chain(rc.iter().copied());
+            if o.binary {
+                for x in row {
+                    csv.write_all(&x.to_le_bytes())
+                        .map_err(|e| fail("write", &e))?;
+                }
+            } else {
+                let text: Vec<String> = row.map(|x| format!("{x:.17e}")).collect();
+                writeln!(csv, "{}", text.join(",")).map_err(|e| fail("write", &e))?;
+            }
         }
         if k == steps || aborted {
             break;
