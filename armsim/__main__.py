@@ -136,6 +136,12 @@ def main(argv=None) -> int:
     p.add_argument("--scenarios", type=Path, default=ROOT / "scenarios")
     p.add_argument("--out", type=Path, default=ROOT / "docs")
     p.add_argument("--only", nargs="*", help="scenario names to include (default all)")
+    p.add_argument(
+        "--sweep-runs",
+        type=int,
+        default=20,
+        help="seeds of the default scenario's sweep on the page (0: none)",
+    )
     add_backend(p)
     p.set_defaults(func=_compare)
     args = parser.parse_args(argv)

@@ -12,8 +12,11 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from armsim.run import resolve_backend, run
 from armsim.scenario import load
+from armsim.sweep import plot_envelope, sweep
 
 HEADER = """# The thesis reproduced: what it reports, what we measure
 
@@ -70,6 +73,36 @@ def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
     return "\n".join(lines)
 
 
+SWEPT = "default"  # the scenario the page sweeps
+
+
+def _sweep_section(s, runs: int, backend: str, figures: Path, out: Path) -> str:
+    """Beyond the thesis: the default scenario over `runs` seeds of ±20 % uncertainty."""
+    print(f"sweep: {s.name}, {runs} seeds", file=sys.stderr)
+    rows, summary = sweep(s, list(range(1, runs + 1)), backend=backend)
+    folder = figures / f"sweep-{s.name}"
+    folder.mkdir(parents=True, exist_ok=True)
+    plot_envelope(s, rows, folder / "envelope.png")
+    ok = [r for r in rows if r["status"] == "ok"]
+    counts = ", ".join(f"{sum(r['status'] == k for r in rows)} {k}" for k in ("ok", "diverged", "failed"))
+    lines = [f"## Beyond the thesis: `{s.name}` over {runs} plants drawn with ±20 % uncertainty", ""]
+    lines.append(
+        f"`python -m armsim sweep scenarios/{s.path.name} --runs {runs}`: {counts}"
+        f" ({summary['runs_per_s']:.1f} runs/s on {summary['workers']} workers)."
+    )
+    if ok:
+        final = np.array([r["final_tracking_error"] for r in ok])
+        peak = np.array([r["max_tracking_error"] for r in ok])
+        lines.append(
+            f" Final tracking error (the steady offset a perturbed plant leaves without integral"
+            f" action): median {np.median(final):.2e} rad, worst {final.max():.2e} rad; max during the run:"
+            f" median {np.median(peak):.2e} rad, worst {peak.max():.2e} rad;"
+            f" peak |i| up to {max(r['peak_i'] for r in ok):.2f} A."
+        )
+    lines += ["", f"![envelope]({(folder / 'envelope.png').relative_to(out).as_posix()})", ""]
+    return "\n".join(lines)
+
+
 def main(args) -> int:
     paths = sorted(Path(args.scenarios).glob("*.toml"))
     scenarios = sorted((load(p) for p in paths), key=_thesis_order)
@@ -118,6 +151,9 @@ def main(args) -> int:
         *summary,
         "",
     ]
+    if args.sweep_runs and any(s.name == SWEPT for s in scenarios):
+        swept = next(s for s in scenarios if s.name == SWEPT)
+        sections.append(_sweep_section(swept, args.sweep_runs, args.backend, figures, out))
     page.write_text(text + "\n" + "\n".join(overview) + "\n" + "\n".join(sections))
     print(f"wrote {page} and {len(scenarios)} figure folders under {figures}")
     if failed:

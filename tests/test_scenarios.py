@@ -376,7 +376,7 @@ def test_a_sweep_on_a_running_scheduler_whose_worker_has_no_checkout(tmp_path):
 
 
 def test_compare_writes_the_page_with_both_columns(tmp_path):
-    p = armsim("compare", "--only", "default", "open-loop", "--out", tmp_path)
+    p = armsim("compare", "--only", "default", "open-loop", "--out", tmp_path, "--sweep-runs", 4)
     assert p.returncode == 0, p.stderr
     page = (tmp_path / "thesis-comparison.md").read_text()
     assert "| the thesis reports | we measure |" in page
@@ -387,5 +387,7 @@ def test_compare_writes_the_page_with_both_columns(tmp_path):
     for image in ("figures/default/default.png", "figures/default/default-actuators.png"):
         assert f"]({image})" in page and (tmp_path / image).exists()
     assert not list(tmp_path.rglob("*.csv"))
+    assert "## Beyond the thesis: `default` over 4 plants" in page and "4 ok, 0 diverged, 0 failed" in page
+    assert (tmp_path / "figures" / "sweep-default" / "envelope.png").exists()
     p = armsim("compare", "--only", "nonesuch", "--out", tmp_path)
     assert p.returncode == 2 and "no scenario named nonesuch" in p.stderr
