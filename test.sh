@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Every check: formatting, lints, the Rust unit tests, then the fmpy tests of the packaged FMUs.
+# Every check: formatting, lints, the Rust unit tests, a smoke run of the benchmark command, then
+# the fmpy tests of the packaged FMUs.
 set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
@@ -12,6 +13,10 @@ cargo test --workspace --quiet
 echo "== packaging the FMUs" >&2
 cargo run --quiet -p fmu-pack
 cargo build --release --quiet -p fmu-master
+echo "== benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)" >&2
+mkdir -p target/bench
+bench/run.sh --quick --out target/bench/BENCHMARKS-quick.md > target/bench/quick.log 2>&1 \
+    || { tail -30 target/bench/quick.log; echo "bench/run.sh --quick failed (log: target/bench/quick.log)" >&2; exit 1; }
 echo "== Python tests (fmpy)" >&2
 .venv/bin/ruff check tests armsim bench
 .venv/bin/ruff format --check tests armsim bench
