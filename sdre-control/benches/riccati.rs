@@ -14,7 +14,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{Matrix3, Vector3};
 use sdre_control::riccati::{lyapunov, solve, solve_cold, History, Matrix6};
 use sdre_control::sdc::{on_speeds, tracking_error_sdc};
-use sdre_control::trajectory::{Boundary, Quintic};
+use sdre_control::trajectory::Quintic;
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -23,17 +23,7 @@ fn problems<const N: usize>(
     dynamics: &ArmDynamics,
     ts: [f64; N],
 ) -> [(Matrix6, Matrix6, Matrix3<f64>); N] {
-    let z = Boundary {
-        q: 0.0,
-        qd: 0.0,
-        qdd: 0.0,
-    };
-    let g = Boundary {
-        q: std::f64::consts::FRAC_PI_6,
-        qd: 0.0,
-        qdd: 0.0,
-    };
-    let traj = Quintic::new(0.0, 2.0, [z; 3], [g; 3]);
+    let traj = Quintic::rest_to_rest(0.0, 2.0, [0.0; 3], [std::f64::consts::FRAC_PI_6; 3]);
     let r_inv = Matrix3::from_diagonal(&Vector3::repeat(1.0 / 0.05));
     ts.map(|s| {
         let r = traj.at(s);

@@ -857,7 +857,7 @@ mod tests {
     /// 2.5 s: the controller's tracking-error SDC (torque or motor mode, Table 5 weights).
     fn sequence(motors: bool, h: f64) -> Vec<(Matrix6, Matrix6)> {
         use crate::sdc::{on_speeds, tracking_error_sdc};
-        use crate::trajectory::{Boundary, Quintic};
+        use crate::trajectory::Quintic;
         use arm_model::arm::ArmDynamics;
         use arm_model::params::PlantParams;
         use nalgebra::{Matrix3, Vector3};
@@ -867,17 +867,7 @@ mod tests {
         } else {
             ArmDynamics::bare(&params.arm)
         };
-        let z = Boundary {
-            q: 0.0,
-            qd: 0.0,
-            qdd: 0.0,
-        };
-        let goal = Boundary {
-            q: std::f64::consts::FRAC_PI_6,
-            qd: 0.0,
-            qdd: 0.0,
-        };
-        let traj = Quintic::new(0.0, 2.0, [z; 3], [goal; 3]);
+        let traj = Quintic::rest_to_rest(0.0, 2.0, [0.0; 3], [std::f64::consts::FRAC_PI_6; 3]);
         let r_inv = Matrix3::from_diagonal(&Vector3::repeat(1.0 / 0.05));
         (0..=(2.5 / h).round() as usize)
             .map(|k| {

@@ -46,6 +46,19 @@ fn coefficients(s: &Boundary, e: &Boundary, t: f64) -> [f64; 6] {
 }
 
 impl Quintic {
+    /// From rest at `start` to rest at `goal` (zero boundary speeds and accelerations), as in
+    /// thesis Tables 5–7.
+    pub fn rest_to_rest(t0: f64, tf: f64, start: [f64; 3], goal: [f64; 3]) -> Self {
+        let at_rest = |q: [f64; 3]| {
+            q.map(|q| Boundary {
+                q,
+                qd: 0.0,
+                qdd: 0.0,
+            })
+        };
+        Self::new(t0, tf, at_rest(start), at_rest(goal))
+    }
+
     /// Requires tf > t0 (checked by the caller, which names the parameters).
     pub fn new(t0: f64, tf: f64, start: [Boundary; 3], end: [Boundary; 3]) -> Self {
         let coeffs = std::array::from_fn(|k| coefficients(&start[k], &end[k], tf - t0));
@@ -130,17 +143,7 @@ mod tests {
 
     #[test]
     fn rest_to_rest_peak_speed_is_15_over_8() {
-        let z = Boundary {
-            q: 0.0,
-            qd: 0.0,
-            qdd: 0.0,
-        };
-        let g = Boundary {
-            q: 1.0,
-            qd: 0.0,
-            qdd: 0.0,
-        };
-        let r = Quintic::new(0.0, 2.0, [z; 3], [g; 3]).at(1.0);
+        let r = Quintic::rest_to_rest(0.0, 2.0, [0.0; 3], [1.0; 3]).at(1.0);
         assert!((r.q[0] - 0.5).abs() < 1e-15);
         assert!((r.qd[0] - 15.0 / 16.0).abs() < 1e-14);
     }
