@@ -87,12 +87,18 @@ def _only(fmus: dict, key: str) -> dict:
     return {key: fmus[key]} if key in fmus else {}
 
 
-def motor_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
-    """The nominal motor constants of the scenario's plant (defaults from its modelDescription)."""
+# The constants the uncertainty perturbs (MODEL.md 5): per link, and per motor (scalar parameters).
+PERTURBED = ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")
+
+
+def nominal_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
+    """The scenario's nominal plant constants by FMI name (the modelDescription's defaults unless
+    the scenario sets them): the motor constants of the limits and the perturbed parameters."""
     starts = {
         v.name: float(v.start) for v in read_model_description(str(plant_fmu)).modelVariables if v.start
     }
-    return {name: float(s.plant.get(name, starts[name])) for name in MOTOR_CONSTANTS}
+    names = [*MOTOR_CONSTANTS, *(n for n in starts if n.split("[")[0] in PERTURBED)]
+    return {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
 
 
 def tracking_error(r: dict) -> np.ndarray:
@@ -246,7 +252,7 @@ def _error(r: dict, actual: str, other: str) -> np.ndarray:
     return np.maximum(np.abs(joint_matrix(r, actual) - joint_matrix(r, other)), 1e-16)
 
 
-def _panel(ax, name: str, s: Scenario, r: dict):
+def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
     t = r["time"]
     closed = s.loop == "closed"
     if name in ("angles", "speeds"):
@@ -283,6 +289,12 @@ def _panel(ax, name: str, s: Scenario, r: dict):
         ax.plot(t, r["energy"][0] - r["energy"], color="k")
         ax.set_ylabel("E(0) - E(t) [J]")
         ax.set_title("Energy dissipated", fontsize=9)
+    elif name == "parameters":
+        for c, base in enumerate(PERTURBED):
+            ref = constants.get(f"{base}[1]", constants.get(base))
+            ax.plot(t, r[f"{base}_actual[1]"] / ref, color=f"C{c}", lw=0.8, label=base)
+        ax.set_ylabel("in use / nominal")
+        ax.set_title("Parameters of link and motor 1 in use (the uncertainty's draw)", fontsize=9)
     elif name == "tip":
         ax.plot(t, r["tip_x"], label="x")
         ax.plot(t, r["tip_y"], label="y")
@@ -306,7 +318,7 @@ def plot(s: Scenario, r: dict, motors: dict, out: Path) -> list[Path]:
         len(s.panels), 1, sharex=True, figsize=(8, 2.3 * len(s.panels) + 0.6), squeeze=False
     )
     for ax, name in zip(axes[:, 0], s.panels, strict=True):
-        _panel(ax, name, s, r)
+        _panel(ax, name, s, r, motors)
     axes[-1, 0].set_xlabel("time [s]")
     fig.suptitle(s.title, fontsize=10)
     fig.tight_layout()
@@ -350,7 +362,7 @@ def run(
     """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths)."""
     fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
     r = simulate(s, progress=progress, backend=backend, **fmus)
-    motors = motor_constants(s, plant_fmu)
+    motors = nominal_constants(s, plant_fmu)
     m = merit(s, r, motors)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{s.name}.csv"

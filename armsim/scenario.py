@@ -135,7 +135,17 @@ REFERENCE_FIELDS = {
     "cartesian": {"kind", "t_start", "t_final", "q_start", "qd_start", "qdd_start", "qd_goal", "qdd_goal"}
     | {"tip_goal", "elbow"},
 }
-PANELS = ("angles", "speeds", "accelerations", "estimation", "tracking_error", "torque", "energy", "tip")
+PANELS = (
+    "angles",
+    "speeds",
+    "accelerations",
+    "estimation",
+    "tracking_error",
+    "torque",
+    "energy",
+    "tip",
+    "parameters",
+)
 PLOT = {
     "panels": Field("list", None, choices=PANELS, doc="panels of the main figure, top to bottom"),
 }

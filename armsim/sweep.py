@@ -74,7 +74,7 @@ def run_one(
 ) -> dict:
     """One run of the sweep (executes on a worker). Never raises: failures become rows. With
     `master_blob` (the arm-master executable) the run uses the native master."""
-    from armsim.run import merit, motor_constants, simulate, tracking_error
+    from armsim.run import merit, nominal_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
     row.update(plant_overrides(s, seed, noise))
@@ -93,7 +93,7 @@ def run_one(
         # integrator slows down on an exploding trajectory.
         limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
         r = simulate(s, plant_params=plant_overrides(s, seed, noise), backend=backend, limits=limits, **fmus)
-        m = merit(s, r, motor_constants(s, fmus["plant_fmu"]))
+        m = merit(s, r, nominal_constants(s, fmus["plant_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
         for name in DRAWN:

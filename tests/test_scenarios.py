@@ -16,7 +16,7 @@ from support import CONTROLLER, PLANT, description
 
 from armsim import scenario as sc
 from armsim.cosim import NATIVE_MASTER
-from armsim.run import merit, motor_constants, simulate
+from armsim.run import merit, nominal_constants, simulate
 from armsim.sweep import run_one
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -229,7 +229,7 @@ def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
 def test_figures_of_merit_against_the_recorded_signals():
     s = sc.load(ROOT / "scenarios" / "actuators-mask3-all-joints.toml")
     r = simulate(s)
-    m = merit(s, r, motor_constants(s))
+    m = merit(s, r, nominal_constants(s))
     volts = np.column_stack([r[f"V_applied[{k}]"] for k in (1, 2, 3)])
     current = np.column_stack([r[f"i[{k}]"] for k in (1, 2, 3)])
     assert m.peak_V == np.abs(volts).max() == 12.0
@@ -238,7 +238,7 @@ def test_figures_of_merit_against_the_recorded_signals():
     # 6.6.3: every joint moved with the observer on both speeds overruns the 1.44 A peak current
     assert m.peak_i > 1.44
     one = sc.load(ROOT / "scenarios" / "actuators-mask3.toml")
-    m_one = merit(one, simulate(one), motor_constants(one))
+    m_one = merit(one, simulate(one), nominal_constants(one))
     assert m_one.peak_i < 1.44, "one joint moved (6.69): within the limit"
     assert m_one.final_tracking_error < 1e-6 and m_one.set_point_settling_time < 1.0
 
@@ -255,7 +255,7 @@ def test_the_native_master_records_the_same_run_bit_for_bit(name):
 
 def test_open_loop_scenario_only_dissipates():
     s = sc.load(ROOT / "scenarios" / "open-loop.toml")
-    m = merit(s, simulate(s), motor_constants(s))
+    m = merit(s, simulate(s), nominal_constants(s))
     assert m.max_energy_rise <= 1e-12
     assert m.energy_dissipated == pytest.approx(0.0284, abs=5e-4)
     assert math.isnan(m.max_tracking_error) and math.isnan(m.peak_V)
