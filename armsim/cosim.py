@@ -49,6 +49,7 @@ class Instance:
             instanceName=name,
         )
         self.fmu.instantiate()
+        self.initialized = False
 
     def vrs(self, names):
         missing = [n for n in names if n not in self.vars]
@@ -67,6 +68,7 @@ class Instance:
         self.set(params)
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
+        self.initialized = True
 
     def outputs(self) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == "output"]
@@ -91,11 +93,12 @@ class Instance:
         return read
 
     def free(self):
-        """Terminates (when the instance still can) and frees; never masks an earlier error."""
-        try:
-            self.fmu.terminate()
-        except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
-            pass
+        """Terminates (when initialized and still able to) and frees; never masks an earlier error."""
+        if self.initialized:
+            try:
+                self.fmu.terminate()
+            except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
+                pass
         self.fmu.freeInstance()
         shutil.rmtree(self.dir, ignore_errors=True)
 

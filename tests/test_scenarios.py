@@ -200,6 +200,16 @@ def test_the_cli_reports_a_wrong_field_and_exits_2(tmp_path):
 # --- running ---
 
 
+def test_a_parameter_the_fmu_refuses_is_a_clear_error_in_both_loops(tmp_path):
+    for loop in ("open", "closed"):
+        path = write(tmp_path, f'[simulation]\nloop = "{loop}"\n[plant]\nm = [0.275, -1, 0.275]\n')
+        p = armsim("run", path, "--quiet", "--out", tmp_path / loop)
+        assert p.returncode == 1, (loop, p.stderr)
+        assert "m[2] = -1 is outside its range" in p.stdout + p.stderr
+        assert "the simulation failed" in p.stderr and "Traceback" not in p.stderr
+        assert "illegal call" not in p.stdout + p.stderr, "no fmi2Terminate on an uninitialized instance"
+
+
 def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
     p = armsim("run", "scenarios/default.toml", "--out", tmp_path, "--stop-time", 2.5)
     assert p.returncode == 0, p.stderr

@@ -415,7 +415,34 @@ fn run(o: &Options) -> Result<(), String> {
     Ok(())
 }
 
+/// Prints the FMUs' messages (the importer passes their fmi2CallbackLogger calls to the `log`
+/// facade) on stderr, as fmpy does: without it a refused parameter's reason would be lost.
+struct FmuMessages;
+
+impl log::Log for FmuMessages {
+    fn enabled(&self, metadata: &log::Metadata) -> bool {
+        metadata.level() <= log::Level::Warn
+    }
+
+    fn log(&self, record: &log::Record) {
+        if self.enabled(record.metadata()) && record.module_path() == Some("logger") {
+            eprintln!(
+                "[{}] {}: {}",
+                record.level(),
+                record.target(),
+                record.args()
+            );
+        }
+    }
+
+    fn flush(&self) {}
+}
+
+static FMU_MESSAGES: FmuMessages = FmuMessages;
+
 fn main() {
+    // Only fails if a logger is already set, which nothing else here does.
+    let _ = log::set_logger(&FMU_MESSAGES).map(|()| log::set_max_level(log::LevelFilter::Warn));
     let options = parse_args();
     if let Err(e) = run(&options) {
         eprintln!("error: {e}");
