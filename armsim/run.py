@@ -53,30 +53,15 @@ def simulate(
     closed_loop's abort_error and time_limit."""
     plant = {**s.plant, **(plant_params or {})}
     backend = resolve_backend(backend, s)
-    if s.loop == "open":
-        return open_loop(
-            plant,
-            mode=s.mode,
-            step=s.step,
-            stop_time=s.stop_time,
-            progress=progress,
-            **_only(fmus, "plant_fmu"),
-        )
+    common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
     if backend == "native":
         fmus.setdefault("master", NATIVE_MASTER)
     else:
         fmus.pop("master", None)
     try:
-        return closed_loop(
-            plant,
-            s.controller_parameters(),
-            mode=s.mode,
-            step=s.step,
-            stop_time=s.stop_time,
-            progress=progress,
-            **(limits or {}),
-            **fmus,
-        )
+        if s.loop == "open":
+            return open_loop(plant, **common, **_only(fmus, "plant_fmu"))
+        return closed_loop(plant, s.controller_parameters(), **common, **(limits or {}), **fmus)
     except (FileNotFoundError, TimeoutError):
         raise
     except Exception as e:  # noqa: BLE001 - fmpy's and the master's errors, all of them the FMUs'

@@ -216,6 +216,7 @@ class Scenario:
     stop_time: float
     reference: dict
     reference_kind: str | None = None
+    uses_observer: bool = False
     plant: dict = field(default_factory=dict)
     controller: dict = field(default_factory=dict)
     panels: tuple = ()
@@ -226,10 +227,6 @@ class Scenario:
     @property
     def name(self) -> str:
         return self.path.stem
-
-    @property
-    def uses_observer(self) -> bool:
-        return self.loop == "closed" and bool(self.controller.get("use_observer", True))
 
     def controller_parameters(self) -> dict:
         """The controller's start values: the [controller] table plus the reference's."""
@@ -312,6 +309,9 @@ class ParameterTable:
         md = read_model_description(str(fmu))
         self.model = md.modelName
         self.arrays: dict[str, list] = {}
+        # Start values by FMI name, typed (the FMU's defaults for what a scenario leaves out).
+        kinds = {"Real": float, "Integer": int, "Boolean": lambda text: text == "true"}
+        self.starts = {v.name: kinds[v.type](v.start) for v in md.modelVariables if v.start is not None}
         for v in md.modelVariables:
             if v.causality in ("parameter", "input"):
                 base = v.name.split("[")[0]
@@ -432,9 +432,10 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     if sim["loop"] == "open":
         if "controller" in data:
             check.fail("[controller]", "an open-loop scenario has no controller (remove the table)")
-        controller = {}
+        controller, defaults = {}, {}
     else:
-        controller = ParameterTable(controller_fmu).expand(check, "controller", data.get("controller", {}))
+        table = ParameterTable(controller_fmu)
+        controller, defaults = table.expand(check, "controller", data.get("controller", {})), table.starts
     reference = _reference(check, data.get("reference", {}), sim["loop"])
     plot = check.table("plot", PLOT, data.get("plot", {}))
     merit = check.table("merit", MERIT, data.get("merit", {}))
@@ -445,7 +446,7 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     if "uncertainty_mode" not in given and "uncertainty_mode" in plant:
         sweep["uncertainty_mode"] = ("once", "every_step")[plant["uncertainty_mode"] != 0]
     thesis = check.table("thesis", THESIS, data.get("thesis", {}))
-    observer = sim["loop"] == "closed" and bool(controller.get("use_observer", True))
+    observer = sim["loop"] == "closed" and controller.get("use_observer", defaults.get("use_observer"))
     if plot["panels"] is not None:
         if not plot["panels"]:
             check.fail("[plot] panels", "empty (leave it out for the default panels)")
@@ -455,9 +456,10 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
                 observer if panel == "estimation" else sim["loop"] == "closed"
             ):
                 check.fail("[plot] panels", f"{panel!r} needs {need}")
-    t0, tf = reference.get("t_start", 0.0), reference.get("t_final", 2.0)
-    if reference.get("reference_mode") == 0 and not t0 < tf:
-        check.fail("[reference] t_final", f"must be later than t_start ({tf:g} <= {t0:g})")
+    if reference.get("reference_mode") == 0:  # the quintic's times, or the controller's defaults
+        t0, tf = (reference.get(name, defaults[name]) for name in ("t_start", "t_final"))
+        if not t0 < tf:
+            check.fail("[reference] t_final", f"must be later than t_start ({tf:g} <= {t0:g})")
     return Scenario(
         path=path,
         title=top["title"],
@@ -470,6 +472,7 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
         reference_kind=data.get("reference", {}).get("kind", "quintic") if sim["loop"] == "closed" else None,
         plant=plant,
         controller=controller,
+        uses_observer=observer,
         panels=tuple(plot["panels"]) if plot["panels"] else default_panels(sim["loop"], observer),
         settle_bound=merit["settle_bound"],
         sweep=Sweep(**sweep),

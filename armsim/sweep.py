@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
-from armsim.run import resolve_backend
+from armsim.run import PERTURBED, resolve_backend
 from armsim.scenario import Scenario, load
 
 # The plant's parameters in use (ArmPlant outputs), written to the table for every run.
-DRAWN = [f"{name}_actual" for name in ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")]
+DRAWN = [f"{name}_actual" for name in PERTURBED]
 ENVELOPE_POINTS = 400
 
 _fmu_cache: dict[str, Path] = {}
@@ -77,7 +77,8 @@ def run_one(
     from armsim.run import merit, nominal_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
-    row.update(plant_overrides(s, seed, noise))
+    overrides = plant_overrides(s, seed, noise)
+    row.update(overrides)
     started = time.monotonic()
     try:
         fmus = {
@@ -92,7 +93,7 @@ def run_one(
         # Stop a diverging run early: its tracking error only grows, and the plant's adaptive
         # integrator slows down on an exploding trajectory.
         limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
-        r = simulate(s, plant_params=plant_overrides(s, seed, noise), backend=backend, limits=limits, **fmus)
+        r = simulate(s, plant_params=overrides, backend=backend, limits=limits, **fmus)
         m = merit(s, r, nominal_constants(s, fmus["plant_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
