@@ -56,6 +56,37 @@ pub fn allocations_during(f: impl FnOnce()) -> usize {
     ALLOCATIONS.with(Cell::get) - before
 }
 
+/// The communication-point hot path, `steps` times on the initialized instance `c`: set
+/// `inputs` to `input(t)`, read `outputs`, fmi2DoStep(t, h), each through the C functions and
+/// each asserted to return fmi2OK. Returns the allocations made (see [`allocations_during`]) and
+/// the last outputs read.
+///
+/// # Safety
+/// `c` must be a live instance of `M` in Step Mode (e.g. from [`initialized_instance`]).
+pub unsafe fn count_step_allocations<M: Model, const I: usize, const O: usize>(
+    c: fmi2Component,
+    inputs: [u32; I],
+    outputs: [u32; O],
+    h: f64,
+    steps: usize,
+    input: impl Fn(f64) -> [f64; I],
+) -> (usize, [f64; O]) {
+    let mut y = [0.0; O];
+    let allocated = allocations_during(|| {
+        for k in 0..steps {
+            let t = k as f64 * h;
+            let u = input(t);
+            assert_eq!(api::set_real::<M>(c, inputs.as_ptr(), I, u.as_ptr()), 0);
+            assert_eq!(
+                api::get_real::<M>(c, outputs.as_ptr(), O, y.as_mut_ptr()),
+                0
+            );
+            assert_eq!(api::do_step::<M>(c, t, h, 1), 0, "step {k}");
+        }
+    });
+    (allocated, y)
+}
+
 /// The tests every FMU crate pins its interface with: the GUID must change with the variable
 /// table (pin both, and give INFO.guid a new value when the fingerprint changes), and
 /// modelDescription.xml must be generated without problems.

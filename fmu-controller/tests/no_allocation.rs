@@ -4,7 +4,9 @@
 //! allocator must see zero allocations over 500 steps in each output mode.
 
 use fmi2_export::api;
-use fmi2_export::testing::{allocations_during, initialized_instance, CountingAllocator};
+use fmi2_export::testing::{
+    allocations_during, count_step_allocations, initialized_instance, CountingAllocator,
+};
 use fmu_controller::variables::{OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
 use fmu_controller::SdreControllerFmu as Ctrl;
 
@@ -30,21 +32,12 @@ fn stepping_allocates_nothing() {
                 Q_HAT.vr,
                 Q_HAT.vr + 2,
             ];
-            let mut y = [0.0; 5];
             // Torque mode needs the 0.1 ms step (MODEL.md 7); the motors allow 1 ms.
             let h = if mode == 0 { 1e-3 } else { 1e-4 };
-            let allocated = allocations_during(|| {
-                for k in 0..500 {
-                    let t = k as f64 * h;
-                    let u = [0.01 * t, 0.005 * t, 0.0];
-                    assert_eq!(api::set_real::<Ctrl>(c, inputs.as_ptr(), 3, u.as_ptr()), 0);
-                    assert_eq!(
-                        api::get_real::<Ctrl>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
-                        0
-                    );
-                    assert_eq!(api::do_step::<Ctrl>(c, t, h, 1), 0, "mode {mode} step {k}");
-                }
-            });
+            let (allocated, y) =
+                count_step_allocations::<Ctrl, 3, 5>(c, inputs, outputs, h, 500, |t| {
+                    [0.01 * t, 0.005 * t, 0.0]
+                });
             api::free_instance::<Ctrl>(c);
             assert_eq!(
                 allocated, 0,

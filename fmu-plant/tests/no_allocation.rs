@@ -3,7 +3,9 @@
 //! allocations over 500 steps in each actuator mode.
 
 use fmi2_export::api;
-use fmi2_export::testing::{allocations_during, initialized_instance, CountingAllocator};
+use fmi2_export::testing::{
+    allocations_during, count_step_allocations, initialized_instance, CountingAllocator,
+};
 use fmu_plant::variables::{ACTUATOR_MODE, Q, QD_MEAS, Q_MEAS, TAU, V};
 use fmu_plant::ArmPlant;
 
@@ -23,22 +25,10 @@ fn stepping_allocates_nothing() {
             let command = if mode == 0 { V } else { TAU };
             let inputs = [command.vr, command.vr + 1, command.vr + 2];
             let outputs = [Q.vr, Q.vr + 1, Q.vr + 2, Q_MEAS.vr, QD_MEAS.vr + 2];
-            let mut y = [0.0; 5];
-            let allocated = allocations_during(|| {
-                for k in 0..500 {
-                    let t = k as f64 * 1e-3;
-                    let u = [2.0 * t.sin(), -1.0, 0.5];
-                    assert_eq!(
-                        api::set_real::<ArmPlant>(c, inputs.as_ptr(), 3, u.as_ptr()),
-                        0
-                    );
-                    assert_eq!(
-                        api::get_real::<ArmPlant>(c, outputs.as_ptr(), 5, y.as_mut_ptr()),
-                        0
-                    );
-                    assert_eq!(api::do_step::<ArmPlant>(c, t, 1e-3, 1), 0);
-                }
-            });
+            let (allocated, y) =
+                count_step_allocations::<ArmPlant, 3, 5>(c, inputs, outputs, 1e-3, 500, |t| {
+                    [2.0 * t.sin(), -1.0, 0.5]
+                });
             api::free_instance::<ArmPlant>(c);
             assert_eq!(
                 allocated, 0,
