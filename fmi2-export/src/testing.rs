@@ -71,6 +71,12 @@ pub unsafe fn count_step_allocations<M: Model, const I: usize, const O: usize>(
     steps: usize,
     input: impl Fn(f64) -> [f64; I],
 ) -> (usize, [f64; O]) {
+    // The counter is live (a [`CountingAllocator`] is installed): one allocation is seen as one.
+    assert_eq!(
+        allocations_during(|| drop(std::hint::black_box(vec![1u8]))),
+        1,
+        "install CountingAllocator as the test binary's #[global_allocator]"
+    );
     let mut y = [0.0; O];
     let allocated = allocations_during(|| {
         for k in 0..steps {

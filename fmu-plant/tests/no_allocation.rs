@@ -3,9 +3,7 @@
 //! allocations over 500 steps in each actuator mode.
 
 use fmi2_export::api;
-use fmi2_export::testing::{
-    allocations_during, count_step_allocations, initialized_instance, CountingAllocator,
-};
+use fmi2_export::testing::{count_step_allocations, initialized_instance, CountingAllocator};
 use fmu_plant::variables::{ACTUATOR_MODE, Q, QD_MEAS, Q_MEAS, TAU, V};
 use fmu_plant::ArmPlant;
 
@@ -14,11 +12,6 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn stepping_allocates_nothing() {
-    // The counter is live: one allocation is seen as one.
-    assert_eq!(
-        allocations_during(|| drop(std::hint::black_box(vec![1u8]))),
-        1
-    );
     for mode in [0, 1] {
         unsafe {
             let c = initialized_instance::<ArmPlant>(&[(ACTUATOR_MODE, mode)]);
