@@ -88,40 +88,56 @@ impl ArmDynamics {
 
     /// M(θ), symmetric positive definite, rotor inertia included.
     pub fn mass_matrix(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
-        let phi = absolute_angles(theta);
-        let h_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * (phi[i] - phi[j]).cos());
+        self.mass_matrix_at(&LinkAngles::new(theta))
+    }
+
+    /// M at precomputed link angles.
+    pub fn mass_matrix_at(&self, link: &LinkAngles) -> Matrix3<f64> {
+        let h_phi = self.h.component_mul(&link.cos_diff);
         let s = s_matrix();
         s.transpose() * h_phi * s + Matrix3::from_diagonal(&self.rotor_inertia)
     }
 
     /// C(θ, θ̇), the Christoffel-consistent choice for which Ṁ − 2C is skew-symmetric.
     pub fn coriolis_matrix(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> Matrix3<f64> {
-        let phi = absolute_angles(theta);
+        self.coriolis_matrix_at(&LinkAngles::new(theta), omega)
+    }
+
+    /// C at precomputed link angles.
+    pub fn coriolis_matrix_at(&self, link: &LinkAngles, omega: &Vector3<f64>) -> Matrix3<f64> {
         let phi_dot = absolute_angles(omega);
-        let c_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * (phi[i] - phi[j]).sin() * phi_dot[j]);
+        let c_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * link.sin_diff[(i, j)] * phi_dot[j]);
         let s = s_matrix();
         s.transpose() * c_phi * s
     }
 
     /// G(θ) = ∂V/∂θ.
     pub fn gravity(&self, theta: &Vector3<f64>) -> Vector3<f64> {
-        let phi = absolute_angles(theta);
-        let g_phi = Vector3::from_fn(|j, _| self.gamma[j] * phi[j].sin());
-        s_matrix().transpose() * g_phi
+        self.gravity_at(&LinkAngles::new(theta))
+    }
+
+    /// G at precomputed link angles.
+    pub fn gravity_at(&self, link: &LinkAngles) -> Vector3<f64> {
+        s_matrix().transpose() * self.gamma.component_mul(&link.sin)
     }
 
     /// G̃(θ) with G(θ) = G̃(θ) θ exactly (MODEL.md §8): Sᵀ diag(γ_j sin φ_j / φ_j) S, which is
     /// ∫₀¹ ∂G/∂θ(sθ) ds for this gravity model. Finite everywhere (sin x / x → 1 at 0).
     pub fn gravity_sdc(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
-        let phi = absolute_angles(theta);
-        let sinc = |x: f64| {
+        self.gravity_sdc_at(&LinkAngles::new(theta))
+    }
+
+    /// G̃ at precomputed link angles.
+    pub fn gravity_sdc_at(&self, link: &LinkAngles) -> Matrix3<f64> {
+        let sinc = |j: usize| {
+            let x = link.phi[j];
             if x.abs() < 1e-4 {
                 1.0 - x * x / 6.0
             } else {
-                x.sin() / x
+                link.sin[j] / x
             }
         };
-        let diag = Vector3::from_fn(|j, _| self.gamma[j] * sinc(phi[j]));
+        let diag = Vector3::from_fn(|j, _| self.gamma[j] * sinc(j));
         let s = s_matrix();
         s.transpose() * Matrix3::from_diagonal(&diag) * s
     }
@@ -138,8 +154,7 @@ impl ArmDynamics {
 
     /// Potential energy V = Σ m_k g (c_k)_y, zero at the height of the base.
     pub fn potential_energy(&self, theta: &Vector3<f64>) -> f64 {
-        let phi = absolute_angles(theta);
-        -(0..3).map(|j| self.gamma[j] * phi[j].cos()).sum::<f64>()
+        -self.gamma.dot(&LinkAngles::new(theta).cos)
     }
 
     /// θ̈ from M θ̈ = τ − C θ̇ − G − D θ̇. M is positive definite for physical parameters, so
@@ -150,11 +165,59 @@ impl ArmDynamics {
         omega: &Vector3<f64>,
         tau: &Vector3<f64>,
     ) -> Option<Vector3<f64>> {
+        let link = LinkAngles::new(theta);
+        // C θ̇ = Sᵀ (C_φ φ̇), (C_φ φ̇)_i = Σ_j h_ij sin(φ_i − φ_j) φ̇_j²: a vector, no matrix.
+        let phi_dot = absolute_angles(omega);
+        let phi_dot_sq = phi_dot.component_mul(&phi_dot);
+        let coriolis = self.h.component_mul(&link.sin_diff) * phi_dot_sq;
         let rhs = tau
-            - self.coriolis_matrix(theta, omega) * omega
-            - self.gravity(theta)
+            - s_matrix().transpose() * (coriolis + self.gamma.component_mul(&link.sin))
             - self.damping * omega;
-        self.mass_matrix(theta).cholesky().map(|c| c.solve(&rhs))
+        self.mass_matrix_at(&link).cholesky().map(|c| c.solve(&rhs))
+    }
+}
+
+/// The trigonometry of one configuration: the absolute link angles φ = S θ, their sines and
+/// cosines, and those of their differences φ_i − φ_j, which are everything M, C, G and G̃
+/// need. Three `sin_cos` calls; the differences follow by the angle-subtraction identities
+/// (to within a rounding of the direct values), with exact 1 and 0 on the diagonal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkAngles {
+    pub phi: Vector3<f64>,
+    pub sin: Vector3<f64>,
+    pub cos: Vector3<f64>,
+    /// cos(φ_i − φ_j) and sin(φ_i − φ_j).
+    pub cos_diff: Matrix3<f64>,
+    pub sin_diff: Matrix3<f64>,
+}
+
+impl LinkAngles {
+    pub fn new(theta: &Vector3<f64>) -> Self {
+        let phi = absolute_angles(theta);
+        let sc = phi.map(f64::sin_cos);
+        let sin = sc.map(|(s, _)| s);
+        let cos = sc.map(|(_, c)| c);
+        let cos_diff = Matrix3::from_fn(|i, j| {
+            if i == j {
+                1.0
+            } else {
+                cos[i] * cos[j] + sin[i] * sin[j]
+            }
+        });
+        let sin_diff = Matrix3::from_fn(|i, j| {
+            if i == j {
+                0.0
+            } else {
+                sin[i] * cos[j] - cos[i] * sin[j]
+            }
+        });
+        LinkAngles {
+            phi,
+            sin,
+            cos,
+            cos_diff,
+            sin_diff,
+        }
     }
 }
 
@@ -271,6 +334,38 @@ mod tests {
         }
         let tiny = Vector3::new(1e-9, -2e-9, 0.0);
         assert!((a.gravity_sdc(&tiny) * tiny - a.gravity(&tiny)).norm() < 1e-20);
+    }
+
+    #[test]
+    fn link_angles_match_the_direct_trigonometry() {
+        for (q, _) in states() {
+            let link = LinkAngles::new(&q);
+            let phi = absolute_angles(&q);
+            for i in 0..3 {
+                assert!((link.sin[i] - phi[i].sin()).abs() < 1e-16);
+                assert!((link.cos[i] - phi[i].cos()).abs() < 1e-16);
+                for j in 0..3 {
+                    assert!((link.cos_diff[(i, j)] - (phi[i] - phi[j]).cos()).abs() < 1e-15);
+                    assert!((link.sin_diff[(i, j)] - (phi[i] - phi[j]).sin()).abs() < 1e-15);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn acceleration_solves_the_equations_of_motion() {
+        // M θ̈ + C θ̇ + G + D θ̇ = τ with the matrix forms, independent of the vector shortcut.
+        let p = PlantParams::default();
+        for dynamics in [arm(), ArmDynamics::with_motors(&p.arm, &p.motors)] {
+            for (q, qd) in states() {
+                let tau = Vector3::new(qd[2], -q[0], 0.5);
+                let acc = dynamics.acceleration(&q, &qd, &tau).unwrap();
+                let lhs = dynamics.mass_matrix(&q) * acc
+                    + (dynamics.coriolis_matrix(&q, &qd) + dynamics.damping_matrix()) * qd
+                    + dynamics.gravity(&q);
+                assert!((lhs - tau).norm() < 1e-12 * (1.0 + tau.norm() + lhs.norm()));
+            }
+        }
     }
 
     #[test]

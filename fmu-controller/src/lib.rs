@@ -31,6 +31,19 @@ struct Gains {
     observer: ObserverGain,
 }
 
+impl Gains {
+    /// `*self = *source` at a fraction of the cost: it runs twice per step, and the 3.8 kB
+    /// factorizations inside the histories change only when they are refreshed.
+    fn assign_from(&mut self, source: &Gains) {
+        let Gains {
+            controller,
+            observer,
+        } = source;
+        self.controller.assign_from(controller);
+        self.observer.assign_from(observer);
+    }
+}
+
 /// Where the reference comes from. (Held by value; the enum's size does not matter here.)
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -156,7 +169,7 @@ impl SdreControllerFmu {
     fn write_outputs(&mut self, v: &mut Values) {
         self.y = thesis_state(&vec3(v, Q_MEAS), &vec3(v, QD_MEAS));
         let x = self.state();
-        self.current = self.committed;
+        self.current.assign_from(&self.committed);
         if self.steps.is_multiple_of(self.gain_update_every) {
             // Failures are counted in the gain states; the previous gain stays in use.
             let _ = self
@@ -276,7 +289,7 @@ impl Model for SdreControllerFmu {
             obs.advance(&mut self.estimate, &u, &self.y, gain.as_ref(), t, h)
                 .map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
         }
-        self.committed = self.current;
+        self.committed.assign_from(&self.current);
         self.steps += 1;
         self.time = t + h;
         Ok(())

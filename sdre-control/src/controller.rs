@@ -11,7 +11,7 @@
 use crate::riccati::{History, Matrix6, RiccatiError};
 use crate::sdc::{on_speeds, spans_state_space, split, tracking_error_sdc, Gain, Vector6};
 use crate::trajectory::Reference;
-use arm_model::arm::ArmDynamics;
+use arm_model::arm::{ArmDynamics, LinkAngles};
 use arm_model::params::MotorParams;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
@@ -29,6 +29,22 @@ pub struct GainState {
     pub controllable: bool,
     /// Relative residual of the last successful solve.
     pub residual: f64,
+}
+
+impl GainState {
+    /// `*self = *source`, without copying the history's factorization when it is the same.
+    pub fn assign_from(&mut self, source: &GainState) {
+        let GainState {
+            gain,
+            history,
+            fallbacks,
+            controllable,
+            residual,
+        } = source;
+        (self.gain, self.fallbacks, self.controllable, self.residual) =
+            (*gain, *fallbacks, *controllable, *residual);
+        self.history.assign_from(history);
+    }
 }
 
 /// Why an update kept the previous gain.
@@ -117,9 +133,10 @@ impl SdreController {
     pub fn torque(&self, x: &Vector6, r: &Reference, gain: Option<&Gain>) -> Vector3<f64> {
         let (q, qd) = split(x);
         let d = &self.dynamics;
-        let feedforward = d.mass_matrix(&q) * r.qdd
-            + (d.coriolis_matrix(&q, &qd) + d.damping_matrix()) * r.qd
-            + d.gravity(&q);
+        let link = LinkAngles::new(&q);
+        let feedforward = d.mass_matrix_at(&link) * r.qdd
+            + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * r.qd
+            + d.gravity_at(&link);
         let error = x - crate::sdc::thesis_state(&r.q, &r.qd);
         match gain {
             Some(k) => feedforward - k * error,

@@ -43,6 +43,20 @@ pub struct ObserverGain {
     pub observable: bool,
 }
 
+impl ObserverGain {
+    /// `*self = *source`, without copying the history's factorization when it is the same.
+    pub fn assign_from(&mut self, source: &ObserverGain) {
+        let ObserverGain {
+            gain,
+            history,
+            fallbacks,
+            observable,
+        } = source;
+        (self.gain, self.fallbacks, self.observable) = (*gain, *fallbacks, *observable);
+        self.history.assign_from(history);
+    }
+}
+
 /// The estimate and its integrator's memory, advanced step by step.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {

@@ -683,6 +683,29 @@ impl History {
         self.before = self.last.replace(p);
     }
 
+    /// Makes `self` equal to `source` without copying the kept factorization (3.8 kB) when
+    /// `self` already holds the same one (same F bit for bit, hence the same factors). The
+    /// controller FMU brings its working gain state back to the committed one at every
+    /// communication point, and the factorization changes only when it is refreshed.
+    pub fn assign_from(&mut self, source: &History) {
+        let History {
+            last,
+            before,
+            earlier,
+            chord,
+        } = source;
+        (self.last, self.before, self.earlier) = (*last, *before, *earlier);
+        let same = |a: &Chord, b: &Chord| {
+            a.f.iter()
+                .zip(b.f.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        match (&self.chord, chord) {
+            (Some(mine), Some(theirs)) if same(mine, theirs) => {}
+            _ => self.chord = *chord,
+        }
+    }
+
     /// Whether a factorization for chord steps is kept.
     pub fn has_factorization(&self) -> bool {
         self.chord.is_some()
@@ -904,7 +927,14 @@ mod tests {
                 }
                 // The residual bound, and the residual reported is P's.
                 assert!(s.residual <= CHORD_ACCEPT, "step {k}: {:e}", s.residual);
-                assert!(residual(a, g, &q, &s.p) <= CHORD_ACCEPT);
+                // Recomputed with full products: the same residual up to round-off (the
+                // chord's own evaluation skips G's zero blocks), within issue 5's 1e-10.
+                let recomputed = residual(a, g, &q, &s.p);
+                assert!(recomputed <= 1e-10, "step {k}: {recomputed:e}");
+                assert!(
+                    (recomputed - s.residual).abs() <= 1e-12,
+                    "step {k}: {recomputed:e}"
+                );
                 assert!(is_stabilizing(a, g, &q, &s.p));
                 // The same solution as Newton–Kleinman from the cold start.
                 let reference = solve_cold(a, g, &q).unwrap().p;
@@ -985,6 +1015,32 @@ mod tests {
         assert_eq!(
             restored.chord.unwrap().inverse,
             history.chord.unwrap().inverse
+        );
+    }
+
+    #[test]
+    fn assign_from_makes_an_equal_history() {
+        // Along a sequence with refactorizations, a working copy brought back to the committed
+        // history by assign_from solves exactly as the committed one does.
+        let q = table5_q();
+        let (mut committed, mut working) = (History::default(), History::default());
+        let mut refreshed = 0;
+        for (a, g) in &sequence(false, 1e-3) {
+            working.assign_from(&committed);
+            assert_eq!(working, committed);
+            assert_eq!(
+                working.chord.map(|c| c.inverse),
+                committed.chord.map(|c| c.inverse)
+            );
+            let kept = committed.chord.map(|c| c.f);
+            let s = working.solve(a, g, &q).unwrap();
+            working.push(s.p);
+            refreshed += usize::from(working.chord.map(|c| c.f) != kept);
+            committed.assign_from(&working);
+        }
+        assert!(
+            refreshed >= 2,
+            "{refreshed} refactorizations: the test needs some"
         );
     }
 }

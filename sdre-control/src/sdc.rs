@@ -3,7 +3,7 @@
 //! and 8.
 
 use crate::riccati::Matrix6;
-use arm_model::arm::ArmDynamics;
+use arm_model::arm::{ArmDynamics, LinkAngles};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 pub type Vector6 = SVector<f64, 6>;
@@ -54,8 +54,9 @@ pub fn tracking_error_sdc(
     q: &Vector3<f64>,
     qd: &Vector3<f64>,
 ) -> Option<(Matrix6, Matrix3<f64>)> {
-    let m_inv = dynamics.mass_matrix(q).cholesky()?.inverse();
-    let vel = -m_inv * (dynamics.coriolis_matrix(q, qd) + dynamics.damping_matrix());
+    let link = LinkAngles::new(q);
+    let m_inv = dynamics.mass_matrix_at(&link).cholesky()?.inverse();
+    let vel = -m_inv * (dynamics.coriolis_matrix_at(&link, qd) + dynamics.damping_matrix());
     Some((assemble(&Matrix3::zeros(), &vel), m_inv))
 }
 
@@ -67,10 +68,11 @@ pub fn plant_sdc(
     q: &Vector3<f64>,
     qd: &Vector3<f64>,
 ) -> Option<Matrix6> {
-    let m_inv = dynamics.mass_matrix(q).cholesky()?.inverse();
-    let pos = -m_inv * dynamics.gravity_sdc(q);
+    let link = LinkAngles::new(q);
+    let m_inv = dynamics.mass_matrix_at(&link).cholesky()?.inverse();
+    let pos = -m_inv * dynamics.gravity_sdc_at(&link);
     let vel = -m_inv
-        * (dynamics.coriolis_matrix(q, qd)
+        * (dynamics.coriolis_matrix_at(&link, qd)
             + dynamics.damping_matrix()
             + Matrix3::from_diagonal(back_emf));
     Some(assemble(&pos, &vel))
