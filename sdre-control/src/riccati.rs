@@ -911,6 +911,7 @@ mod tests {
         for motors in [false, true] {
             let mut history = History::default();
             let (mut chord_solves, mut refactors, mut worst) = (0, 0, 0.0f64);
+            let mut corrections = 0;
             let problems = sequence(motors, 1e-3);
             for (k, (a, g)) in problems.iter().enumerate() {
                 let kept = history.chord.map(|c| c.f);
@@ -921,6 +922,7 @@ mod tests {
                     assert_eq!((s.newton_steps, s.warm), (0, true), "step {k}");
                     assert!(s.chord_steps <= MAX_CHORD);
                     chord_solves += 1;
+                    corrections += s.chord_steps;
                     if kept != history.chord.map(|c| c.f) {
                         refactors += 1;
                     }
@@ -949,7 +951,10 @@ mod tests {
                 refactors > 0 && refactors * 10 < chord_solves,
                 "{refactors}"
             );
-            println!("motors {motors}: {refactors} refactorizations, worst residual {worst:.1e}");
+            println!(
+                "motors {motors}: {:.2} corrections per solve, {refactors} refactorizations, worst residual {worst:.1e}",
+                f64::from(corrections) / chord_solves as f64
+            );
         }
     }
 
