@@ -11,7 +11,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
 use fmi2_export::Kind;
-use fmu_plant::variables::{ACTUATOR_MODE, Q0, V};
+use fmu_plant::variables::{ACTUATOR_MODE, Q0, TAU, V};
 use fmu_plant::ArmPlant;
 use std::hint::black_box;
 
@@ -38,16 +38,22 @@ fn bench(c: &mut Criterion) {
     c.bench_function("baseline: plant derivative (motor mode)", |b| {
         b.iter(|| black_box(&plant).derivative(black_box(&x), black_box(&v)))
     });
-    for (label, mode) in [("motor", 0), ("torque", 1)] {
+    // Each mode is driven through its own input (in torque mode V is ignored: the arm would
+    // swing freely, and the cost of a step would depend on how long the benchmark had run).
+    for (label, mode, input, amplitude) in [("motor", 0, V.vr, 2.0), ("torque", 1, TAU.vr, 0.5)] {
         let mut inst = stepping_instance(mode);
         let mut t = 0.0;
         let h = 1e-3;
         c.bench_function(&format!("ArmPlant doStep 1 ms ({label} mode)"), |b| {
             b.iter(|| {
                 // A slowly varying command keeps the arm moving.
-                let u = 2.0 * (t * 3.0f64).sin();
-                inst.set(Kind::Real, &[V.vr, V.vr + 1, V.vr + 2], &[u, -u, 0.5 * u])
-                    .unwrap();
+                let u = amplitude * (t * 3.0f64).sin();
+                inst.set(
+                    Kind::Real,
+                    &[input, input + 1, input + 2],
+                    &[u, -u, 0.5 * u],
+                )
+                .unwrap();
                 inst.do_step(t, h).unwrap();
                 t += h;
             })
