@@ -194,6 +194,33 @@ def main():
             error = max(abs(last[f"q[{k}]"] - np.pi / 6) for k in (1, 2, 3))
             scaling.append((stop, h, float(np.median(walls)), float(error)))
 
+    # Speed against accuracy: the loop with a looser plant tolerance and sparser gain updates,
+    # against the defaults (what reaching a higher multiple of real time would cost).
+    tradeoff = []  # (label, loop wall [s], max |q - q_default| [rad], max tracking error [rad])
+    if MASTER.exists():
+        stop = 0.3 if args.quick else 3.0
+        configs = [(1e-9, 1), (1e-6, 1), (1e-6, 10), (1e-4, 20)]  # (plant rel_tol, gain_update_every)
+        runs = ROOT / "target" / "bench"
+        reference = None
+        for rel_tol, every in configs:
+            tol = f"{rel_tol:.0e}".replace("e-0", "e-")
+            cmd = [str(MASTER), "--stop-time", str(stop), "--plant-param", f"rel_tol={tol}"]
+            cmd += ["--controller-param", f"gain_update_every={every}"]
+            walls = []
+            for _ in range(1 if args.quick else 5):
+                timed = cmd + ["--record-every", "100000000", "--out", str(runs / "tradeoff.csv")]
+                run = subprocess.run(timed, check=True, capture_output=True, text=True)
+                walls.append(float(run.stderr.split(" in ")[-1].split(" s wall")[0]))
+            out = runs / "tradeoff-every-step.csv"
+            subprocess.run(cmd + ["--out", str(out)], check=True, capture_output=True)
+            rec = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
+            q = np.column_stack([rec[f"q[{k}]"] for k in (1, 2, 3)])
+            q_ref = np.column_stack([rec[f"ctrl.q_ref[{k}]"] for k in (1, 2, 3)])
+            reference = q if reference is None else reference
+            deviation, tracking = np.abs(q - reference).max(), np.abs(q - q_ref).max()
+            label = f"rel_tol {tol}, gain_update_every {every}"
+            tradeoff.append((label, float(np.median(walls)), float(deviation), float(tracking)))
+
     # Monte-Carlo sweep throughput: the default scenario with ±20 % uncertainty, on a local Dask
     # cluster; timed from the first submission to the last result (cluster start-up excluded).
     throughput = []  # (backend, workers, runs, wall [s], runs/s)
@@ -240,6 +267,22 @@ def main():
             n = round(stop / h)
             cells = [f"{stop:g} s", f"{h * 1e3:g} ms", str(n), fmt(wall), fmt(wall / n)]
             cells += [f"{stop / wall:.0f}×", f"{error:.1e} rad"]
+            lines.append("| " + " | ".join(cells) + " |")
+    if tradeoff:
+        lines += [
+            "",
+            "## Speed against accuracy (native loop, default scenario)",
+            "",
+            "Loop time only, median of 5. The first row is the FMUs' defaults; the deviation is the",
+            "largest |q − q_defaults| over the run, every step recorded; the tracking error is the",
+            "largest |q − q_ref|.",
+            "",
+            "| configuration | loop time | × real time | max deviation from defaults | max tracking error |",
+            "|---|---|---|---|---|",
+        ]
+        stop = 0.3 if args.quick else 3.0
+        for label, wall, deviation, tracking in tradeoff:
+            cells = [label, fmt(wall), f"{stop / wall:.0f}×", f"{deviation:.1e} rad", f"{tracking:.2e} rad"]
             lines.append("| " + " | ".join(cells) + " |")
     if throughput:
         lines += [
