@@ -338,7 +338,9 @@ impl<M: Model> Instance<M> {
             refuse!("currentCommunicationPoint = {t} does not match the FMU's time {now}");
         }
         // Inputs set since the last read take effect now (direct feedthrough outputs included).
-        self.refresh_outputs()?;
+        if M::STEP_NEEDS_FRESH_OUTPUTS {
+            self.refresh_outputs()?;
+        }
         let Some(model) = self.core.model.as_mut() else {
             refuse!("no model: the instance was not initialized");
         };

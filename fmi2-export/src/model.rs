@@ -60,6 +60,12 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// idempotent (it may run more than once at one communication point).
     fn update_outputs(&mut self, values: &mut Values);
 
+    /// Whether `do_step` relies on `update_outputs` having seen the inputs set since the last
+    /// read, as a controller that computes its command there does. A model that reads its
+    /// inputs from the values itself says false, and its outputs are then brought up to date
+    /// only when they are read (not also before every step).
+    const STEP_NEEDS_FRESH_OUTPUTS: bool = true;
+
     /// Advances from `t` to `t + h` with the inputs held. Outputs are refreshed afterwards by
     /// `update_outputs`.
     fn do_step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), StepFailure>;

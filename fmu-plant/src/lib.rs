@@ -164,6 +164,9 @@ impl Model for ArmPlant {
         dx.copy_from_slice(self.plant.derivative(&self.x, &self.input(v)).as_slice());
     }
 
+    /// do_step reads V or τ from the values itself.
+    const STEP_NEEDS_FRESH_OUTPUTS: bool = false;
+
     fn do_step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
         if let Some(u) = self.uncertainty.as_mut() {
             if u.mode() == UncertaintyMode::EveryStep {
