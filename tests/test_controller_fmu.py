@@ -119,3 +119,48 @@ def test_rollback_reproduces_the_commands_bit_for_bit():
     s.time = t
     assert run(10) == first
     s.free()
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_a_point_read_again_with_new_inputs_updates_the_gains_once(every):
+    """Setting the measurements again at a point and reading again recomputes from the gains
+    committed at the start of the point: the same bits as an instance that saw only the last
+    measurements, at update points and between them; a rollback taken between the read and the
+    step (the point's update made but not committed) continues bit for bit."""
+    params = {"x_hat0[1]": 0.1, "gain_update_every": every}
+    watched = vec("V") + vec("q_hat") + vec("qd_hat") + ["riccati_residual"]
+    plain, retried = controller(**params), controller(**params)
+    for s in (plain, retried):
+        s.fmu.exitInitializationMode()
+
+    def measurement(j):
+        return {"q_meas[1]": 0.001 * j, "q_meas[2]": 0.0005 * j, "q_meas[3]": -0.002 * j}
+
+    def point(s, j, decoy):
+        if decoy:
+            s.set({"q_meas[1]": 0.3, "q_meas[2]": -0.2, "q_meas[3]": 0.1})
+            s.get(watched)
+        s.set(measurement(j))
+        return s.get(watched) + [s.get1("gain_fallbacks")]
+
+    rows_plain, rows_retried = [], []
+    snapshot = None
+    for j in range(12):
+        rows_plain.append(point(plain, j, decoy=False))
+        rows_retried.append(point(retried, j, decoy=True))
+        if j == 7:
+            snapshot = (retried.time, retried.fmu.getFMUstate())
+        plain.step(1e-3)
+        retried.step(1e-3)
+    assert rows_retried == rows_plain
+    t, state = snapshot
+    retried.fmu.setFMUstate(state)
+    retried.time = t
+    retried.step(1e-3)
+    again = []
+    for j in range(8, 12):
+        again.append(point(retried, j, decoy=True))
+        retried.step(1e-3)
+    assert again == rows_plain[8:]
+    plain.free()
+    retried.free()

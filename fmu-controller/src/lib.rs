@@ -64,9 +64,14 @@ pub struct SdreControllerFmu {
     /// Communication steps completed.
     steps: u64,
     time: f64,
-    /// Gains at the start of the current communication point, and after its update.
-    committed: Gains,
-    current: Gains,
+    /// Gains at the start of the current communication point, and the working copy its update
+    /// is made in. Boxed, so that committing an update at the step swaps two pointers.
+    committed: Box<Gains>,
+    current: Box<Gains>,
+    /// Whether `current` equals `committed` (no update made in it since they were last
+    /// synchronised). Not stored: a restored state synchronises once more.
+    #[serde(skip)]
+    in_sync: bool,
     /// The command and measurement of the current point (held over the step).
     tau: Vector3<f64>,
     volts: Vector3<f64>,
@@ -169,8 +174,12 @@ impl SdreControllerFmu {
     fn write_outputs(&mut self, v: &mut Values) {
         self.y = thesis_state(&vec3(v, Q_MEAS), &vec3(v, QD_MEAS));
         let x = self.state();
-        self.current.assign_from(&self.committed);
+        if !self.in_sync {
+            self.current.assign_from(&self.committed);
+            self.in_sync = true;
+        }
         if self.steps.is_multiple_of(self.gain_update_every) {
+            self.in_sync = false;
             // Failures are counted in the gain states; the previous gain stays in use.
             let _ = self
                 .controller
@@ -264,8 +273,9 @@ impl Model for SdreControllerFmu {
             gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
             steps: 0,
             time: experiment.start_time,
-            committed: Gains::default(),
-            current: Gains::default(),
+            committed: Box::default(),
+            current: Box::default(),
+            in_sync: true,
             tau: Vector3::zeros(),
             volts: Vector3::zeros(),
             y: Vector6::zeros(),
@@ -289,7 +299,11 @@ impl Model for SdreControllerFmu {
             obs.advance(&mut self.estimate, &u, &self.y, gain.as_ref(), t, h)
                 .map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
         }
-        self.committed.assign_from(&self.current);
+        if !self.in_sync {
+            // The updated gains become the committed ones; the old ones are brought up to date
+            // at the next point.
+            std::mem::swap(&mut self.committed, &mut self.current);
+        }
         self.steps += 1;
         self.time = t + h;
         Ok(())
