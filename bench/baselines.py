@@ -159,6 +159,8 @@ def main():
     rows.append(
         (f"{loop_time:g} s closed loop driven from fmpy", fmpy_loop, "pure-Python SDRE loop", py_loop)
     )
+    in_process = criterion_median("3 s closed loop in process (both FMUs, 3000 steps of 1 ms)")
+    rows.append(("3 s closed loop in process, FMI C API (criterion)", in_process, "real time", 3.0))
     native = None
     if MASTER.exists():
         cmd = [
@@ -321,8 +323,10 @@ def main():
         "- The pure-Python SDRE update uses the sympy-derived model of tests/reference_model.py, a numpy",
         "  controllability rank test and scipy's CARE; the pure-Python loop integrates that model with RK4",
         "  (0.1 ms) and runs full-state SDRE every 1 ms.",
-        "- The native master's time includes starting the process and loading both FMUs; it records",
-        "  every 1000th step (the scaling table records only the last).",
+        "- In process: fmu-master's benchmark loads both FMUs from target/fmu as arm-master does and",
+        "  times the 3000 steps through their FMI C API from fresh instances (loading and",
+        "  initialization not timed). The native master's time includes starting the process and",
+        "  loading both FMUs; it records every 1000th step (the scaling table records only the last).",
         "",
     ]
     args.out.write_text("\n".join(lines))
