@@ -309,6 +309,32 @@ def main():
                 f"{rate / single[backend]:.2f}×",
             ]
             lines.append("| " + " | ".join(cells) + " |")
+    budget = in_process / 3000
+    controller_update = criterion_median("controller gain update (warm, motor mode)")
+    observer_update = criterion_median("observer gain update (warm, positions only)")
+    warm_motor = criterion_median("CARE warm solve (motor)")
+    parts = [
+        ("ArmPlant doStep (rel_tol 1e-9)", plant_step),
+        ("SdreController doStep with its outputs (both gain updates)", ctrl_step),
+        ("&nbsp;&nbsp;of which the controller gain update", controller_update),
+        ("&nbsp;&nbsp;&nbsp;&nbsp;of which its warm Riccati solve", warm_motor),
+        ("&nbsp;&nbsp;of which the observer gain update", observer_update),
+        ("sum of the two FMUs' steps", plant_step + ctrl_step),
+        ("measured: the in-process loop, per step", budget),
+        ("what 500× real time allows per step", 1e-3 / 500),
+    ]
+    lines += [
+        "",
+        "## Where the time of a default step goes (1 ms, motor mode, observer on)",
+        "",
+        "Criterion medians of this run. With both SDRE gains updated at every step (the default,",
+        f"`gain_update_every` = 1), the two updates take {fmt(controller_update + observer_update)}"
+        f" together; 500× real time allows {fmt(1e-3 / 500)} for the whole step.",
+        "",
+        "| part | time | share of the loop's step |",
+        "|---|---|---|",
+    ]
+    lines += [f"| {what} | {fmt(t)} | {100 * t / budget:.0f} % |" for what, t in parts]
     lines += [
         "",
         f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)}, the cost of"
