@@ -32,8 +32,8 @@ struct Gains {
 }
 
 impl Gains {
-    /// `*self = *source` at a fraction of the cost: it runs twice per step, and the 3.8 kB
-    /// factorizations inside the histories change only when they are refreshed.
+    /// `*self = *source` at a fraction of the cost: it runs at every point after an update,
+    /// and the 3.8 kB factorizations inside the histories change only when they are refreshed.
     fn assign_from(&mut self, source: &Gains) {
         let Gains {
             controller,
