@@ -320,31 +320,28 @@ mod tests {
         let full = Matrix6::from_fn(|i, j| {
             3e3 * (((3 * i + 5 * j) % 7) as f64 - 2.5) + if i == j { 9e3 } else { 0.0 }
         });
-        let mut aug = SMatrix::<f64, 12, 12>::zeros();
-        aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-1e-3 * full));
-        aug.fixed_view_mut::<6, 6>(0, 6)
-            .copy_from(&Matrix6::identity());
-        let reference = aug.exp().fixed_view::<6, 6>(0, 6).into_owned() * full;
-        let got = sampled_gain(&full, 1e-3);
-        assert!(
-            (got - reference).norm() < 1e-10 * reference.norm(),
-            "{}",
-            (got - reference).norm() / reference.norm()
-        );
+        // Φ(hL) L = [∫₀ʰ e^{−sL} ds] L / h, the top-right block of exp([[−hL, I], [0, 0]]).
+        let matches_block_exponential = |l: &Matrix6| {
+            let mut aug = SMatrix::<f64, 12, 12>::zeros();
+            aug.fixed_view_mut::<6, 6>(0, 0).copy_from(&(-1e-3 * l));
+            aug.fixed_view_mut::<6, 6>(0, 6)
+                .copy_from(&Matrix6::identity());
+            let reference = aug.exp().fixed_view::<6, 6>(0, 6).into_owned() * l;
+            let got = sampled_gain(l, 1e-3);
+            assert!(
+                (got - reference).norm() < 1e-10 * reference.norm(),
+                "{}",
+                (got - reference).norm() / reference.norm()
+            );
+            got
+        };
+        matches_block_exponential(&full);
         // Positions measured only: three nonzero columns, the reduced 3×3 path.
         let mut positions = full;
         for j in [1, 3, 5] {
             positions.set_column(j, &Vector6::zeros());
         }
-        aug.fixed_view_mut::<6, 6>(0, 0)
-            .copy_from(&(-1e-3 * positions));
-        let reference = aug.exp().fixed_view::<6, 6>(0, 6).into_owned() * positions;
-        let got = sampled_gain(&positions, 1e-3);
-        assert!(
-            (got - reference).norm() < 1e-10 * reference.norm(),
-            "{}",
-            (got - reference).norm() / reference.norm()
-        );
+        let got = matches_block_exponential(&positions);
         for j in [1, 3, 5] {
             assert_eq!(got.column(j), Vector6::zeros().column(0));
         }

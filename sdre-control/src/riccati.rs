@@ -685,8 +685,8 @@ impl History {
 
     /// Makes `self` equal to `source` without copying the kept factorization (3.8 kB) when
     /// `self` already holds the same one (same F bit for bit, hence the same factors). The
-    /// controller FMU brings its working gain state back to the committed one at every
-    /// communication point, and the factorization changes only when it is refreshed.
+    /// controller FMU brings its working gain state back to the committed one after every
+    /// update, and the factorization changes only when it is refreshed.
     pub fn assign_from(&mut self, source: &History) {
         let History {
             last,
@@ -901,6 +901,16 @@ mod tests {
             .collect()
     }
 
+    /// The history after solving (and recording) each problem in turn.
+    fn solved_along(problems: &[(Matrix6, Matrix6)], q: &Matrix6) -> History {
+        let mut history = History::default();
+        for (a, g) in problems {
+            let s = history.solve(a, g, q).unwrap();
+            history.push(s.p);
+        }
+        history
+    }
+
     fn table5_q() -> Matrix6 {
         Matrix6::from_diagonal(&[2000.0, 1.0, 315.0, 1.0, 215.0, 1.0].into())
     }
@@ -962,11 +972,7 @@ mod tests {
     fn a_jump_in_a_falls_back_to_newton_and_renews_the_factorization() {
         let q = table5_q();
         let problems = sequence(true, 1e-3);
-        let mut history = History::default();
-        for (a, g) in &problems[..1000] {
-            let s = history.solve(a, g, &q).unwrap();
-            history.push(s.p);
-        }
+        let mut history = solved_along(&problems[..1000], &q);
         // Far from the factored closed loop: A with three times the damping, G halved.
         let (a, g) = problems[1000];
         let a_far = Matrix6::from_fn(|i, j| {
@@ -1001,11 +1007,7 @@ mod tests {
     fn a_restored_history_continues_bit_for_bit() {
         let q = table5_q();
         let problems = sequence(false, 1e-3);
-        let mut history = History::default();
-        for (a, g) in &problems[..500] {
-            let s = history.solve(a, g, &q).unwrap();
-            history.push(s.p);
-        }
+        let mut history = solved_along(&problems[..500], &q);
         // postcard, as the FMU states (fixed little-endian floats).
         let bytes = postcard::to_stdvec(&history).unwrap();
         let mut restored: History = postcard::from_bytes(&bytes).unwrap();
