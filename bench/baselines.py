@@ -39,6 +39,12 @@ def criterion_median(name: str) -> float:
     return data["median"]["point_estimate"] * 1e-9
 
 
+def master_loop_time(cmd: list[str]) -> float:
+    """Runs arm-master; its own clock of the loop alone (after loading), in seconds."""
+    run = subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return float(run.stderr.split(" in ")[-1].split(" s wall")[0])
+
+
 def median_time(fn, repeat: int, number: int = 1) -> float:
     samples = []
     for _ in range(repeat):
@@ -188,10 +194,7 @@ def main():
         out = ROOT / "target" / "bench" / "scaling.csv"
         for stop, h in cases:
             cmd = [str(MASTER), "--stop-time", str(stop), "--step", str(h), "--record-every", "100000000"]
-            walls = []
-            for _ in range(1 if args.quick else 3):
-                run = subprocess.run(cmd + ["--out", str(out)], check=True, capture_output=True, text=True)
-                walls.append(float(run.stderr.split(" in ")[-1].split(" s wall")[0]))
+            walls = [master_loop_time(cmd + ["--out", str(out)]) for _ in range(1 if args.quick else 3)]
             last = np.genfromtxt(out, delimiter=",", names=True, deletechars="")[-1]
             error = max(abs(last[f"q[{k}]"] - np.pi / 6) for k in (1, 2, 3))
             scaling.append((stop, h, float(np.median(walls)), float(error)))
@@ -200,19 +203,15 @@ def main():
     # against the defaults (what reaching a higher multiple of real time would cost).
     tradeoff = []  # (label, loop wall [s], max |q - q_default| [rad], max tracking error [rad])
     if MASTER.exists():
-        stop = 0.3 if args.quick else 3.0
         configs = [(1e-9, 1), (1e-6, 1), (1e-6, 10), (1e-4, 20)]  # (plant rel_tol, gain_update_every)
         runs = ROOT / "target" / "bench"
         reference = None
         for rel_tol, every in configs:
             tol = f"{rel_tol:.0e}".replace("e-0", "e-")
-            cmd = [str(MASTER), "--stop-time", str(stop), "--plant-param", f"rel_tol={tol}"]
+            cmd = [str(MASTER), "--stop-time", str(loop_time), "--plant-param", f"rel_tol={tol}"]
             cmd += ["--controller-param", f"gain_update_every={every}"]
-            walls = []
-            for _ in range(1 if args.quick else 5):
-                timed = cmd + ["--record-every", "100000000", "--out", str(runs / "tradeoff.csv")]
-                run = subprocess.run(timed, check=True, capture_output=True, text=True)
-                walls.append(float(run.stderr.split(" in ")[-1].split(" s wall")[0]))
+            timed = cmd + ["--record-every", "100000000", "--out", str(runs / "tradeoff.csv")]
+            walls = [master_loop_time(timed) for _ in range(1 if args.quick else 5)]
             out = runs / "tradeoff-every-step.csv"
             subprocess.run(cmd + ["--out", str(out)], check=True, capture_output=True)
             rec = np.genfromtxt(out, delimiter=",", names=True, deletechars="")
@@ -282,9 +281,14 @@ def main():
             "| configuration | loop time | × real time | max deviation from defaults | max tracking error |",
             "|---|---|---|---|---|",
         ]
-        stop = 0.3 if args.quick else 3.0
         for label, wall, deviation, tracking in tradeoff:
-            cells = [label, fmt(wall), f"{stop / wall:.0f}×", f"{deviation:.1e} rad", f"{tracking:.2e} rad"]
+            cells = [
+                label,
+                fmt(wall),
+                f"{loop_time / wall:.0f}×",
+                f"{deviation:.1e} rad",
+                f"{tracking:.2e} rad",
+            ]
             lines.append("| " + " | ".join(cells) + " |")
     if throughput:
         lines += [
