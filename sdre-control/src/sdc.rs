@@ -8,6 +8,8 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 pub type Vector6 = SVector<f64, 6>;
 pub type Gain = SMatrix<f64, 3, 6>;
+/// An input matrix B (6 states, 3 inputs) in thesis order.
+pub type InputMatrix = SMatrix<f64, 6, 3>;
 
 /// [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] from angles and speeds.
 pub fn thesis_state(q: &Vector3<f64>, qd: &Vector3<f64>) -> Vector6 {
@@ -22,18 +24,40 @@ pub fn split(x: &Vector6) -> (Vector3<f64>, Vector3<f64>) {
     )
 }
 
+/// A 6×6 matrix in thesis order from its four 3×3 blocks: `pp` maps angles to angle rows,
+/// `pv` speeds to angle rows, `vp` angles to speed rows, `vv` speeds to speed rows.
+pub fn assemble_blocks(
+    pp: &Matrix3<f64>,
+    pv: &Matrix3<f64>,
+    vp: &Matrix3<f64>,
+    vv: &Matrix3<f64>,
+) -> Matrix6 {
+    Matrix6::from_fn(|r, c| {
+        let (i, j) = (r / 2, c / 2);
+        match (r % 2, c % 2) {
+            (0, 0) => pp[(i, j)],
+            (0, _) => pv[(i, j)],
+            (_, 0) => vp[(i, j)],
+            _ => vv[(i, j)],
+        }
+    })
+}
+
 /// A = [[0, I], [pos, vel]] in thesis order: θ̇ rows are the identity coupling, θ̈ rows carry
 /// the position and velocity blocks.
 pub fn assemble(pos: &Matrix3<f64>, vel: &Matrix3<f64>) -> Matrix6 {
-    let mut a = Matrix6::zeros();
-    for i in 0..3 {
-        a[(2 * i, 2 * i + 1)] = 1.0;
-        for j in 0..3 {
-            a[(2 * i + 1, 2 * j)] = pos[(i, j)];
-            a[(2 * i + 1, 2 * j + 1)] = vel[(i, j)];
+    assemble_blocks(&Matrix3::zeros(), &Matrix3::identity(), pos, vel)
+}
+
+/// A 6×3 input matrix in thesis order from its angle-row and speed-row blocks.
+pub fn assemble_input(pos: &Matrix3<f64>, vel: &Matrix3<f64>) -> InputMatrix {
+    InputMatrix::from_fn(|r, c| {
+        if r % 2 == 0 {
+            pos[(r / 2, c)]
+        } else {
+            vel[(r / 2, c)]
         }
-    }
-    a
+    })
 }
 
 /// Places a 3×3 block on the speed rows and columns: E X Eᵀ with E the speed selector.
@@ -54,10 +78,26 @@ pub fn tracking_error_sdc(
     q: &Vector3<f64>,
     qd: &Vector3<f64>,
 ) -> Option<(Matrix6, Matrix3<f64>)> {
+    let (vel, m_inv) = tracking_error_blocks(dynamics, None, q, qd)?;
+    Some((assemble(&Matrix3::zeros(), &vel), m_inv))
+}
+
+/// The velocity block V = −M⁻¹(C + D + D_emf) of the tracking-error SDC and M⁻¹. `back_emf`
+/// is the diagonal of D_emf when the design keeps the motors' back-EMF damping in the plant
+/// (the sampled design in motor mode, docs/model.md §10), None otherwise.
+pub fn tracking_error_blocks(
+    dynamics: &ArmDynamics,
+    back_emf: Option<&Vector3<f64>>,
+    q: &Vector3<f64>,
+    qd: &Vector3<f64>,
+) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
     let link = LinkAngles::new(q);
     let m_inv = dynamics.mass_matrix_at(&link).cholesky()?.inverse();
-    let vel = -m_inv * (dynamics.coriolis_matrix_at(&link, qd) + dynamics.damping_matrix());
-    Some((assemble(&Matrix3::zeros(), &vel), m_inv))
+    let mut damping = dynamics.coriolis_matrix_at(&link, qd) + dynamics.damping_matrix();
+    if let Some(emf) = back_emf {
+        damping += Matrix3::from_diagonal(emf);
+    }
+    Some((-m_inv * damping, m_inv))
 }
 
 /// The plant's SDC with gravity (MODEL.md §8): A = [[0, I], [−M⁻¹G̃, −M⁻¹(C + D + D_emf)]],
