@@ -166,7 +166,9 @@ def closed_loop(
     try:
         mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
         plant.initialize({**mode_param, **(plant_params or {})})
-        ctrl.initialize({"output_mode": output_mode, **(controller_params or {})})
+        # The controller's sampled design assumes `sample_time` until the first step: tell it ours.
+        told = {"sample_time": step} if "sample_time" in ctrl.vars else {}
+        ctrl.initialize({"output_mode": output_mode, **told, **(controller_params or {})})
         meas_out = plant.vrs(vec("q_meas") + vec("qd_meas"))
         meas_in = ctrl.vrs(vec("q_meas") + vec("qd_meas"))
         cmd_out = ctrl.vrs(vec(command))

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
+from scipy.linalg import solve_continuous_are, solve_discrete_are
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -29,6 +29,7 @@ from armsim.sweep import sweep  # noqa: E402
 
 CRITERION = ROOT / "target" / "criterion"
 PROBLEMS = ROOT / "target" / "bench" / "riccati-problems.json"
+DARE_PROBLEMS = ROOT / "target" / "bench" / "dare-problems.json"
 MASTER = ROOT / "target" / "release" / "arm-master"
 
 
@@ -126,9 +127,9 @@ def main():
     try:
         import control
 
-        care = control.care
+        care, dare = control.care, control.dare
     except ImportError:  # python-control or slycot not installed
-        care = None
+        care = dare = None
     for pr in problems:
         label = pr["label"]
         a = np.array(pr["A"]).reshape(6, 6)
@@ -142,18 +143,40 @@ def main():
         if care is not None:
             slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R: care(a, b, Q, R), rep, 10)
             rows.append((f"Riccati warm solve, {label} mode", warm, "python-control care (SLICOT)", slicot_t))
+    for pr in json.loads(DARE_PROBLEMS.read_text()):
+        label = pr["label"]
+        a = np.array(pr["A"]).reshape(6, 6)
+        b = np.array(pr["B"]).reshape(6, 3)
+        Q, R = np.diag(pr["Q"]), np.diag(pr["R"])
+        scipy_t = median_time(lambda a=a, b=b, Q=Q, R=R: solve_discrete_are(a, b, Q, R), rep, 10)
+        warm = criterion_median(f"DARE 1 ms warm solve ({label})")
+        cold = criterion_median(f"DARE 1 ms cold solve ({label})")
+        what = f"discrete Riccati (sampled design, 1 ms), {label} mode"
+        rows.append((f"{what}: warm solve", warm, "scipy solve_discrete_are", scipy_t))
+        rows.append((f"{what}: cold solve", cold, "scipy solve_discrete_are", scipy_t))
+        if dare is not None:
+            slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R: dare(a, b, Q, R), rep, 10)
+            rows.append((f"{what}: warm solve", warm, "python-control dare (SLICOT)", slicot_t))
     ref = ReferenceArm(motors=True)
     q0, qd0 = np.array([0.3, 0.25, 0.2]), np.array([0.2, 0.1, 0.05])
     Q, R = np.diag([2000.0, 1, 315, 1, 215, 1]), np.diag([0.05] * 3)
     py_update = median_time(lambda: python_sdre_update(ref, q0, qd0, Q, R), rep, 5)
+    for design in ("continuous", "sampled"):
+        rows.append(
+            (f"controller gain update (motor mode, {design} design)",
+             criterion_median(f"controller gain update (warm, motor mode, {design})"),
+             "pure-Python SDRE update", py_update)
+        )  # fmt: skip
+    ctrl_step = criterion_median("SdreController step (1 ms, motor, observer, sampled)")
+    ctrl_step_continuous = criterion_median("SdreController step (1 ms, motor, observer, continuous)")
     rows.append(
-        ("controller gain update (motor mode)", criterion_median("controller gain update (warm, motor mode)"),
+        ("SdreController step incl. both gain updates (sampled design, the default)", ctrl_step,
          "pure-Python SDRE update", py_update)
     )  # fmt: skip
-    ctrl_step = criterion_median("SdreController step (1 ms, motor, observer)")
     rows.append(
-        ("SdreController step incl. both gain updates", ctrl_step, "pure-Python SDRE update", py_update)
-    )
+        ("SdreController step incl. both gain updates (sampled design, the default)", ctrl_step,
+         "the continuous design's step", ctrl_step_continuous)
+    )  # fmt: skip
     plant_step = criterion_median("ArmPlant doStep 1 ms (motor mode)")
     rhs = criterion_median("baseline: plant derivative (motor mode)")
 
@@ -166,7 +189,12 @@ def main():
         (f"{loop_time:g} s closed loop driven from fmpy", fmpy_loop, "pure-Python SDRE loop", py_loop)
     )
     in_process = criterion_median("3 s closed loop in process (both FMUs, 3000 steps of 1 ms)")
+    in_process_continuous = criterion_median("3 s closed loop in process, continuous design")
     rows.append(("3 s closed loop in process, FMI C API (criterion)", in_process, "real time", 3.0))
+    rows.append(
+        ("3 s closed loop in process (sampled design, the default)", in_process,
+         "the same loop, continuous design", in_process_continuous)
+    )  # fmt: skip
     native = None
     if MASTER.exists():
         cmd = [
@@ -186,18 +214,22 @@ def main():
         )
         rows.append((f"{loop_time:g} s closed loop, native master", native, "fmpy-driven loop", fmpy_loop))
 
-    scaling = []  # (stop time, step, loop wall [s], final error)
+    scaling = []  # (stop time, step, design, loop wall [s], final error)
     if MASTER.exists():
         cases = [(1.0, 1e-3), (3.0, 1e-3), (10.0, 1e-3)] + [(3.0, h) for h in (1e-4, 3e-4, 3e-3, 1e-2)]
+        cases = [(stop, h, "sampled") for stop, h in cases] + [
+            (3.0, h, "continuous") for h in (1e-3, 3e-3, 1e-2)
+        ]
         if args.quick:
-            cases = [(0.3, 1e-3), (0.3, 1e-4)]
+            cases = [(0.3, 1e-3, "sampled"), (0.3, 1e-4, "sampled"), (0.3, 1e-2, "continuous")]
         out = ROOT / "target" / "bench" / "scaling.csv"
-        for stop, h in cases:
+        for stop, h, design in cases:
             cmd = [str(MASTER), "--stop-time", str(stop), "--step", str(h), "--record-every", "100000000"]
+            cmd += ["--controller-param", f"design={0 if design == 'sampled' else 1}"]
             walls = [master_loop_time(cmd + ["--out", str(out)]) for _ in range(1 if args.quick else 3)]
             last = np.genfromtxt(out, delimiter=",", names=True, deletechars="")[-1]
             error = max(abs(last[f"q[{k}]"] - np.pi / 6) for k in (1, 2, 3))
-            scaling.append((stop, h, float(np.median(walls)), float(error)))
+            scaling.append((stop, h, design, float(np.median(walls)), float(error)))
 
     # Speed against accuracy: the loop with a looser plant tolerance and sparser gain updates,
     # against the defaults (what reaching a higher multiple of real time would cost).
@@ -261,12 +293,12 @@ def main():
             "Loop time only (arm-master's own clock, after loading), median of 3; the last column shows",
             "where a longer communication step stops tracking (|q − π/6| at the end, goal reached at 2 s).",
             "",
-            "| simulated time | step | steps | loop time | per step | × real time | final error |",
-            "|---|---|---|---|---|---|---|",
+            "| simulated time | step | design | steps | loop time | per step | × real time | final error |",
+            "|---|---|---|---|---|---|---|---|",
         ]
-        for stop, h, wall, error in scaling:
+        for stop, h, design, wall, error in scaling:
             n = round(stop / h)
-            cells = [f"{stop:g} s", f"{h * 1e3:g} ms", str(n), fmt(wall), fmt(wall / n)]
+            cells = [f"{stop:g} s", f"{h * 1e3:g} ms", design, str(n), fmt(wall), fmt(wall / n)]
             cells += [f"{stop / wall:.0f}×", f"{error:.1e} rad"]
             lines.append("| " + " | ".join(cells) + " |")
     if tradeoff:
@@ -314,9 +346,9 @@ def main():
             ]
             lines.append("| " + " | ".join(cells) + " |")
     budget = in_process / 3000
-    controller_update = criterion_median("controller gain update (warm, motor mode)")
-    observer_update = criterion_median("observer gain update (warm, positions only)")
-    warm_motor = criterion_median("CARE warm solve (motor)")
+    controller_update = criterion_median("controller gain update (warm, motor mode, sampled)")
+    observer_update = criterion_median("observer gain update (warm, positions only, sampled)")
+    warm_motor = criterion_median("DARE 1 ms warm solve (motor)")
     parts = [
         ("ArmPlant doStep (rel_tol 1e-9)", plant_step),
         ("SdreController doStep with its outputs (both gain updates)", ctrl_step),
@@ -329,7 +361,7 @@ def main():
     ]
     lines += [
         "",
-        "## Where the time of a default step goes (1 ms, motor mode, observer on)",
+        "## Where the time of a default step goes (1 ms, motor mode, observer on, sampled design)",
         "",
         "Criterion medians of this run. With both SDRE gains updated at every step (the default,",
         f"`gain_update_every` = 1), the two updates take {fmt(controller_update + observer_update)}"
@@ -346,10 +378,11 @@ def main():
         "",
         "Notes:",
         "- Riccati problems: the arm's tracking-error SDC on the Table 5 set 4 quintic (torque and motor",
-        "  mode, Table 5 weights). Cold solve and baselines: the problem at t = 1 s. Warm solve: the mean",
-        "  per solve of the SDRE sequence every 1 ms from 1 s to 2 s (History::solve: extrapolation from",
-        "  the last three solutions, chord steps with a kept factorization, refactorizations and Newton",
-        "  fallbacks included).",
+        "  mode, Table 5 weights); for the discrete ones its zero-order-hold pair at 1 ms with the",
+        "  weights Q h, R h (docs/model.md 10). Cold solve and baselines: the problem at t = 1 s. Warm",
+        "  solve: the mean per solve of the SDRE sequence every 1 ms from 1 s to 2 s (History::solve:",
+        "  extrapolation from the last three solutions, chord steps with a kept factorization,",
+        "  refactorizations and Newton fallbacks included).",
         "- The pure-Python SDRE update uses the sympy-derived model of tests/reference_model.py, a numpy",
         "  controllability rank test and scipy's CARE; the pure-Python loop integrates that model with RK4",
         "  (0.1 ms) and runs full-state SDRE every 1 ms.",

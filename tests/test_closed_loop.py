@@ -68,16 +68,30 @@ MASKS = {
 }
 
 
+@pytest.mark.parametrize("design", [0, 1], ids=["sampled", "continuous"])
 @pytest.mark.parametrize("mask", MASKS.values(), ids=MASKS.keys())
-def test_motor_mode_with_the_observer(mask):
-    params = {**THESIS_X_HAT0, **{f"measured[{k + 1}]": bool(m) for k, m in enumerate(mask)}}
+def test_motor_mode_with_the_observer(mask, design):
+    params = {
+        **THESIS_X_HAT0,
+        **{f"measured[{k + 1}]": bool(m) for k, m in enumerate(mask)},
+        "design": design,
+    }
     r = closed_loop(controller_params=params, mode="motor", step=1e-3, stop_time=3.0)
     t = r["time"]
     est = estimation_error(r)
     settle = settling_time(t, est, 1e-3)
     late = tracking_error(r)[t >= 0.5].max()
-    print(f"mask {mask}: estimate within 1e-3 from {settle:.3f} s, tracking error after 0.5 s {late:.3e} rad")
-    assert est[0] == pytest.approx(0.1)
+    print(
+        f"mask {mask}, design {design}: estimate within 1e-3 from {settle:.3f} s, after 0.5 s {late:.3e} rad"
+    )
+    if design == 1:
+        assert est[0] == pytest.approx(0.1)
+    else:
+        # The sampled design has already corrected the estimate with the first sample: the
+        # angles' error is smaller (and the speeds' has jumped, as the steady-state gain reads
+        # part of the angle error as a speed error).
+        q_err = np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat"))[0].max()
+        assert 0.0 < q_err < 0.1
     assert settle <= 0.25
     assert late <= 1e-3
     assert np.abs(joint_matrix(r, "ctrl.V")).max() <= 12.0

@@ -13,6 +13,12 @@ impl MotorParams {
         (v_applied - self.r_a * current - self.k_g * self.n_gear * omega) / self.l_a
     }
 
+    /// The joint damping of the back EMF with the current quasi-static: at a held voltage
+    /// V the joint torque is N K_m (V − K_g N θ̇)/R_a, which falls by N² K_m K_g / R_a per rad/s.
+    pub fn back_emf_damping(&self) -> f64 {
+        self.n_gear * self.n_gear * self.k_m * self.k_g / self.r_a
+    }
+
     /// Torque delivered to the joint, τ = N K_m i.
     pub fn joint_torque(&self, current: f64) -> f64 {
         self.n_gear * self.k_m * current

@@ -346,6 +346,9 @@ impl<M: Model> Instance<M> {
         };
         match model.do_step(&mut self.core.values, t, h) {
             Ok(()) => {
+                if let Some(message) = model.take_event() {
+                    self.logger.log(Status::Ok, &message);
+                }
                 self.core.time = t + h;
                 // Outputs at t + h are brought up to date on the next read, with the inputs
                 // the master sets in between (so a model computes them once per step).

@@ -70,6 +70,12 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// `update_outputs`.
     fn do_step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), StepFailure>;
 
+    /// A message for the log (category logEvents) that the last successful step raised, taken
+    /// once: for example a communication step that differs from what the model assumed.
+    fn take_event(&mut self) -> Option<String> {
+        None
+    }
+
     /// Model Exchange: the number of continuous states (0: Co-Simulation only). Their order is
     /// the order of the table's variables that declare `derivative_of`.
     const CONTINUOUS_STATES: usize = 0;

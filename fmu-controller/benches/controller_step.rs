@@ -1,8 +1,8 @@
 //! One SdreController communication step through the FMI layer (set the measurements, read
 //! the command — which runs the controller and observer gain updates — and fmi2DoStep), in
-//! motor mode with the observer (the default scenario), and its parts: one controller gain
-//! update, one observer gain update, the observer's sampled gain. Baseline in the same run: one
-//! warm Riccati solve on the same state.
+//! motor mode with the observer (the default scenario), with the sampled design (the default)
+//! and the continuous one, and their parts: one controller gain update, one observer gain
+//! update (each in both designs), the continuous observer's sampled gain.
 //!
 //! `cargo bench -p fmu-controller`
 
@@ -12,9 +12,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
 use fmi2_export::Kind;
-use fmu_controller::variables::{QD_MEAS, Q_MEAS, V};
+use fmu_controller::variables::{DESIGN, QD_MEAS, Q_MEAS, V};
 use fmu_controller::SdreControllerFmu;
-use sdre_control::controller::{GainState, SdreController};
+use sdre_control::controller::{Design, GainState, SdreController};
 use sdre_control::observer::{sampled_gain, Drive, ObserverGain, SdreObserver};
 use sdre_control::sdc::Vector6;
 use std::hint::black_box;
@@ -22,8 +22,6 @@ use std::hint::black_box;
 fn bench(c: &mut Criterion) {
     let p = PlantParams::default();
     let dynamics = ArmDynamics::with_motors(&p.arm, &p.motors);
-    let controller =
-        SdreController::new(dynamics, [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0], [0.05; 3]);
     let observer = SdreObserver::new(
         dynamics,
         Drive::Motors(p.motors),
@@ -33,33 +31,72 @@ fn bench(c: &mut Criterion) {
     );
     let x = Vector6::new(0.3, 0.2, 0.25, 0.1, 0.2, 0.05);
     let x_next = x + Vector6::repeat(2e-4);
-    let mut gains = GainState::default();
-    controller.update_gain(&x, &mut gains).unwrap();
+    for (design, label) in [
+        (Design::Continuous, "continuous"),
+        (Design::Sampled, "sampled"),
+    ] {
+        let controller = SdreController::new(
+            dynamics,
+            [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0],
+            [0.05; 3],
+            design,
+            Some(&p.motors),
+        );
+        let mut gains = GainState::default();
+        controller.update_gain(&x, &mut gains, 1e-3).unwrap();
+        c.bench_function(
+            &format!("controller gain update (warm, motor mode, {label})"),
+            |b| {
+                b.iter(|| {
+                    let mut g = gains;
+                    controller.update_gain(black_box(&x_next), &mut g, 1e-3)
+                })
+            },
+        );
+    }
     let mut obs = ObserverGain::default();
     observer.update_gain(&x, &mut obs).unwrap();
-    c.bench_function("controller gain update (warm, motor mode)", |b| {
-        b.iter(|| {
-            let mut g = gains;
-            controller.update_gain(black_box(&x_next), &mut g)
-        })
-    });
-    c.bench_function("observer gain update (warm, positions only)", |b| {
-        b.iter(|| {
-            let mut g = obs;
-            observer.update_gain(black_box(&x_next), &mut g)
-        })
-    });
-    let l = obs.gain.unwrap();
+    observer.update_gain_sampled(&x, &mut obs, 1e-3).unwrap();
+    c.bench_function(
+        "observer gain update (warm, positions only, continuous)",
+        |b| {
+            b.iter(|| {
+                let mut g = obs;
+                observer.update_gain(black_box(&x_next), &mut g)
+            })
+        },
+    );
+    c.bench_function(
+        "observer gain update (warm, positions only, sampled)",
+        |b| {
+            b.iter(|| {
+                let mut g = obs;
+                observer.update_gain_sampled(black_box(&x_next), &mut g, 1e-3)
+            })
+        },
+    );
+    let mut continuous = ObserverGain::default();
+    observer.update_gain(&x, &mut continuous).unwrap();
+    let l = continuous.gain.unwrap();
     c.bench_function("observer sampled gain Phi(hLC) L", |b| {
         b.iter(|| sampled_gain(black_box(&l), 1e-3))
     });
 
+    for (design, label) in [(1, "continuous"), (0, "sampled")] {
+        step(c, design, label);
+    }
+}
+
+/// The FMU's communication step with `design`.
+fn step(c: &mut Criterion, design: i32, label: &str) {
     let mut inst = Instance::<SdreControllerFmu>::new(
         Logger::new(None, std::ptr::null_mut(), "bench", false),
         None,
         Interface::CoSimulation,
     );
     inst.setup_experiment(None, 0.0, None).unwrap();
+    inst.set(Kind::Integer, &[DESIGN.vr], &[f64::from(design)])
+        .unwrap();
     inst.enter_initialization().unwrap();
     inst.exit_initialization().unwrap();
     let meas = [
@@ -73,16 +110,19 @@ fn bench(c: &mut Criterion) {
     let cmd = [V.vr, V.vr + 1, V.vr + 2];
     let mut u = [0.0; 3];
     let mut t = 0.0f64;
-    c.bench_function("SdreController step (1 ms, motor, observer)", |b| {
-        b.iter(|| {
-            // A smooth motion, as along a trajectory (the warm starts see nearby states).
-            let (s, w) = (0.25 * (1.0 - (2.0 * t).cos()), 0.5 * (2.0 * t).sin());
-            inst.set(Kind::Real, &meas, &[s, s, s, w, w, w]).unwrap();
-            inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
-            inst.do_step(t, 1e-3).unwrap();
-            t += 1e-3;
-        })
-    });
+    c.bench_function(
+        &format!("SdreController step (1 ms, motor, observer, {label})"),
+        |b| {
+            b.iter(|| {
+                // A smooth motion, as along a trajectory (the warm starts see nearby states).
+                let (s, w) = (0.25 * (1.0 - (2.0 * t).cos()), 0.5 * (2.0 * t).sin());
+                inst.set(Kind::Real, &meas, &[s, s, s, w, w, w]).unwrap();
+                inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
+                inst.do_step(t, 1e-3).unwrap();
+                t += 1e-3;
+            })
+        },
+    );
 }
 
 criterion_group!(benches, bench);

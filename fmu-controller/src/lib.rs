@@ -9,6 +9,12 @@
 //! command held. The gains are updated every `gain_update_every` steps. Reading the outputs
 //! twice at one point, or setting the inputs again, recomputes from the state at the start of
 //! the point, so counters are not counted twice.
+//!
+//! `design` chooses the thesis's continuous-time design or (the default) the sampled-data design
+//! for the step h in use (docs/model.md §10): h is the `communicationStepSize` of the last
+//! fmi2DoStep, `sample_time` before the first. With the observer, the sampled design corrects
+//! the prediction with y_k at the point, so the command of t_k uses y_k, and predicts over
+//! the step with the command held.
 
 pub mod variables;
 
@@ -17,7 +23,7 @@ use arm_model::kinematics::inverse_kinematics;
 use arm_model::params::{check, MotorParams, Rule};
 use arm_model::Vector3;
 use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
-use sdre_control::controller::{voltage, GainState, SdreController};
+use sdre_control::controller::{voltage, Design, GainState, SdreController};
 use sdre_control::observer::{Drive, Estimate, ObserverGain, SdreObserver};
 use sdre_control::sdc::{split, thesis_state, Vector6};
 use sdre_control::trajectory::{Boundary, Quintic, Reference};
@@ -58,8 +64,20 @@ pub struct SdreControllerFmu {
     /// The motors when driving voltages.
     motors: Option<[MotorParams; 3]>,
     observer: Option<SdreObserver>,
+    /// The observer's estimate at the start of the point: x̂(t_k) in the continuous design, the
+    /// prediction x̂⁻_k in the sampled one.
     estimate: Estimate,
+    /// The state the command of the current point uses: the measurement, the estimate, or the
+    /// sampled design's corrected estimate x̂_k.
+    x_point: Vector6,
     reference: ReferenceSource,
+    /// The step the sampled design designs for: `sample_time`, then the last step's.
+    step: f64,
+    sample_time: f64,
+    /// Whether the log was told that the master's step differs from `sample_time`, and the
+    /// message waiting for the logger.
+    step_reported: bool,
+    event: Option<String>,
     gain_update_every: u64,
     /// Communication steps completed.
     steps: u64,
@@ -151,47 +169,82 @@ impl SdreControllerFmu {
         self.observer.is_some()
     }
 
-    /// The state the control law uses: the estimate, or the measurements.
-    fn state(&self) -> Vector6 {
-        if self.uses_observer() {
-            self.estimate.x_hat
-        } else {
-            self.y
-        }
+    fn sampled(&self) -> bool {
+        self.controller.design() == Design::Sampled
     }
 
-    fn reference(&self, v: &Values) -> Reference {
+    /// The reference at the point, and the one the feed-forward uses: the same, or in the
+    /// sampled design with the quintic the mean over the held step, whose speed and
+    /// acceleration are the exact differences (q_ref(t + h) − q_ref(t))/h and
+    /// (q̇_ref(t + h) − q̇_ref(t))/h (docs/model.md §10).
+    fn reference(&self, v: &Values) -> (Reference, Reference) {
         match &self.reference {
-            ReferenceSource::Quintic(q) => q.at(self.time),
-            ReferenceSource::External => Reference {
-                q: vec3(v, Q_REF_IN),
-                qd: vec3(v, QD_REF_IN),
-                qdd: vec3(v, QDD_REF_IN),
-            },
+            ReferenceSource::Quintic(q) => {
+                let now = q.at(self.time);
+                if !self.sampled() {
+                    return (now, now);
+                }
+                let h = self.step;
+                let next = q.at(self.time + h);
+                let mean = Reference {
+                    q: now.q,
+                    qd: (next.q - now.q) / h,
+                    qdd: (next.qd - now.qd) / h,
+                };
+                (now, mean)
+            }
+            ReferenceSource::External => {
+                let r = Reference {
+                    q: vec3(v, Q_REF_IN),
+                    qd: vec3(v, QD_REF_IN),
+                    qdd: vec3(v, QDD_REF_IN),
+                };
+                (r, r)
+            }
         }
     }
 
     fn write_outputs(&mut self, v: &mut Values) {
         self.y = thesis_state(&vec3(v, Q_MEAS), &vec3(v, QD_MEAS));
-        let x = self.state();
         if !self.in_sync {
             self.current.assign_from(&self.committed);
             self.in_sync = true;
         }
-        if self.steps.is_multiple_of(self.gain_update_every) {
+        let update = self.steps.is_multiple_of(self.gain_update_every);
+        let (sampled, h) = (self.sampled(), self.step);
+        if update {
             self.in_sync = false;
-            // Failures are counted in the gain states; the previous gain stays in use.
+        }
+        // Failures are counted in the gain states; the previous gain stays in use.
+        self.x_point = match &self.observer {
+            Some(obs) => {
+                let prior = self.estimate.x_hat;
+                if update {
+                    let gains = &mut self.current.observer;
+                    let _ = if sampled {
+                        obs.update_gain_sampled(&prior, gains, h)
+                    } else {
+                        obs.update_gain(&prior, gains)
+                    };
+                }
+                if sampled {
+                    obs.correct(&prior, &self.y, self.current.observer.gain.as_ref())
+                } else {
+                    prior
+                }
+            }
+            None => self.y,
+        };
+        let x = self.x_point;
+        if update {
             let _ = self
                 .controller
-                .update_gain(&x, &mut self.current.controller);
-            if let Some(obs) = &self.observer {
-                let _ = obs.update_gain(&self.estimate.x_hat, &mut self.current.observer);
-            }
+                .update_gain(&x, &mut self.current.controller, h);
         }
-        let r = self.reference(v);
-        self.tau = self
-            .controller
-            .torque(&x, &r, self.current.controller.gain.as_ref());
+        let (r, feedforward) = self.reference(v);
+        self.tau =
+            self.controller
+                .torque(&x, &r, &feedforward, self.current.controller.gain.as_ref());
         let (q, qd) = split(&x);
         self.volts = match &self.motors {
             Some(m) => voltage(m, &self.tau, &qd),
@@ -210,6 +263,22 @@ impl SdreControllerFmu {
         v.set_boolean(CONTROLLABLE, g.controller.controllable);
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
     }
+
+    /// The step just taken becomes the sampled design's; the first that differs from
+    /// `sample_time` is reported once.
+    fn track_step(&mut self, h: f64) {
+        if !self.sampled() {
+            return;
+        }
+        if !self.step_reported && (h - self.sample_time).abs() > 1e-9 * self.sample_time {
+            self.step_reported = true;
+            self.event = Some(format!(
+                "the communication step {h} s differs from sample_time = {} s: the sampled design uses the master's step from the next point on",
+                self.sample_time
+            ));
+        }
+        self.step = h;
+    }
 }
 
 impl Model for SdreControllerFmu {
@@ -218,7 +287,7 @@ impl Model for SdreControllerFmu {
         model_identifier: "SdreController",
         // Change this whenever the variable table or the layout of the FMU state changes (a
         // serialized state names the GUID it was made by; another GUID is refused).
-        guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0002}",
+        guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0003}",
         description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (MODEL.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -238,7 +307,19 @@ impl Model for SdreControllerFmu {
             None => ArmDynamics::bare(&params.arm),
         };
         let q_diag: [f64; 6] = v.array(Q_WEIGHT);
-        let controller = SdreController::new(dynamics, q_diag, v.array(R_WEIGHT));
+        let design = match v.integer(DESIGN) {
+            0 => Design::Sampled,
+            1 => Design::Continuous,
+            other => {
+                return Err(format!(
+                    "design = {other}: choose 0 (sampled) or 1 (continuous)"
+                ))
+            }
+        };
+        let sample_time = v.real(SAMPLE_TIME);
+        check("sample_time", sample_time, Rule::Positive).map_err(|e| e.to_string())?;
+        let controller =
+            SdreController::new(dynamics, q_diag, v.array(R_WEIGHT), design, motors.as_ref());
         let x_hat0 = Vector6::from(v.array::<6>(X_HAT0));
         let observer = if v.boolean(USE_OBSERVER) {
             if !measured.contains(&true) {
@@ -269,7 +350,12 @@ impl Model for SdreControllerFmu {
             motors,
             observer,
             estimate: Estimate::new(x_hat0),
+            x_point: x_hat0,
             reference: reference_source(v, &params.arm)?,
+            step: sample_time,
+            sample_time,
+            step_reported: false,
+            event: None,
             gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
             steps: 0,
             time: experiment.start_time,
@@ -295,9 +381,14 @@ impl Model for SdreControllerFmu {
             } else {
                 self.tau
             };
-            let gain = self.current.observer.gain;
-            obs.advance(&mut self.estimate, &u, &self.y, gain.as_ref(), t, h)
-                .map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
+            let result = if self.controller.design() == Design::Sampled {
+                self.estimate.x_hat = self.x_point;
+                obs.predict(&mut self.estimate, &u, t, h)
+            } else {
+                let gain = self.current.observer.gain;
+                obs.advance(&mut self.estimate, &u, &self.y, gain.as_ref(), t, h)
+            };
+            result.map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
         }
         if !self.in_sync {
             // The updated gains become the committed ones; the old ones are brought up to date
@@ -306,7 +397,12 @@ impl Model for SdreControllerFmu {
         }
         self.steps += 1;
         self.time = t + h;
+        self.track_step(h);
         Ok(())
+    }
+
+    fn take_event(&mut self) -> Option<String> {
+        self.event.take()
     }
 }
 
@@ -314,6 +410,6 @@ fmi2_export::export_fmi2!(SdreControllerFmu);
 
 fmi2_export::pin_interface!(
     SdreControllerFmu,
-    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0002}",
-    16059175144332899333
+    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0003}",
+    10971210923414994590
 );

@@ -60,4 +60,6 @@ arm_interface::arm_variables! {
     TIP_GOAL_Y: Real[1] as PAR { name: "tip_goal_y", description: "Cartesian goal: tip y", unit: Some("m"), start: Start::Real(-0.214468) }
     TIP_GOAL_PHI: Real[1] as PAR { name: "tip_goal_phi", description: "Cartesian goal: tip orientation theta4", unit: Some("rad"), start: Start::Real(std::f64::consts::FRAC_PI_2) }
     ELBOW: Integer[1] as PAR { name: "elbow", description: "Elbow branch of the inverse kinematics: +1 or -1 (sign of theta2)", start: Start::Integer(1), min: Some(-1.0), max: Some(1.0) }
+    DESIGN: Integer[1] as PAR { name: "design", description: "0 = sampled-data design for the communication step in use (discrete Riccati equations of the zero-order-hold model, predictor-corrector observer), 1 = continuous-time design (the thesis's)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/model.md 10" }
+    SAMPLE_TIME: Real[1] as PAR { name: "sample_time", description: "Step the sampled design assumes before the first fmi2DoStep (afterwards the last communicationStepSize; > 0)", unit: Some("s"), start: Start::Real(1e-3), min: Some(0.0), source: "docs/model.md 10" }
 }

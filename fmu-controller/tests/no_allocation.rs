@@ -1,11 +1,11 @@
 //! The communication-point hot path of the controller — set the measurements, read the command
 //! (which runs both SDRE gain updates: two Riccati solves, the rank tests, the observer's sampled
 //! gain), fmi2DoStep (the observer's integration) — allocates nothing: a counting global
-//! allocator must see zero allocations over 500 steps in each output mode.
+//! allocator must see zero allocations over 500 steps in each output mode and design.
 
 use fmi2_export::api;
 use fmi2_export::testing::{count_step_allocations, initialized_instance, CountingAllocator};
-use fmu_controller::variables::{OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
+use fmu_controller::variables::{DESIGN, OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
 use fmu_controller::SdreControllerFmu as Ctrl;
 
 #[global_allocator]
@@ -13,9 +13,11 @@ static GLOBAL: CountingAllocator = CountingAllocator;
 
 #[test]
 fn stepping_allocates_nothing() {
-    for mode in [0, 1] {
+    // The sampled design (0) at its default sample_time, 1 ms, in both modes; the continuous
+    // design (1) where it is stable: torque mode needs the 0.1 ms step (docs/model.md 7).
+    for (mode, design, h) in [(0, 0, 1e-3), (1, 0, 1e-3), (0, 1, 1e-3), (1, 1, 1e-4)] {
         unsafe {
-            let c = initialized_instance::<Ctrl>(&[(OUTPUT_MODE, mode)]);
+            let c = initialized_instance::<Ctrl>(&[(OUTPUT_MODE, mode), (DESIGN, design)]);
             let command = if mode == 0 { V } else { TAU };
             let inputs = [Q_MEAS.vr, Q_MEAS.vr + 1, QD_MEAS.vr + 2];
             let outputs = [
@@ -25,8 +27,6 @@ fn stepping_allocates_nothing() {
                 Q_HAT.vr,
                 Q_HAT.vr + 2,
             ];
-            // Torque mode needs the 0.1 ms step (MODEL.md 7); the motors allow 1 ms.
-            let h = if mode == 0 { 1e-3 } else { 1e-4 };
             let (allocated, y) =
                 count_step_allocations::<Ctrl, 3, 5>(c, inputs, outputs, h, 500, |t| {
                     [0.01 * t, 0.005 * t, 0.0]
@@ -34,7 +34,7 @@ fn stepping_allocates_nothing() {
             api::free_instance::<Ctrl>(c);
             assert_eq!(
                 allocated, 0,
-                "mode {mode}: {allocated} allocations in 500 steps"
+                "mode {mode}, design {design}: {allocated} allocations in 500 steps"
             );
             assert!(y[0] != 0.0);
         }

@@ -24,19 +24,30 @@ fn fmu_dir() -> PathBuf {
 
 fn bench(c: &mut Criterion) {
     let dir = fmu_dir();
-    let setup = Setup {
-        motor_mode: true,
-        ..Setup::default()
-    };
-    let mut pair = Coupling::open(
-        &dir.join("ArmPlant.fmu"),
-        &dir.join("SdreController.fmu"),
-        setup,
-    )
-    .unwrap_or_else(|e| panic!("{e} (build the FMUs first: cargo run -p fmu-pack)"));
-    c.bench_function(
-        "3 s closed loop in process (both FMUs, 3000 steps of 1 ms)",
-        |b| {
+    // The defaults (the sampled design), and the continuous design, the default before it.
+    for (name, controller_params) in [
+        (
+            "3 s closed loop in process (both FMUs, 3000 steps of 1 ms)",
+            vec![],
+        ),
+        (
+            "3 s closed loop in process, continuous design",
+            vec![("design".to_string(), "1".to_string())],
+        ),
+    ] {
+        let setup = Setup {
+            motor_mode: true,
+            step: Some(STEP),
+            controller_params,
+            ..Setup::default()
+        };
+        let mut pair = Coupling::open(
+            &dir.join("ArmPlant.fmu"),
+            &dir.join("SdreController.fmu"),
+            setup,
+        )
+        .unwrap_or_else(|e| panic!("{e} (build the FMUs first: cargo run -p fmu-pack)"));
+        c.bench_function(name, |b| {
             b.iter_custom(|iterations| {
                 let mut looped = Duration::ZERO;
                 for _ in 0..iterations {
@@ -50,8 +61,8 @@ fn bench(c: &mut Criterion) {
                 }
                 looped
             })
-        },
-    );
+        });
+    }
 }
 
 criterion_group! {

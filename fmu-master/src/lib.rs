@@ -202,6 +202,9 @@ pub fn names(base: &str) -> impl Iterator<Item = String> + '_ {
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
     pub motor_mode: bool,
+    /// The communication step, told to a controller that has `sample_time` (the step its
+    /// sampled design assumes before the first fmi2DoStep) unless `controller_params` set it.
+    pub step: Option<f64>,
     pub plant_params: Vec<(String, String)>,
     pub controller_params: Vec<(String, String)>,
 }
@@ -265,6 +268,11 @@ impl Coupling {
             let mut all: Vec<(String, String)> = Vec::new();
             if fmu.has(mode_param) {
                 all.push((mode_param.into(), mode.into()));
+            }
+            if let (Some(h), true) = (self.setup.step, mode_param == "output_mode") {
+                if fmu.has("sample_time") {
+                    all.push(("sample_time".into(), h.to_string()));
+                }
             }
             all.extend(params.iter().cloned());
             fmu.initialize(&all)?;

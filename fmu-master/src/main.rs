@@ -114,6 +114,7 @@ fn parse_args() -> Options {
 fn run(o: &Options) -> Result<(), String> {
     let setup = Setup {
         motor_mode: o.motor_mode,
+        step: Some(o.step),
         plant_params: o.plant_params.clone(),
         controller_params: o.controller_params.clone(),
     };

@@ -7,8 +7,19 @@
 //! when driving motors. Voltage output inverts the motor quasi-statically:
 //! i* = τ / (N K_m), V = R_a i* + K_g N q̇, saturated at ±V_max (the L_a di*/dt term is left out:
 //! L_a/R_a = 0.74 ms is below the 1 ms communication step).
+//!
+//! That is the thesis's continuous-time design ([`Design::Continuous`]). The sampled-data design
+//! ([`Design::Sampled`], docs/model.md §10) designs for the command held over the step h: the
+//! zero-order-hold pair (A_d, B_d) of the same error SDC ([`crate::sampled`]), the weights Q h
+//! and R h, the DARE P = A_dᵀ P (I + G P)⁻¹ A_d + Q h with G = B_d (R h)⁻¹ B_dᵀ, and
+//! K_d = (R h + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d. In motor mode it keeps the back-EMF damping
+//! D_emf = N² K_m K_g / R_a of the held voltage in the error's plant instead of cancelling it
+//! with the speed of the point: τ = … + D_emf (q̇_ref − q̇) + v, so that the voltage
+//! V = R_a τ/(N K_m) + K_g N q̇ = R_a (M q̈_ref + (C + D + D_emf) q̇_ref + G + v)/(N K_m) depends
+//! on q̇ only through C and the gain, which the discretized model accounts for over the step.
 
-use crate::riccati::{History, Matrix6, RiccatiError};
+use crate::riccati::{discrete, History, Matrix6, RiccatiError};
+use crate::sampled::{rank_test_matrix, tracking_error_pair};
 use crate::sdc::{on_speeds, spans_state_space, split, tracking_error_sdc, Gain, Vector6};
 use crate::trajectory::Reference;
 use arm_model::arm::{ArmDynamics, LinkAngles};
@@ -23,6 +34,8 @@ pub struct GainState {
     pub gain: Option<Gain>,
     /// The last good Riccati solutions (warm starts of the next update).
     pub history: History,
+    /// The same for the sampled design's DARE.
+    pub sampled_history: discrete::History,
     /// Updates that kept the previous gain.
     pub fallbacks: u32,
     /// Result of the last controllability check.
@@ -37,6 +50,7 @@ impl GainState {
         let GainState {
             gain,
             history,
+            sampled_history,
             fallbacks,
             controllable,
             residual,
@@ -44,6 +58,7 @@ impl GainState {
         (self.gain, self.fallbacks, self.controllable, self.residual) =
             (*gain, *fallbacks, *controllable, *residual);
         self.history.assign_from(history);
+        self.sampled_history.assign_from(sampled_history);
     }
 }
 
@@ -56,20 +71,47 @@ pub enum GainFailure {
     Riccati(RiccatiError),
 }
 
+/// How the gains are designed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Design {
+    /// For the command held over the communication step (docs/model.md §10).
+    Sampled,
+    /// The thesis's continuous-time design (docs/model.md §7).
+    Continuous,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SdreController {
     dynamics: ArmDynamics,
     q: Matrix6,
+    r: Vector3<f64>,
     r_inv: Vector3<f64>,
+    design: Design,
+    /// D_emf's diagonal when the sampled design drives motors (module documentation).
+    back_emf: Option<Vector3<f64>>,
 }
 
 impl SdreController {
-    /// `q_diag` in thesis order, `r_diag` per joint (validated by the caller: Q ≥ 0, R > 0).
-    pub fn new(dynamics: ArmDynamics, q_diag: [f64; 6], r_diag: [f64; 3]) -> Self {
+    /// `q_diag` in thesis order, `r_diag` per joint (validated by the caller: Q ≥ 0, R > 0);
+    /// `motors` when the command is a voltage.
+    pub fn new(
+        dynamics: ArmDynamics,
+        q_diag: [f64; 6],
+        r_diag: [f64; 3],
+        design: Design,
+        motors: Option<&[MotorParams; 3]>,
+    ) -> Self {
+        let back_emf = match (design, motors) {
+            (Design::Sampled, Some(m)) => Some(Vector3::from_fn(|k, _| m[k].back_emf_damping())),
+            _ => None,
+        };
         SdreController {
             dynamics,
             q: Matrix6::from_diagonal(&q_diag.into()),
+            r: r_diag.into(),
             r_inv: Vector3::from_fn(|k, _| 1.0 / r_diag[k]),
+            design,
+            back_emf,
         }
     }
 
@@ -77,15 +119,38 @@ impl SdreController {
         &self.dynamics
     }
 
-    /// One gain update at the state `x` (thesis steps 2–8): controllability check, CARE solve
-    /// warm-started from the last solution, K = R⁻¹ Bᵀ P. On failure the previous gain is kept
-    /// and counted.
-    pub fn update_gain(&self, x: &Vector6, state: &mut GainState) -> Result<(), GainFailure> {
-        let result = self.try_gain(x, &mut state.history);
+    pub fn design(&self) -> Design {
+        self.design
+    }
+
+    /// One gain update at the state `x` (thesis steps 2–8): controllability check, Riccati
+    /// solve warm-started from the last solution, the gain. `h` is the step the sampled design
+    /// holds the command for (the continuous design ignores it). On failure the previous gain
+    /// is kept and counted.
+    pub fn update_gain(
+        &self,
+        x: &Vector6,
+        state: &mut GainState,
+        h: f64,
+    ) -> Result<(), GainFailure> {
+        let result = match self.design {
+            Design::Continuous => {
+                self.try_gain(x, &mut state.history)
+                    .map(|(gain, p, residual)| {
+                        state.history.push(p);
+                        (gain, residual)
+                    })
+            }
+            Design::Sampled => self.try_sampled_gain(x, h, &mut state.sampled_history).map(
+                |(gain, p, residual)| {
+                    state.sampled_history.push(p);
+                    (gain, residual)
+                },
+            ),
+        };
         match result {
-            Ok((gain, p, residual)) => {
+            Ok((gain, residual)) => {
                 state.gain = Some(gain);
-                state.history.push(p);
                 state.residual = residual;
                 state.controllable = true;
                 Ok(())
@@ -129,19 +194,57 @@ impl SdreController {
         Ok((gain, sol.p, sol.residual))
     }
 
-    /// The joint torques for state `x`, reference `r` and the gain in use.
-    pub fn torque(&self, x: &Vector6, r: &Reference, gain: Option<&Gain>) -> Vector3<f64> {
+    /// The sampled design's gain for the step `h` (module documentation).
+    fn try_sampled_gain(
+        &self,
+        x: &Vector6,
+        h: f64,
+        history: &mut discrete::History,
+    ) -> Result<(Gain, Matrix6, f64), GainFailure> {
+        let (q, qd) = split(x);
+        let (a_d, b_d) = tracking_error_pair(&self.dynamics, self.back_emf.as_ref(), &q, &qd, h)
+            .ok_or(GainFailure::Riccati(RiccatiError::NonFinite))?;
+        let mut b = SMatrix::<f64, 6, 6>::zeros();
+        b.fixed_columns_mut::<3>(0).copy_from(&b_d);
+        if !spans_state_space(&rank_test_matrix(&a_d, h), &b, 3) {
+            return Err(GainFailure::NotControllable);
+        }
+        let r_d = self.r * h;
+        let g = b_d * Matrix3::from_diagonal(&r_d.map(|r| 1.0 / r)) * b_d.transpose();
+        let sol = history
+            .solve(&a_d, &g, &(self.q * h))
+            .map_err(GainFailure::Riccati)?;
+        let bt_p = b_d.transpose() * sol.p;
+        let gain = (Matrix3::from_diagonal(&r_d) + bt_p * b_d)
+            .cholesky()
+            .ok_or(GainFailure::Riccati(RiccatiError::Singular))?
+            .solve(&(bt_p * a_d));
+        Ok((gain, sol.p, sol.residual))
+    }
+
+    /// The joint torques for state `x`, the reference `r` at the point, `feedforward` the
+    /// reference its feed-forward term uses (the point's, or the mean over the held step) and
+    /// the gain in use.
+    pub fn torque(
+        &self,
+        x: &Vector6,
+        r: &Reference,
+        feedforward: &Reference,
+        gain: Option<&Gain>,
+    ) -> Vector3<f64> {
         let (q, qd) = split(x);
         let d = &self.dynamics;
         let link = LinkAngles::new(&q);
-        let feedforward = d.mass_matrix_at(&link) * r.qdd
-            + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * r.qd
+        let mut tau = d.mass_matrix_at(&link) * feedforward.qdd
+            + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * feedforward.qd
             + d.gravity_at(&link);
-        let error = x - crate::sdc::thesis_state(&r.q, &r.qd);
-        match gain {
-            Some(k) => feedforward - k * error,
-            None => feedforward,
+        if let Some(emf) = &self.back_emf {
+            tau += emf.component_mul(&(feedforward.qd - qd));
         }
+        if let Some(k) = gain {
+            tau -= k * (x - crate::sdc::thesis_state(&r.q, &r.qd));
+        }
+        tau
     }
 }
 
@@ -157,29 +260,107 @@ pub fn voltage(motors: &[MotorParams; 3], tau: &Vector3<f64>, qd: &Vector3<f64>)
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sampled::tracking_error_pair;
     use crate::sdc::thesis_state;
     use arm_model::params::ArmParams;
+
+    const TABLE5_Q: [f64; 6] = [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0];
 
     #[test]
     fn at_rest_on_the_reference_the_torque_is_gravity() {
         let d = ArmDynamics::bare(&ArmParams::default());
-        let c = SdreController::new(d, [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0], [0.05; 3]);
-        let q = Vector3::new(0.5, 0.2, -0.1);
-        let x = thesis_state(&q, &Vector3::zeros());
+        for design in [Design::Continuous, Design::Sampled] {
+            let c = SdreController::new(d, TABLE5_Q, [0.05; 3], design, None);
+            let q = Vector3::new(0.5, 0.2, -0.1);
+            let x = thesis_state(&q, &Vector3::zeros());
+            let mut s = GainState::default();
+            c.update_gain(&x, &mut s, 1e-3).unwrap();
+            let r = Reference {
+                q,
+                qd: Vector3::zeros(),
+                qdd: Vector3::zeros(),
+            };
+            let tau = c.torque(&x, &r, &r, s.gain.as_ref());
+            assert!((tau - d.gravity(&q)).norm() < 1e-12, "{design:?}");
+            assert!(s.residual < 1e-10 && s.controllable);
+            // A warm second update at a nearby state reuses P.
+            let x2 = x + Vector6::repeat(1e-3);
+            c.update_gain(&x2, &mut s, 1e-3).unwrap();
+            assert_eq!(s.fallbacks, 0);
+        }
+    }
+
+    /// The gain of one update of `design` at `x` for the step `h`.
+    fn gain_at(c: &SdreController, x: &Vector6, h: f64) -> Gain {
         let mut s = GainState::default();
-        c.update_gain(&x, &mut s).unwrap();
+        c.update_gain(x, &mut s, h).unwrap();
+        s.gain.unwrap()
+    }
+
+    #[test]
+    fn the_sampled_gain_tends_to_the_continuous_one_and_stabilizes_the_hold() {
+        let params = arm_model::params::PlantParams::default();
+        let x = thesis_state(&Vector3::new(0.3, -0.4, 0.6), &Vector3::new(0.5, -0.2, 0.8));
+        // Motor mode without its back-EMF term (so the two designs share the plant): as
+        // h → 0 the DARE of (A_d, B_d, Q h, R h) tends to the CARE.
+        let d = ArmDynamics::with_motors(&params.arm, &params.motors);
+        let continuous = SdreController::new(d, TABLE5_Q, [0.05; 3], Design::Continuous, None);
+        let sampled = SdreController::new(d, TABLE5_Q, [0.05; 3], Design::Sampled, None);
+        let k_c = gain_at(&continuous, &x, 1e-3);
+        let k_d = gain_at(&sampled, &x, 1e-7);
+        let diff = (k_d - k_c).norm() / k_c.norm();
+        assert!(diff < 1e-3, "h = 1e-7: {diff:e}");
+        // Torque mode at 10 ms: the continuous gain destabilizes the held loop, the sampled
+        // one makes its closed loop A_d − B_d K_d Schur stable.
+        let bare = ArmDynamics::bare(&params.arm);
+        let h = 1e-2;
+        let (q, qd) = split(&x);
+        let (a_d, b_d) = tracking_error_pair(&bare, None, &q, &qd, h).unwrap();
+        let radius = |k: &Gain| {
+            (a_d - b_d * k)
+                .complex_eigenvalues()
+                .iter()
+                .map(|z| z.norm())
+                .fold(0.0, f64::max)
+        };
+        let continuous = SdreController::new(bare, TABLE5_Q, [0.05; 3], Design::Continuous, None);
+        let sampled = SdreController::new(bare, TABLE5_Q, [0.05; 3], Design::Sampled, None);
+        let (rho_c, rho_d) = (
+            radius(&gain_at(&continuous, &x, h)),
+            radius(&gain_at(&sampled, &x, h)),
+        );
+        assert!(rho_c > 1.0 && rho_d < 1.0, "{rho_c} {rho_d}");
+    }
+
+    #[test]
+    fn the_sampled_motor_law_keeps_the_back_emf_in_the_plant() {
+        // V = R_a τ/(N K_m) + K_g N q̇ with τ = … + D_emf (q̇_ref − q̇): the voltage depends on
+        // the speed of the point only through C(q, q̇) and the feedback.
+        let params = arm_model::params::PlantParams::default();
+        let d = ArmDynamics::with_motors(&params.arm, &params.motors);
+        let c = SdreController::new(
+            d,
+            TABLE5_Q,
+            [0.05; 3],
+            Design::Sampled,
+            Some(&params.motors),
+        );
+        let q = Vector3::new(0.2, 0.1, 0.3);
         let r = Reference {
             q,
-            qd: Vector3::zeros(),
+            qd: Vector3::new(0.4, -0.3, 0.2),
             qdd: Vector3::zeros(),
         };
-        let tau = c.torque(&x, &r, s.gain.as_ref());
-        assert!((tau - d.gravity(&q)).norm() < 1e-12);
-        assert!(s.residual < 1e-10 && s.controllable);
-        // A warm second update at a nearby state reuses P.
-        let x2 = x + Vector6::repeat(1e-3);
-        c.update_gain(&x2, &mut s).unwrap();
-        assert_eq!(s.fallbacks, 0);
+        let emf = params.motors[0].back_emf_damping();
+        let qd = Vector3::new(0.1, 0.2, -0.5);
+        let x = thesis_state(&q, &qd);
+        let tau = c.torque(&x, &r, &r, None);
+        let link = LinkAngles::new(&q);
+        let want = d.mass_matrix_at(&link) * r.qdd
+            + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * r.qd
+            + d.gravity_at(&link)
+            + (r.qd - qd) * emf;
+        assert!((tau - want).norm() < 1e-12);
     }
 
     #[test]

@@ -14,8 +14,16 @@
 //! this is the thesis's continuous observer; for the very high gains of measured speeds (h‖LC‖
 //! ≈ 10 at 1 ms with the MODEL.md weights) it stays stable, where holding L (y_k − C x̂_k)
 //! itself would overshoot by a factor h‖LC‖ and diverge.
+//!
+//! The sampled-data design (docs/model.md §10) is a predictor–corrector instead: at t_k the
+//! prediction x̂⁻_k is corrected with the sample, x̂_k = x̂⁻_k + L_d (y_k − C x̂⁻_k)
+//! ([`SdreObserver::correct`]), so the command of t_k uses y_k; over the step the model
+//! alone predicts x̂⁻_{k+1} from x̂_k with the held command ([`SdreObserver::predict`]). L_d is
+//! the gain of the dual DARE of the pair (e^{A h}, C) with the weights Q_o h and R_o / h
+//! ([`SdreObserver::update_gain_sampled`]).
 
-use crate::riccati::{History, Matrix6, RiccatiError};
+use crate::riccati::{discrete, History, Matrix6, RiccatiError};
+use crate::sampled::{exponential, rank_test_matrix};
 use crate::sdc::{plant_sdc, spans_state_space, split, thesis_state, Vector6};
 use arm_model::arm::ArmDynamics;
 use arm_model::ode::{Dopri5, OdeError, Tolerance};
@@ -39,6 +47,8 @@ pub struct ObserverGain {
     /// L expanded to 6×6: L (y − x̂) with the unmeasured entries of the difference ignored.
     pub gain: Option<Matrix6>,
     pub history: History,
+    /// The DARE sequence of the sampled design.
+    pub sampled_history: discrete::History,
     pub fallbacks: u32,
     pub observable: bool,
 }
@@ -49,11 +59,13 @@ impl ObserverGain {
         let ObserverGain {
             gain,
             history,
+            sampled_history,
             fallbacks,
             observable,
         } = source;
         (self.gain, self.fallbacks, self.observable) = (*gain, *fallbacks, *observable);
         self.history.assign_from(history);
+        self.sampled_history.assign_from(sampled_history);
     }
 }
 
@@ -109,9 +121,7 @@ impl SdreObserver {
     ) -> Self {
         let back_emf = match &drive {
             Drive::Torques => Vector3::zeros(),
-            Drive::Motors(m) => {
-                Vector3::from_fn(|k, _| m[k].n_gear * m[k].n_gear * m[k].k_m * m[k].k_g / m[k].r_a)
-            }
+            Drive::Motors(m) => Vector3::from_fn(|k, _| m[k].back_emf_damping()),
         };
         let c_rinv_c = Matrix6::from_diagonal(&Vector6::from_fn(|i, _| {
             if measured[i] {
@@ -163,13 +173,53 @@ impl SdreObserver {
             Some(a) if self.observable_with(&a) => state
                 .history
                 .solve(&a.transpose(), &self.c_rinv_c, &self.q_obs)
+                .map(|sol| (sol.p, sol.p * self.c_rinv_c))
                 .map_err(ObserverFailure::Riccati),
             _ => Err(ObserverFailure::NotObservable),
         };
+        Self::record(result, state, |s, p| s.history.push(p))
+    }
+
+    /// One gain update of the sampled design for the step `h`: the pair (A_d, C) with
+    /// A_d = e^{A(x̂) h}, observability checked on it, and the dual DARE
+    /// P = A_d P (I + G P)⁻¹ A_dᵀ + Q_o h with G = Cᵀ (R_o / h)⁻¹ C. The correction gain, as the
+    /// 6×6 L with zero columns for the unmeasured states, is
+    /// L_d C = P Cᵀ (C P Cᵀ + R_o / h)⁻¹ C = (I + P G)⁻¹ P G.
+    pub fn update_gain_sampled(
+        &self,
+        x_hat: &Vector6,
+        state: &mut ObserverGain,
+        h: f64,
+    ) -> Result<(), ObserverFailure> {
+        let g = self.c_rinv_c * h;
+        let result = match self.sdc(x_hat).map(|a| exponential(&a, h)) {
+            Some(a_d) if self.observable_with(&rank_test_matrix(&a_d, h)) => state
+                .sampled_history
+                .solve(&a_d.transpose(), &g, &(self.q_obs * h))
+                .map_err(ObserverFailure::Riccati)
+                .and_then(|sol| {
+                    let pg = sol.p * g;
+                    (Matrix6::identity() + pg)
+                        .lu()
+                        .solve(&pg)
+                        .map(|l| (sol.p, l))
+                        .ok_or(ObserverFailure::Riccati(RiccatiError::Singular))
+                }),
+            _ => Err(ObserverFailure::NotObservable),
+        };
+        Self::record(result, state, |s, p| s.sampled_history.push(p))
+    }
+
+    /// Records an update's solution P and gain in `state`, or counts the fallback.
+    fn record(
+        result: Result<(Matrix6, Matrix6), ObserverFailure>,
+        state: &mut ObserverGain,
+        push: fn(&mut ObserverGain, Matrix6),
+    ) -> Result<(), ObserverFailure> {
         match result {
-            Ok(sol) => {
-                state.gain = Some(sol.p * self.c_rinv_c);
-                state.history.push(sol.p);
+            Ok((p, gain)) => {
+                state.gain = Some(gain);
+                push(state, p);
                 state.observable = true;
                 Ok(())
             }
@@ -198,7 +248,7 @@ impl SdreObserver {
     }
 
     /// Advances x̂ over [t, t + h] with the input `u` and the measurement sample `y` (thesis
-    /// order, unmeasured entries ignored) held.
+    /// order, unmeasured entries ignored) held: the continuous design's observer.
     pub fn advance(
         &self,
         est: &mut Estimate,
@@ -212,6 +262,38 @@ impl SdreObserver {
             Some(l) => sampled_gain(l, h) * (y - est.x_hat),
             None => Vector6::zeros(),
         };
+        self.integrate(est, u, &correction, t, h)
+    }
+
+    /// The sampled design's correction at a sample: x̂ = x̂⁻ + L_d (y − C x̂⁻), with `gain` the
+    /// 6×6 L of [`Self::update_gain_sampled`] (no correction before a first gain).
+    pub fn correct(&self, x_prior: &Vector6, y: &Vector6, gain: Option<&Matrix6>) -> Vector6 {
+        match gain {
+            Some(l) => x_prior + l * (y - x_prior),
+            None => *x_prior,
+        }
+    }
+
+    /// The sampled design's prediction: x̂ over [t, t + h] by the model alone, `u` held.
+    pub fn predict(
+        &self,
+        est: &mut Estimate,
+        u: &Vector3<f64>,
+        t: f64,
+        h: f64,
+    ) -> Result<(), OdeError> {
+        self.integrate(est, u, &Vector6::zeros(), t, h)
+    }
+
+    /// x̂̇ = f(x̂, u) + `correction` over [t, t + h].
+    fn integrate(
+        &self,
+        est: &mut Estimate,
+        u: &Vector3<f64>,
+        correction: &Vector6,
+        t: f64,
+        h: f64,
+    ) -> Result<(), OdeError> {
         let rhs = |_t: f64, x: &Vector6| self.model(x, u) + correction;
         est.integrator
             .integrate(rhs, t, &mut est.x_hat, t + h, &TOLERANCE)

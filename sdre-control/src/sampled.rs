@@ -92,6 +92,14 @@ pub fn tracking_error_pair(
     Some((a_d, assemble_input(&(f2 * m_inv), &(f1 * m_inv))))
 }
 
+/// (A_d − I)/h, for the rank tests of a discretized pair: a polynomial in A_d, so its Krylov
+/// spaces are A_d's, and it is A + O(h), so its columns keep A's scale where A_d's become
+/// nearly parallel to the input's as h → 0 (at h = 1e-7 the normalized Krylov columns of A_d
+/// differ by about 1e-7, below the rank tolerance).
+pub fn rank_test_matrix(a_d: &Matrix6, h: f64) -> Matrix6 {
+    (a_d - Matrix6::identity()) / h
+}
+
 fn factorial(n: usize) -> f64 {
     (1..=n).map(|k| k as f64).product()
 }

@@ -505,8 +505,7 @@ mod tests {
         let params = PlantParams::default();
         let (dynamics, back_emf) = if motors {
             let m = &params.motors;
-            let emf =
-                Vector3::from_fn(|k, _| m[k].n_gear * m[k].n_gear * m[k].k_m * m[k].k_g / m[k].r_a);
+            let emf = Vector3::from_fn(|k, _| m[k].back_emf_damping());
             (ArmDynamics::with_motors(&params.arm, m), Some(emf))
         } else {
             (ArmDynamics::bare(&params.arm), None)

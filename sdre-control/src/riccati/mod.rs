@@ -23,7 +23,7 @@
 
 pub mod continuous;
 pub mod discrete;
-mod history;
+pub mod history;
 pub mod sign;
 pub mod symmetric;
 
