@@ -10,11 +10,12 @@ import math
 import platform
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from armsim.run import resolve_backend, run
+from armsim.run import resolve_backend, run, simulate, tracking_error
 from armsim.scenario import load
 from armsim.sweep import plot_envelope, sweep
 
@@ -103,6 +104,60 @@ def _sweep_section(s, runs: int, backend: str, figures: Path, out: Path) -> str:
     return "\n".join(lines)
 
 
+# The scenarios at the steps tools use, where the page compares the two designs.
+DESIGN_CASES = ("table5-set4-1ms", "table5-set4-10ms", "default-10ms")
+DESIGNS = {1: "continuous (the thesis's)", 0: "sampled (the default)"}
+
+
+def _design_section(cases, backend: str, figures: Path, out: Path) -> str:
+    """The thesis's weights at the step a tool would use: both designs on each case, with a plot
+    of their tracking errors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    lines = [
+        "## At the step a tool uses: the continuous design against the sampled design",
+        "",
+        "The thesis's weights at the 1 and 10 ms communication steps Modelica and other FMI tools use,"
+        " with the controller's `design` = 1 (the thesis's continuous-time design, held over the step)"
+        " and `design` = 0 (the sampled-data design for the step, docs/model.md 10, the default). A run"
+        " is stopped once its tracking error passes 1 rad.",
+        "",
+        "| scenario | input, step | design | max \\|q − q_ref\\| [rad] | final [rad] | ran to |",
+        "|---|---|---|---|---|---|",
+    ]
+    folder = figures / "designs"
+    folder.mkdir(parents=True, exist_ok=True)
+    for s in cases:
+        print(f"designs: {s.name}", file=sys.stderr)
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+        for design, label in DESIGNS.items():
+            variant = replace(s, controller={**s.controller, "design": design})
+            r = simulate(variant, backend=backend, limits={"abort_error": 1.0})
+            err = tracking_error(r)
+            t = r["time"]
+            ran = f"{t[-1]:.3g} s" + ("" if t[-1] >= s.stop_time - s.step / 2 else " (stopped)")
+            cells = [f"`{s.name}`", f"{s.mode}, {s.step * 1e3:g} ms", label]
+            cells += [_number(float(np.nanmax(err))), _number(float(err[-1])), ran]
+            lines.append("| " + " | ".join(cells) + " |")
+            ax.semilogy(t, np.maximum(err, 1e-16), label=f"design {design}: {label}")
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel("max |q − q_ref| [rad]")
+        ax.set_title(f"{s.name}: {s.mode} input at {s.step * 1e3:g} ms")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(loc="upper right")
+        fig.tight_layout()
+        png = folder / f"{s.name}.png"
+        fig.savefig(png, dpi=90)
+        plt.close(fig)
+    lines.append("")
+    lines += [f"![{s.name}]({(folder / f'{s.name}.png').relative_to(out).as_posix()})" for s in cases]
+    lines.append("")
+    return "\n".join(lines)
+
+
 def main(args) -> int:
     paths = sorted(Path(args.scenarios).glob("*.toml"))
     scenarios = sorted((load(p) for p in paths), key=_thesis_order)
@@ -151,6 +206,9 @@ def main(args) -> int:
         *summary,
         "",
     ]
+    design_cases = [s for s in scenarios if s.name in DESIGN_CASES]
+    if design_cases:
+        sections.append(_design_section(design_cases, args.backend, figures, out))
     if args.sweep_runs and any(s.name == SWEPT for s in scenarios):
         swept = next(s for s in scenarios if s.name == SWEPT)
         sections.append(_sweep_section(swept, args.sweep_runs, args.backend, figures, out))

@@ -8,6 +8,7 @@
 
 use arm_model::arm::ArmDynamics;
 use arm_model::params::PlantParams;
+use arm_model::Vector3;
 use criterion::{criterion_group, criterion_main, Criterion};
 use fmi2_export::instance::{Instance, Interface};
 use fmi2_export::logger::Logger;
@@ -16,7 +17,8 @@ use fmu_controller::variables::{DESIGN, QD_MEAS, Q_MEAS, V};
 use fmu_controller::SdreControllerFmu;
 use sdre_control::controller::{Design, GainState, SdreController};
 use sdre_control::observer::{sampled_gain, Drive, ObserverGain, SdreObserver};
-use sdre_control::sdc::Vector6;
+use sdre_control::sampled::{exponential, tracking_error_pair};
+use sdre_control::sdc::{split, Vector6};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -75,6 +77,15 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
+    let a = observer.sdc(&x).unwrap();
+    c.bench_function("observer pair: e^(A h), 6x6, 1 ms", |b| {
+        b.iter(|| exponential(black_box(&a), 1e-3))
+    });
+    let (q, qd) = split(&x);
+    let emf = Vector3::from_fn(|k, _| p.motors[k].back_emf_damping());
+    c.bench_function("controller pair: hold integrals (A_d, B_d), 1 ms", |b| {
+        b.iter(|| tracking_error_pair(&dynamics, Some(&emf), black_box(&q), &qd, 1e-3))
+    });
     let mut continuous = ObserverGain::default();
     observer.update_gain(&x, &mut continuous).unwrap();
     let l = continuous.gain.unwrap();

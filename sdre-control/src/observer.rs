@@ -199,9 +199,7 @@ impl SdreObserver {
                 .map_err(ObserverFailure::Riccati)
                 .and_then(|sol| {
                     let pg = sol.p * g;
-                    (Matrix6::identity() + pg)
-                        .lu()
-                        .solve(&pg)
+                    discrete::solve6(&(Matrix6::identity() + pg), &pg)
                         .map(|l| (sol.p, l))
                         .ok_or(ObserverFailure::Riccati(RiccatiError::Singular))
                 }),

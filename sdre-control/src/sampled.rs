@@ -62,14 +62,39 @@ pub fn hold_integrals<const K: usize>(
     (f0, f1, f2)
 }
 
-/// e^{A h} by scaling and squaring.
+/// e^{A h} by scaling and squaring: the Taylor polynomial of the lowest degree whose remainder
+/// bound ‖Y‖₁ⁿ⁺¹/(n + 1)! is below 2⁻⁵⁶ (at most `TAYLOR_ORDER`), evaluated by the
+/// Paterson–Stockmeyer scheme in Y⁴: five or six matrix products instead of the degree's, which
+/// matters for the observer's 6×6 A at every gain update.
 pub fn exponential<const K: usize>(a: &SMatrix<f64, K, K>, h: f64) -> SMatrix<f64, K, K> {
     let s = halvings(&(a * h));
     let y = a * (h / 2f64.powi(s));
+    let theta = y.lp_norm(1);
+    let mut degree = 4;
+    let mut remainder = theta.powi(5) / 120.0;
+    while degree < TAYLOR_ORDER && remainder > f64::EPSILON / 512.0 {
+        degree += 1;
+        remainder *= theta / (degree + 1) as f64;
+    }
     let id = SMatrix::<f64, K, K>::identity();
-    let mut e = id;
-    for n in (1..=TAYLOR_ORDER).rev() {
-        e = id + y * e / n as f64;
+    let y2 = y * y;
+    let y3 = y2 * y;
+    let y4 = y2 * y2;
+    let powers = [id, y, y2, y3];
+    // Coefficients 1/j!, j = 0..=degree, in chunks of four: e = B₀ + Y⁴ (B₁ + Y⁴ (B₂ + …)).
+    let coefficient = |j: usize| if j <= degree { 1.0 / factorial(j) } else { 0.0 };
+    let chunk = |i: usize| {
+        powers
+            .iter()
+            .enumerate()
+            .fold(SMatrix::<f64, K, K>::zeros(), |sum, (l, m)| {
+                sum + m * coefficient(4 * i + l)
+            })
+    };
+    let chunks = degree / 4 + 1;
+    let mut e = chunk(chunks - 1);
+    for i in (0..chunks - 1).rev() {
+        e = chunk(i) + y4 * e;
     }
     for _ in 0..s {
         e = e * e;
@@ -154,7 +179,8 @@ mod tests {
                 45.0 * x
             }
         });
-        for h in [1e-4, 1e-3, 1e-2] {
+        // Low Taylor degrees (small ‖A h‖), the full degree, and squarings.
+        for h in [1e-7, 1e-5, 1e-4, 1e-3, 1e-2] {
             let got = exponential(&a, h);
             let want = (a * h).exp();
             let err = (got - want).norm() / want.norm().max(1e-300);

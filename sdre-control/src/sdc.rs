@@ -163,7 +163,11 @@ pub fn spans_state_space(a: &Matrix6, b: &SMatrix<f64, 6, 6>, used: usize) -> bo
         if positive_definite(&gram) {
             return true;
         }
-        block = a * block;
+        // Only the `used` columns are nonzero.
+        for c in 0..used {
+            let next = a * block.column(c);
+            block.set_column(c, &next);
+        }
     }
     false
 }

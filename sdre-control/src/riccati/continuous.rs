@@ -22,7 +22,7 @@
 use super::history::{self, Equation, Evaluation};
 use super::sign::sign;
 use super::symmetric::{SymmetricLu, UNKNOWNS};
-use super::{Matrix6, RiccatiError, Solution};
+use super::{mul_over, Matrix6, RiccatiError, Solution, Support};
 use nalgebra::SMatrix;
 
 type Matrix12 = SMatrix<f64, 12, 12>;
@@ -62,54 +62,9 @@ fn stabilizing(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6, pgp: &Matrix6
     closed.complex_eigenvalues().iter().all(|z| z.re < 0.0)
 }
 
-/// The indices of G's nonzero columns and rows: the products with G skip the others (the
-/// controller's G = B R⁻¹ Bᵀ lives on the three speed rows and columns, the observer's
-/// Cᵀ R⁻¹ C on the measured states). Skipping exact zeros changes no result.
-struct Support {
-    cols: [usize; 6],
-    n_cols: usize,
-    rows: [usize; 6],
-    n_rows: usize,
-}
-
-impl Support {
-    fn of(g: &Matrix6) -> Self {
-        let mut support = Support {
-            cols: [0; 6],
-            n_cols: 0,
-            rows: [0; 6],
-            n_rows: 0,
-        };
-        for k in 0..6 {
-            if g.column(k).iter().any(|x| *x != 0.0) {
-                support.cols[support.n_cols] = k;
-                support.n_cols += 1;
-            }
-            if g.row(k).iter().any(|x| *x != 0.0) {
-                support.rows[support.n_rows] = k;
-                support.n_rows += 1;
-            }
-        }
-        support
-    }
-}
-
-/// X Y summing only over the inner indices `ks` (the others contribute exact zeros).
-fn mul_over(x: &Matrix6, y: &Matrix6, ks: &[usize]) -> Matrix6 {
-    let (x, y) = (&x.data.0, &y.data.0);
-    let mut out = [[0.0; 6]; 6];
-    for (out, y) in out.iter_mut().zip(y) {
-        for &k in ks {
-            let ykj = y[k];
-            for (o, xik) in out.iter_mut().zip(&x[k]) {
-                *o += xik * ykj;
-            }
-        }
-    }
-    Matrix6::from_data(nalgebra::ArrayStorage(out))
-}
-
 impl Equation for Continuous {
+    type Certificate = Matrix6;
+
     fn closed_loop(a: &Matrix6, g: &Matrix6, p: &Matrix6) -> Result<Matrix6, RiccatiError> {
         Ok(a - g * p)
     }
@@ -128,7 +83,7 @@ impl Equation for Continuous {
         residual(a, g, q, p)
     }
 
-    fn evaluate(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> Evaluation {
+    fn evaluate(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> Evaluation<Matrix6> {
         let support = Support::of(g);
         let atp = a.tr_mul(p);
         let gp = mul_over(g, p, &support.cols[..support.n_cols]);
@@ -141,7 +96,13 @@ impl Equation for Continuous {
         }
     }
 
-    fn stabilizing(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6, e: &Evaluation) -> bool {
+    fn stabilizing(
+        a: &Matrix6,
+        g: &Matrix6,
+        q: &Matrix6,
+        p: &Matrix6,
+        e: &Evaluation<Matrix6>,
+    ) -> bool {
         stabilizing(a, g, q, p, &e.certificate)
     }
 

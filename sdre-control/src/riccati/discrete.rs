@@ -30,7 +30,7 @@
 
 use super::history::{self, Equation, Evaluation};
 use super::symmetric::{SymmetricLu, UNKNOWNS};
-use super::{Matrix6, RiccatiError, Solution};
+use super::{mul_over, Matrix6, RiccatiError, Solution, Support};
 
 /// The DARE as an [`Equation`] of the shared solvers.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -44,23 +44,64 @@ const MAX_DOUBLING: usize = 60;
 
 /// F = (I + G P)⁻¹ A.
 fn closed_loop(a: &Matrix6, g: &Matrix6, p: &Matrix6) -> Result<Matrix6, RiccatiError> {
-    (Matrix6::identity() + g * p)
-        .lu()
-        .solve(a)
-        .filter(|f| f.iter().all(|x| x.is_finite()))
-        .ok_or(RiccatiError::Singular)
+    // G P over G's nonzero columns only (the observer's G is nonzero on the measured states).
+    let support = Support::of(g);
+    let gp = mul_over(g, p, &support.cols[..support.n_cols]);
+    solve6(&(Matrix6::identity() + gp), a).ok_or(RiccatiError::Singular)
 }
 
-/// Res(P) = Aᵀ P F + Q − P (not symmetrized), Aᵀ P F and F; None if I + G P is singular.
-fn residual_parts(
-    a: &Matrix6,
-    g: &Matrix6,
-    q: &Matrix6,
-    p: &Matrix6,
-) -> Option<(Matrix6, Matrix6, Matrix6)> {
+/// X with M X = B by Gaussian elimination with partial pivoting, or None if M is singular or X
+/// not finite. Written out because it runs at every residual evaluation of the DARE and at
+/// every observer gain: on the stack, with every row operation over whole rows of fixed length
+/// 6 (which the compiler turns into vector instructions), faster than nalgebra's general LU
+/// followed by its solve.
+pub fn solve6(m: &Matrix6, b: &Matrix6) -> Option<Matrix6> {
+    let mut a: [[f64; 6]; 6] = std::array::from_fn(|i| std::array::from_fn(|j| m[(i, j)]));
+    let mut r: [[f64; 6]; 6] = std::array::from_fn(|i| std::array::from_fn(|j| b[(i, j)]));
+    for k in 0..6 {
+        let pivot = (k + 1..6).fold(k, |p, i| if a[i][k].abs() > a[p][k].abs() { i } else { p });
+        a.swap(k, pivot);
+        r.swap(k, pivot);
+        let d = a[k][k];
+        if d == 0.0 || !d.is_finite() {
+            return None;
+        }
+        let (ak, rk) = (a[k], r[k]);
+        for i in k + 1..6 {
+            let f = a[i][k] / d;
+            for j in 0..6 {
+                a[i][j] -= f * ak[j];
+                r[i][j] -= f * rk[j];
+            }
+        }
+    }
+    let mut x = [[0.0; 6]; 6];
+    for i in (0..6).rev() {
+        let mut row = r[i];
+        for j in i + 1..6 {
+            let u = a[i][j];
+            for (v, xj) in row.iter_mut().zip(&x[j]) {
+                *v -= u * xj;
+            }
+        }
+        x[i] = row.map(|v| v / a[i][i]);
+    }
+    let x = Matrix6::from_fn(|i, j| x[i][j]);
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// The parts of Res(P) = Aᵀ P F + Q − P: F, P F and Aᵀ P F; None if I + G P is singular.
+struct Parts {
+    f: Matrix6,
+    pf: Matrix6,
+    t: Matrix6,
+}
+
+fn residual_parts(a: &Matrix6, g: &Matrix6, p: &Matrix6) -> Option<Parts> {
     let f = closed_loop(a, g, p).ok()?;
-    let t = a.tr_mul(&(p * f));
-    Some((t + q - p, t, f))
+    let pf = p * f;
+    let t = a.tr_mul(&pf);
+    Some(Parts { f, pf, t })
 }
 
 fn relative(res: &Matrix6, t: &Matrix6, q: &Matrix6, p: &Matrix6) -> f64 {
@@ -74,15 +115,15 @@ fn relative(res: &Matrix6, t: &Matrix6, q: &Matrix6, p: &Matrix6) -> f64 {
 
 /// The relative residual of P (infinite if I + G P is singular).
 pub fn residual(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> f64 {
-    match residual_parts(a, g, q, p) {
-        Some((res, t, _)) => relative(&res, &t, q, p),
+    match residual_parts(a, g, p) {
+        Some(parts) => relative(&(parts.t + q - p), &parts.t, q, p),
         None => f64::INFINITY,
     }
 }
 
-/// Whether the closed loop `f` of P is Schur stable.
-fn schur_stable(p: &Matrix6, f: &Matrix6) -> bool {
-    if p.cholesky().is_some() && (p - f.tr_mul(&(p * f))).cholesky().is_some() {
+/// Whether the closed loop F of P is Schur stable, given F and P F.
+fn schur_stable(p: &Matrix6, (f, pf): &(Matrix6, Matrix6)) -> bool {
+    if p.cholesky().is_some() && (p - f.tr_mul(pf)).cholesky().is_some() {
         return true;
     }
     f.complex_eigenvalues().iter().all(|z| z.norm() < 1.0)
@@ -90,10 +131,13 @@ fn schur_stable(p: &Matrix6, f: &Matrix6) -> bool {
 
 /// True if (I + G P)⁻¹ A is Schur stable.
 pub fn is_stabilizing(a: &Matrix6, g: &Matrix6, _q: &Matrix6, p: &Matrix6) -> bool {
-    closed_loop(a, g, p).is_ok_and(|f| schur_stable(p, &f))
+    residual_parts(a, g, p).is_some_and(|parts| schur_stable(p, &(parts.f, parts.pf)))
 }
 
 impl Equation for Discrete {
+    /// The closed loop F and P F.
+    type Certificate = (Matrix6, Matrix6);
+
     fn closed_loop(a: &Matrix6, g: &Matrix6, p: &Matrix6) -> Result<Matrix6, RiccatiError> {
         closed_loop(a, g, p)
     }
@@ -103,8 +147,11 @@ impl Equation for Discrete {
     }
 
     fn residual_matrix(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> Matrix6 {
-        match residual_parts(a, g, q, p) {
-            Some((r, _, _)) => (r + r.transpose()) * 0.5,
+        match residual_parts(a, g, p) {
+            Some(parts) => {
+                let r = parts.t + q - p;
+                (r + r.transpose()) * 0.5
+            }
             None => Matrix6::repeat(f64::NAN),
         }
     }
@@ -113,22 +160,36 @@ impl Equation for Discrete {
         residual(a, g, q, p)
     }
 
-    fn evaluate(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> Evaluation {
-        match residual_parts(a, g, q, p) {
-            Some((res, t, f)) => Evaluation {
-                rhs: UNKNOWNS.map(|(i, j)| -0.5 * (res[(i, j)] + res[(j, i)])),
-                relative: relative(&res, &t, q, p),
-                certificate: f,
-            },
+    fn evaluate(
+        a: &Matrix6,
+        g: &Matrix6,
+        q: &Matrix6,
+        p: &Matrix6,
+    ) -> Evaluation<(Matrix6, Matrix6)> {
+        match residual_parts(a, g, p) {
+            Some(Parts { f, pf, t }) => {
+                let res = t + q - p;
+                Evaluation {
+                    rhs: UNKNOWNS.map(|(i, j)| -0.5 * (res[(i, j)] + res[(j, i)])),
+                    relative: relative(&res, &t, q, p),
+                    certificate: (f, pf),
+                }
+            }
             None => Evaluation {
                 rhs: [f64::NAN; 21],
                 relative: f64::INFINITY,
-                certificate: Matrix6::repeat(f64::NAN),
+                certificate: (Matrix6::repeat(f64::NAN), Matrix6::repeat(f64::NAN)),
             },
         }
     }
 
-    fn stabilizing(_a: &Matrix6, _g: &Matrix6, _q: &Matrix6, p: &Matrix6, e: &Evaluation) -> bool {
+    fn stabilizing(
+        _a: &Matrix6,
+        _g: &Matrix6,
+        _q: &Matrix6,
+        p: &Matrix6,
+        e: &Evaluation<(Matrix6, Matrix6)>,
+    ) -> bool {
         schur_stable(p, &e.certificate)
     }
 
@@ -224,6 +285,19 @@ mod tests {
         )
         .unwrap();
         assert!((warm.p - s.p).norm() < 1e-12 * s.p.norm() && warm.warm);
+    }
+
+    #[test]
+    fn solve6_agrees_with_nalgebra() {
+        let m = Matrix6::from_fn(|i, j| {
+            ((3 * i + 7 * j) % 11) as f64 - 5.0 + if i == j { 2.0 } else { 0.0 }
+        });
+        let b = Matrix6::from_fn(|i, j| (i as f64 - j as f64) * 0.3 + 1.0);
+        let x = solve6(&m, &b).unwrap();
+        let want = m.lu().solve(&b).unwrap();
+        assert!((x - want).norm() < 1e-12 * want.norm());
+        assert!((m * x - b).norm() < 1e-12 * b.norm());
+        assert_eq!(solve6(&Matrix6::zeros(), &b), None);
     }
 
     #[test]

@@ -55,19 +55,21 @@ const CHORD_RATE_FLOOR: f64 = 1e-11;
 const REFACTOR_RATE: f64 = 1e-2;
 
 /// One evaluation of the Riccati residual at P.
-pub struct Evaluation {
+pub struct Evaluation<C> {
     /// The right-hand side of the correction: −Res(P), symmetrized, on the 21 unknowns.
     pub(crate) rhs: [f64; 21],
     /// The relative residual.
     pub(crate) relative: f64,
-    /// What the equation's stabilizing certificate needs (P G P for the CARE, the closed loop
-    /// for the DARE).
-    pub(crate) certificate: Matrix6,
+    /// What the equation's stabilizing certificate needs (P G P for the CARE, the closed loop F
+    /// and P F for the DARE).
+    pub(crate) certificate: C,
 }
 
 /// A Riccati equation in the form the shared solvers need. Implemented by
 /// [`Continuous`](super::continuous::Continuous) and [`Discrete`](super::discrete::Discrete).
 pub trait Equation: std::fmt::Debug + 'static {
+    /// What an evaluation keeps for the stabilizing test.
+    type Certificate;
     /// The closed loop F of P (A − G P, or (I + G P)⁻¹ A).
     fn closed_loop(a: &Matrix6, g: &Matrix6, p: &Matrix6) -> Result<Matrix6, RiccatiError>;
     /// The factored Jacobian of the Riccati map at the closed loop `f`.
@@ -79,10 +81,21 @@ pub trait Equation: std::fmt::Debug + 'static {
     fn residual(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> f64;
     /// The residual for a chord step.
     #[doc(hidden)]
-    fn evaluate(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> Evaluation;
+    fn evaluate(
+        a: &Matrix6,
+        g: &Matrix6,
+        q: &Matrix6,
+        p: &Matrix6,
+    ) -> Evaluation<Self::Certificate>;
     /// Whether P is stabilizing, with the evaluation at P at hand.
     #[doc(hidden)]
-    fn stabilizing(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6, e: &Evaluation) -> bool;
+    fn stabilizing(
+        a: &Matrix6,
+        g: &Matrix6,
+        q: &Matrix6,
+        p: &Matrix6,
+        e: &Evaluation<Self::Certificate>,
+    ) -> bool;
     /// Whether P is stabilizing.
     fn is_stabilizing(a: &Matrix6, g: &Matrix6, q: &Matrix6, p: &Matrix6) -> bool;
     /// A stabilizing first solution without any guess.
@@ -298,10 +311,10 @@ fn chord<E: Equation>(
     q: &Matrix6,
     chord: &Chord<E>,
     mut p: Matrix6,
-) -> Option<(Matrix6, Evaluation, u32, f64)> {
+) -> Option<(Matrix6, Evaluation<E::Certificate>, u32, f64)> {
     let mut last = f64::INFINITY;
     let mut rate: f64 = 0.0;
-    let mut best: Option<(Matrix6, Evaluation, u32)> = None;
+    let mut best: Option<(Matrix6, Evaluation<E::Certificate>, u32)> = None;
     for steps in 0..=MAX_CHORD {
         let e = E::evaluate(a, g, q, &p);
         let relative = e.relative;
@@ -395,8 +408,10 @@ impl<E: Equation> History<E> {
                 .zip(b.f.iter())
                 .all(|(x, y)| x.to_bits() == y.to_bits())
         };
+        // Assigning an Option copies all its bytes, None too: only assign what differs.
         match (&self.chord, chord) {
             (Some(mine), Some(theirs)) if same(mine, theirs) => {}
+            (None, None) => {}
             _ => self.chord = *chord,
         }
     }

@@ -82,3 +82,50 @@ pub struct Solution {
 fn all_finite(m: &Matrix6) -> bool {
     m.iter().all(|x| x.is_finite())
 }
+
+/// The indices of G's nonzero columns and rows: the products with G skip the others (the
+/// controller's G = B R⁻¹ Bᵀ lives on the three speed rows and columns, the observer's
+/// Cᵀ R⁻¹ C on the measured states). Skipping exact zeros changes no result.
+pub(crate) struct Support {
+    pub(crate) cols: [usize; 6],
+    pub(crate) n_cols: usize,
+    pub(crate) rows: [usize; 6],
+    pub(crate) n_rows: usize,
+}
+
+impl Support {
+    pub(crate) fn of(g: &Matrix6) -> Self {
+        let mut support = Support {
+            cols: [0; 6],
+            n_cols: 0,
+            rows: [0; 6],
+            n_rows: 0,
+        };
+        for k in 0..6 {
+            if g.column(k).iter().any(|x| *x != 0.0) {
+                support.cols[support.n_cols] = k;
+                support.n_cols += 1;
+            }
+            if g.row(k).iter().any(|x| *x != 0.0) {
+                support.rows[support.n_rows] = k;
+                support.n_rows += 1;
+            }
+        }
+        support
+    }
+}
+
+/// X Y summing only over the inner indices `ks` (the others contribute exact zeros).
+pub(crate) fn mul_over(x: &Matrix6, y: &Matrix6, ks: &[usize]) -> Matrix6 {
+    let (x, y) = (&x.data.0, &y.data.0);
+    let mut out = [[0.0; 6]; 6];
+    for (out, y) in out.iter_mut().zip(y) {
+        for &k in ks {
+            let ykj = y[k];
+            for (o, xik) in out.iter_mut().zip(&x[k]) {
+                *o += xik * ykj;
+            }
+        }
+    }
+    Matrix6::from_data(nalgebra::ArrayStorage(out))
+}
