@@ -1,4 +1,4 @@
-"""A co-simulation master for ArmPlant and SdreController, following INTERFACE.md's order.
+"""A co-simulation master for ArmPlant and SdreController, following docs/interface.md's order.
 
 At each communication point t_k: read the plant's measurements, set them on the controller, read
 the controller's command (computed from them: direct feedthrough), set it on the plant, then
@@ -143,7 +143,7 @@ def closed_loop(
     time_limit: float | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
-    third-party plant needs only the INTERFACE.md names) and of the controller (prefixed
+    third-party plant needs only the docs/interface.md names) and of the controller (prefixed
     "ctrl."), sampled at every communication point (the command is the one applied over
     [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and Boolean outputs
     are recorded as floats. With `master` (the arm-master executable, e.g. NATIVE_MASTER) the

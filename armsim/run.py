@@ -20,7 +20,7 @@ from armsim.cosim import (
 )
 from armsim.scenario import Scenario
 
-# The motor constants the limits and the torque-mode equivalents need (MODEL.md §3).
+# The motor constants the limits and the torque-mode equivalents need (docs/model.md §3).
 MOTOR_CONSTANTS = ("V_max", "i_peak", "tau_peak", "N_gear", "K_m", "K_g", "R_a")
 
 
@@ -72,7 +72,7 @@ def _only(fmus: dict, key: str) -> dict:
     return {key: fmus[key]} if key in fmus else {}
 
 
-# The constants the uncertainty perturbs (MODEL.md 5): per link, and per motor (scalar parameters).
+# The constants the uncertainty perturbs (docs/model.md 5): per link, and per motor (scalar parameters).
 PERTURBED = ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")
 
 

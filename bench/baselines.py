@@ -122,7 +122,6 @@ def main():
     args = parser.parse_args()
     rep = 5 if args.quick else 30
     loop_time = 0.3 if args.quick else 3.0
-    problems = json.loads(PROBLEMS.read_text())
     rows = []  # (what, ours [s], baseline name, baseline [s])
     try:
         import control
@@ -130,33 +129,27 @@ def main():
         care, dare = control.care, control.dare
     except ImportError:  # python-control or slycot not installed
         care = dare = None
-    for pr in problems:
-        label = pr["label"]
-        a = np.array(pr["A"]).reshape(6, 6)
-        b = np.array(pr["B"]).reshape(6, 3)
-        Q, R = np.diag(pr["Q"]), np.diag(pr["R"])
-        scipy_t = median_time(lambda a=a, b=b, Q=Q, R=R: solve_continuous_are(a, b, Q, R), rep, 10)
-        warm = criterion_median(f"CARE warm solve ({label})")
-        cold = criterion_median(f"CARE cold solve ({label})")
-        rows.append((f"Riccati warm solve, {label} mode", warm, "scipy solve_continuous_are", scipy_t))
-        rows.append((f"Riccati cold solve, {label} mode", cold, "scipy solve_continuous_are", scipy_t))
-        if care is not None:
-            slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R: care(a, b, Q, R), rep, 10)
-            rows.append((f"Riccati warm solve, {label} mode", warm, "python-control care (SLICOT)", slicot_t))
-    for pr in json.loads(DARE_PROBLEMS.read_text()):
-        label = pr["label"]
-        a = np.array(pr["A"]).reshape(6, 6)
-        b = np.array(pr["B"]).reshape(6, 3)
-        Q, R = np.diag(pr["Q"]), np.diag(pr["R"])
-        scipy_t = median_time(lambda a=a, b=b, Q=Q, R=R: solve_discrete_are(a, b, Q, R), rep, 10)
-        warm = criterion_median(f"DARE 1 ms warm solve ({label})")
-        cold = criterion_median(f"DARE 1 ms cold solve ({label})")
-        what = f"discrete Riccati (sampled design, 1 ms), {label} mode"
-        rows.append((f"{what}: warm solve", warm, "scipy solve_discrete_are", scipy_t))
-        rows.append((f"{what}: cold solve", cold, "scipy solve_discrete_are", scipy_t))
-        if dare is not None:
-            slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R: dare(a, b, Q, R), rep, 10)
-            rows.append((f"{what}: warm solve", warm, "python-control dare (SLICOT)", slicot_t))
+    # (problems file, criterion name, row name, scipy's solver, SLICOT's)
+    equations = [
+        (PROBLEMS, "CARE", "Riccati", solve_continuous_are, care),
+        (DARE_PROBLEMS, "DARE 1 ms", "discrete Riccati (sampled design, 1 ms)", solve_discrete_are, dare),
+    ]
+    for path, bench, what, scipy_solver, slicot_solver in equations:
+        for pr in json.loads(path.read_text()):
+            label = pr["label"]
+            a = np.array(pr["A"]).reshape(6, 6)
+            b = np.array(pr["B"]).reshape(6, 3)
+            Q, R = np.diag(pr["Q"]), np.diag(pr["R"])
+            scipy_t = median_time(lambda a=a, b=b, Q=Q, R=R, f=scipy_solver: f(a, b, Q, R), rep, 10)
+            warm = criterion_median(f"{bench} warm solve ({label})")
+            cold = criterion_median(f"{bench} cold solve ({label})")
+            scipy_name = f"scipy {scipy_solver.__name__}"
+            rows.append((f"{what} warm solve, {label} mode", warm, scipy_name, scipy_t))
+            rows.append((f"{what} cold solve, {label} mode", cold, scipy_name, scipy_t))
+            if slicot_solver is not None:
+                slicot_t = median_time(lambda a=a, b=b, Q=Q, R=R, f=slicot_solver: f(a, b, Q, R), rep, 10)
+                slicot_name = f"python-control {slicot_solver.__name__} (SLICOT)"
+                rows.append((f"{what} warm solve, {label} mode", warm, slicot_name, slicot_t))
     ref = ReferenceArm(motors=True)
     q0, qd0 = np.array([0.3, 0.25, 0.2]), np.array([0.2, 0.1, 0.05])
     Q, R = np.diag([2000.0, 1, 315, 1, 215, 1]), np.diag([0.05] * 3)

@@ -1,7 +1,7 @@
-"""An independent model of the arm and motors, derived with sympy from MODEL.md's energies.
+"""An independent model of the arm and motors, derived with sympy from docs/model.md's energies.
 
 It shares no code with the Rust physics: positions of the centres of mass, the kinetic and
-potential energies and the Rayleigh function are written from MODEL.md sections 1-3, and the
+potential energies and the Rayleigh function are written from docs/model.md sections 1-3, and the
 equations of motion come from Lagrange's equations by symbolic differentiation.
 """
 
@@ -163,7 +163,7 @@ def gravity(ref: ReferenceArm, q) -> np.ndarray:
 
 
 def controller_sdc(ref: ReferenceArm, q, qd):
-    """A, B of the tracking-error SDC (MODEL.md 7), state in thesis order [θ1, θ̇1, θ2, …]."""
+    """A, B of the tracking-error SDC (docs/model.md 7), state in thesis order [θ1, θ̇1, θ2, …]."""
     mass = np.asarray(ref._mass(q, qd, ref.params), dtype=float)
     c = np.asarray(_christoffel(ref.motors)(q, qd, ref.params), dtype=float)
     minv = np.linalg.inv(mass)
@@ -200,7 +200,7 @@ def gravity_sdc(ref: ReferenceArm, q) -> np.ndarray:
 
 
 def observer_sdc(ref: ReferenceArm, q, qd):
-    """The observer's A(x̂) (MODEL.md 8): the plant's SDC with gravity, thesis order. In motor
+    """The observer's A(x̂) (docs/model.md 8): the plant's SDC with gravity, thesis order. In motor
     mode the quasi-static back-EMF damping N² K_m K_g / R_a is added to the velocity block."""
     mass = np.asarray(ref._mass(q, qd, ref.params), dtype=float)
     c = np.asarray(_christoffel(ref.motors)(q, qd, ref.params), dtype=float)

@@ -117,7 +117,7 @@ def uncertainty_sweep(controller_params):
     return max(peaks), max(finals), float(np.median(peaks))
 
 
-# Observer speed weights that dominate more than INTERFACE.md's default 1e4 (see the test below).
+# Observer speed weights that dominate more than docs/interface.md's default 1e4 (see the test below).
 STIFF_SPEED_OBSERVER = {f"Q_obs[{k}]": 1e6 for k in (2, 4, 6)}
 
 

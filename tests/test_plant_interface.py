@@ -11,7 +11,7 @@ INPUTS = vec("V") + vec("tau")
 OUTPUTS = (
     vec("q") + vec("qd") + vec("q_meas") + vec("qd_meas") + vec("i") + vec("tau_motor") + vec("V_applied")
 ) + ["tip_x", "tip_y", "tip_phi", "energy"]
-# Added beyond INTERFACE.md: the parameters in use (the uncertainty's draw).
+# Added beyond docs/interface.md: the parameters in use (the uncertainty's draw).
 DRAWN = [
     f"{name}_actual[{k}]"
     for name in ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")

@@ -1,4 +1,4 @@
-"""ArmPlant's *_actual outputs: the parameters the plant integrates with (MODEL.md 5)."""
+"""ArmPlant's *_actual outputs: the parameters the plant integrates with (docs/model.md 5)."""
 
 import numpy as np
 

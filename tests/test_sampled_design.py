@@ -106,7 +106,7 @@ def test_an_arm_with_other_parameters_tracks_at_1_ms():
 
 
 def loop(steps, controller_params, mode="torque", logging_on=False):
-    """INTERFACE.md's loop with a step that changes: `steps` is a list of (h, count)."""
+    """docs/interface.md's loop with a step that changes: `steps` is a list of (h, count)."""
     plant = Slave(PLANT, "plant").initialize({"actuator_mode": 1 if mode == "torque" else 0})
     ctrl = Slave(CONTROLLER, "controller", logging_on=logging_on)
     ctrl.initialize({"output_mode": 1 if mode == "torque" else 0, **controller_params})

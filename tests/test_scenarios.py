@@ -233,7 +233,7 @@ def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
     for label in ("peak |V|", "peak |i|", "peak |tau|", "gain fallbacks", "max Riccati residual"):
         assert label in out
     settle = float(out.split("estimation error below the bound from")[1].split()[0])
-    assert 0.1 <= settle <= 0.25, "MODEL.md 8: 0.16-0.19 s"
+    assert 0.1 <= settle <= 0.25, "docs/model.md 8: 0.16-0.19 s"
 
 
 def test_figures_of_merit_against_the_recorded_signals():
@@ -299,7 +299,7 @@ def test_a_failing_run_is_recorded_not_dropped():
 
 
 def test_a_diverging_run_is_recorded_as_diverged():
-    # Table 5 weights in torque mode at a 1 ms hold: unstable (MODEL.md 7: needs < 0.116 ms).
+    # Table 5 weights in torque mode at a 1 ms hold: unstable (docs/model.md 7: needs < 0.116 ms).
     s = sc.load(ROOT / "scenarios" / "table5-set4.toml")
     s = replace(s, step=1e-3, stop_time=1.0, sweep=replace(s.sweep, uncertainty=0.0))
     for master in ([], [NATIVE_MASTER.read_bytes()]):
@@ -332,7 +332,7 @@ def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
         assert r["status"] == "ok" and float(r["uncertainty"]) == 0.2
         assert 0.8 * 0.275 <= float(r["m_actual[1]"]) <= 1.2 * 0.275
         assert float(r["max_tracking_error"]) < 0.1
-        assert float(r["final_tracking_error"]) > 1e-5, "a perturbed plant leaves an offset (MODEL.md 5)"
+        assert float(r["final_tracking_error"]) > 1e-5, "a perturbed plant leaves an offset (docs/model.md 5)"
     # the same seed on the single-process path gives the same run
     s = sc.load(ROOT / "scenarios" / "default.toml")
     again = run_one(s, 2, False, *blobs())

@@ -49,7 +49,7 @@ def test_fmpy_runs_the_ssp():
     q = np.column_stack([r[f"plant.q_meas[{k}]"] for k in (1, 2, 3)])
     volts = np.column_stack([r[f"controller.V[{k}]"] for k in (1, 2, 3)])
     # fmpy steps the components one after the other and passes values afterwards, so the command
-    # lags one step behind INTERFACE.md's order; the loop still settles on the goal.
+    # lags one step behind docs/interface.md's order; the loop still settles on the goal.
     print(f"fmpy SSP run: final q {q[-1]}, |V| max {np.abs(volts).max():.2f}")
     assert np.abs(q[-1] - math.pi / 6).max() < 1e-4
     assert np.abs(volts).max() <= 12.0

@@ -1,5 +1,5 @@
 """The unchanged SdreController FMU drives a plant FMU that shares no code with ours: the bare arm
-written in numpy from MODEL.md and packaged with pythonfmu (tests/third_party/)."""
+written in numpy from docs/model.md and packaged with pythonfmu (tests/third_party/)."""
 
 import subprocess
 import sys

@@ -1,5 +1,5 @@
 //! The physical parameters that ArmPlant and SdreController's nominal model share, with the
-//! same names and defaults (INTERFACE.md; defaults from MODEL.md §4). They are defined once
+//! same names and defaults (docs/interface.md; defaults from docs/model.md §4). They are defined once
 //! here: [`arm_variables!`] declares an FMU's variable table with these entries appended, and
 //! [`plant_params`] reads them back as `arm_model` parameters.
 
@@ -145,7 +145,7 @@ pub const N_GEAR: VarDef = physical(
     "Gear ratio N",
     None,
     40.0,
-    "MODEL.md 3: tau_p/(K_m i_ap) = 40.4, rounded",
+    "docs/model.md 3: tau_p/(K_m i_ap) = 40.4, rounded",
 );
 pub const V_MAX: VarDef = physical(
     "V_max",

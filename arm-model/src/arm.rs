@@ -1,4 +1,4 @@
-//! Lagrangian dynamics of the arm (MODEL.md §2), derived from the energies, not transcribed
+//! Lagrangian dynamics of the arm (docs/model.md §2), derived from the energies, not transcribed
 //! from the thesis's expanded formulas.
 //!
 //! In absolute link angles φ = S θ the kinetic energy is T = ½ φ̇ᵀ H(φ) φ̇ with
@@ -9,7 +9,7 @@
 //! M = Sᵀ H S,  C = Sᵀ C_φ S with (C_φ)_ij = h_ij sin(φ_i − φ_j) φ̇_j,  G = Sᵀ (γ_j sin φ_j),
 //! and D_μ = Sᵀ diag(μ) S from the Rayleigh function ½ Σ μ_k φ̇_k² (thesis 2.58–2.61).
 //! With this C, Ṁ − 2C is skew-symmetric. The motors' reflected rotor inertia and friction
-//! (MODEL.md §3) are added on the diagonals of M and D.
+//! (docs/model.md §3) are added on the diagonals of M and D.
 
 use crate::params::{ArmParams, MotorParams};
 use nalgebra::{Matrix3, Vector3};
@@ -20,7 +20,7 @@ fn s_matrix() -> Matrix3<f64> {
     Matrix3::new(1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
 }
 
-/// Absolute link angles φ = S θ (MODEL.md §1).
+/// Absolute link angles φ = S θ (docs/model.md §1).
 pub fn absolute_angles(theta: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(
         theta[0],
@@ -121,7 +121,7 @@ impl ArmDynamics {
         s_matrix().transpose() * self.gamma.component_mul(&link.sin)
     }
 
-    /// G̃(θ) with G(θ) = G̃(θ) θ exactly (MODEL.md §8): Sᵀ diag(γ_j sin φ_j / φ_j) S, which is
+    /// G̃(θ) with G(θ) = G̃(θ) θ exactly (docs/model.md §8): Sᵀ diag(γ_j sin φ_j / φ_j) S, which is
     /// ∫₀¹ ∂G/∂θ(sθ) ds for this gravity model. Finite everywhere (sin x / x → 1 at 0).
     pub fn gravity_sdc(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
         self.gravity_sdc_at(&LinkAngles::new(theta))

@@ -1,4 +1,4 @@
-//! Forward kinematics of the planar arm (MODEL.md §1, thesis 2.7).
+//! Forward kinematics of the planar arm (docs/model.md §1, thesis 2.7).
 
 use crate::arm::absolute_angles;
 use crate::params::ArmParams;

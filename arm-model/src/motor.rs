@@ -1,4 +1,4 @@
-//! DC gearmotor electrical and mechanical relations (MODEL.md §3).
+//! DC gearmotor electrical and mechanical relations (docs/model.md §3).
 
 use crate::params::MotorParams;
 

@@ -1,12 +1,12 @@
-//! Physical parameters, their defaults (MODEL.md §4) and their validation.
+//! Physical parameters, their defaults (docs/model.md §4) and their validation.
 //!
-//! Parameter names in messages are the FMI variable names of INTERFACE.md (`m[2]`, `R_a`, …), so
+//! Parameter names in messages are the FMI variable names of docs/interface.md (`m[2]`, `R_a`, …), so
 //! a user reading an error sees the name they set.
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
-/// Link parameters of the arm (MODEL.md §1, §2), index k = joint/link k+1.
+/// Link parameters of the arm (docs/model.md §1, §2), index k = joint/link k+1.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArmParams {
     /// Link masses m_k [kg].
@@ -23,7 +23,7 @@ pub struct ArmParams {
     pub g: f64,
 }
 
-/// Constants of one Pittman GM9413-3 gearmotor (MODEL.md §3, thesis Table 1).
+/// Constants of one Pittman GM9413-3 gearmotor (docs/model.md §3, thesis Table 1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MotorParams {
     /// Rotor viscous friction b_v [N m s].
@@ -82,7 +82,7 @@ impl Default for MotorParams {
     }
 }
 
-/// A parameter that is not physical, named as in INTERFACE.md.
+/// A parameter that is not physical, named as in docs/interface.md.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamError {
     pub name: String,
@@ -165,12 +165,12 @@ impl MotorParams {
         check("tau_peak", self.tau_peak, Rule::Positive)
     }
 
-    /// Inertia N² J_m the rotor adds to its joint (MODEL.md §3).
+    /// Inertia N² J_m the rotor adds to its joint (docs/model.md §3).
     pub fn reflected_inertia(&self) -> f64 {
         self.n_gear * self.n_gear * self.j_m
     }
 
-    /// Viscous friction N² b_v the rotor adds to its joint (MODEL.md §3).
+    /// Viscous friction N² b_v the rotor adds to its joint (docs/model.md §3).
     pub fn reflected_friction(&self) -> f64 {
         self.n_gear * self.n_gear * self.b_v
     }

@@ -2,7 +2,7 @@
 //!
 //! State x = [θ1, θ2, θ3, θ̇1, θ̇2, θ̇3, i1, i2, i3] (this internal order groups the vectors; the
 //! thesis order [θ1, θ̇1, θ2, …] is used only at the controller's interface). With ideal torque
-//! input the currents stay zero and the rotors are not modelled (MODEL.md §3, last item).
+//! input the currents stay zero and the rotors are not modelled (docs/model.md §3, last item).
 
 use crate::arm::ArmDynamics;
 use crate::kinematics::{tip_pose, TipPose};
@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 pub const STATE_LEN: usize = 9;
 pub type PlantState = SVector<f64, STATE_LEN>;
 
-/// What drives the joints (INTERFACE.md `actuator_mode`).
+/// What drives the joints (docs/interface.md `actuator_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Actuation {
     /// DC gearmotors driven by terminal voltages (`actuator_mode` = 0).

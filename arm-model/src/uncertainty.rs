@@ -1,4 +1,4 @@
-//! Parametric uncertainty (MODEL.md §5, thesis 2.62–2.65 and 4.7–4.12).
+//! Parametric uncertainty (docs/model.md §5, thesis 2.62–2.65 and 4.7–4.12).
 //!
 //! γ' = γ (1 − u + 2uα), α ~ U(0, 1), applied independently to each link's m, l, cm and to each
 //! motor's b_v, J_m, K_m, K_g, R_a, L_a; I_k follows as I_k (m'/m)(l'/l)². The 27 α values come
@@ -20,7 +20,7 @@ fn unit_float(word: u64) -> f64 {
     (word >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
-/// How α is drawn (INTERFACE.md `uncertainty_mode`).
+/// How α is drawn (docs/interface.md `uncertainty_mode`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum UncertaintyMode {
     /// Drawn once per run: a fixed but unknown plant.

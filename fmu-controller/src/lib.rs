@@ -1,9 +1,9 @@
 //! SdreController: the SDRE tracking controller with the SDRE observer and the quintic
-//! reference (MODEL.md §6–8) as an FMI 2.0 Co-Simulation FMU. The control laws live in
+//! reference (docs/model.md §6–8) as an FMI 2.0 Co-Simulation FMU. The control laws live in
 //! `sdre-control`, the nominal model in `arm-model` (the plant's own code), the FMI layer in
 //! `fmi2-export`; this file wires parameters, inputs and outputs to them.
 //!
-//! At each communication point t_k (INTERFACE.md, Coupling) the master sets the measurements
+//! At each communication point t_k (docs/interface.md, Coupling) the master sets the measurements
 //! y_k and reads the command, computed from y_k (or from the estimate x̂(t_k)) and the reference
 //! at t_k; `fmi2DoStep(t_k, h)` then advances the observer and the reference to t_k + h with the
 //! command held. The gains are updated every `gain_update_every` steps. Reading the outputs
@@ -288,7 +288,7 @@ impl Model for SdreControllerFmu {
         // Change this whenever the variable table or the layout of the FMU state changes (a
         // serialized state names the GUID it was made by; another GUID is refused).
         guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0003}",
-        description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (MODEL.md 6-8)",
+        description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (docs/model.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
         default_experiment: arm_interface::DEFAULT_EXPERIMENT,

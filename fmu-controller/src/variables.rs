@@ -1,4 +1,4 @@
-//! The SdreController variable table (INTERFACE.md, SdreController): the one definition of its
+//! The SdreController variable table (docs/interface.md, SdreController): the one definition of its
 //! interface. The nominal model's physical parameters come from `arm-interface`, with the same
 //! names and defaults as ArmPlant's.
 
@@ -37,14 +37,14 @@ arm_interface::arm_variables! {
     CONTROLLABLE: Boolean[1] as OUT { name: "controllable", description: "Result of the last controllability check of (A(x), B(x))", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     OBSERVABLE: Boolean[1] as OUT { name: "observable", description: "Result of the last observability check of (A(x_hat), C) (true when the observer is off)", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
 
-    OUTPUT_MODE: Integer[1] as PAR { name: "output_mode", description: "0 = drive DC motors (V; nominal model with the motors), 1 = drive joint torques (tau; bare arm)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
+    OUTPUT_MODE: Integer[1] as PAR { name: "output_mode", description: "0 = drive DC motors (V; nominal model with the motors), 1 = drive joint torques (tau; bare arm)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/interface.md" }
     Q_WEIGHT: Real[6] as PAR { name: "Q", description: "State weight {k} (order theta1, theta1', theta2, theta2', theta3, theta3')", start: Start::Reals(&[2000.0, 1.0, 315.0, 1.0, 215.0, 1.0]), min: Some(0.0), source: "thesis 6.47 (Table 5)" }
     R_WEIGHT: Real[3] as PAR { name: "R", description: "Input weight of joint {k} (> 0)", start: Start::Real(0.05), min: Some(0.0), source: "thesis 6.48 (Table 5)" }
     GAIN_UPDATE_EVERY: Integer[1] as PAR { name: "gain_update_every", description: "Recompute the SDRE gains every n communication steps", start: Start::Integer(1), min: Some(1.0) }
     USE_OBSERVER: Boolean[1] as PAR { name: "use_observer", description: "Estimate the state with the SDRE observer (false: use the measurements directly; all six must be measured)", start: Start::Boolean(true) }
-    MEASURED: Boolean[6] as PAR { name: "measured", description: "Whether state {k} is measured (thesis order; default positions only)", start: Start::Booleans(&[true, false, true, false, true, false]), source: "MODEL.md 8 (encoder case)" }
-    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&[1.0, 1e4, 1.0, 1e4, 1.0, 1e4]), min: Some(0.0), source: "MODEL.md 8" }
-    R_OBS: Real[6] as PAR { name: "R_obs", description: "Observer measurement weight of state {k} (> 0; ignored if unmeasured)", start: Start::Real(1e-4), min: Some(0.0), source: "MODEL.md 8" }
+    MEASURED: Boolean[6] as PAR { name: "measured", description: "Whether state {k} is measured (thesis order; default positions only)", start: Start::Booleans(&[true, false, true, false, true, false]), source: "docs/model.md 8 (encoder case)" }
+    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&[1.0, 1e4, 1.0, 1e4, 1.0, 1e4]), min: Some(0.0), source: "docs/model.md 8" }
+    R_OBS: Real[6] as PAR { name: "R_obs", description: "Observer measurement weight of state {k} (> 0; ignored if unmeasured)", start: Start::Real(1e-4), min: Some(0.0), source: "docs/model.md 8" }
     X_HAT0: Real[6] as PAR { name: "x_hat0", description: "Initial estimate of state {k} (thesis order)", start: Start::Real(0.0) }
     REFERENCE_MODE: Integer[1] as PAR { name: "reference_mode", description: "0 = internal quintic, 1 = external inputs q_ref_in, qd_ref_in, qdd_ref_in", start: Start::Integer(0), min: Some(0.0), max: Some(1.0) }
     Q_START: Real[3] as PAR { name: "q_start", description: "Quintic start angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0) }

@@ -1,5 +1,5 @@
 //! The whole 3 s closed loop in process: both FMUs loaded from target/fmu as a master loads
-//! them, and 3000 communication steps of 1 ms through their FMI C API in INTERFACE.md's
+//! them, and 3000 communication steps of 1 ms through their FMI C API in docs/interface.md's
 //! calling order (motor mode, observer on, the FMUs' defaults). Each iteration starts from
 //! fresh instances; only the loop is timed. Build the FMUs first (`cargo run -p fmu-pack`;
 //! bench/run.sh does).

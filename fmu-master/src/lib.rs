@@ -1,5 +1,5 @@
 //! The coupling that `arm-master` runs, as a library: FMUs loaded by path on the rust-fmi
-//! importer, parameters set by name, INTERFACE.md's exchange at a communication point, and rows
+//! importer, parameters set by name, docs/interface.md's exchange at a communication point, and rows
 //! of outputs read for recording. `arm-master` (src/main.rs) adds the options, recording and
 //! output files; the in-process closed-loop benchmark (benches/closed_loop.rs) drives the same
 //! loop.
@@ -197,7 +197,7 @@ pub fn names(base: &str) -> impl Iterator<Item = String> + '_ {
     (1..=3).map(move |k| format!("{base}[{k}]"))
 }
 
-/// How the pair is set up: the actuation (INTERFACE.md `actuator_mode` / `output_mode`) and
+/// How the pair is set up: the actuation (docs/interface.md `actuator_mode` / `output_mode`) and
 /// parameters by name.
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
@@ -209,7 +209,7 @@ pub struct Setup {
     pub controller_params: Vec<(String, String)>,
 }
 
-/// The plant, the controller, and what INTERFACE.md's coupling connects between them.
+/// The plant, the controller, and what docs/interface.md's coupling connects between them.
 pub struct Coupling {
     pub plant: Fmu,
     pub controller: Fmu,
@@ -280,7 +280,7 @@ impl Coupling {
         Ok(())
     }
 
-    /// Steps 1–3 of INTERFACE.md's coupling at a communication point: y_k from the plant to
+    /// Steps 1–3 of docs/interface.md's coupling at a communication point: y_k from the plant to
     /// the controller, the command computed from it back to the plant.
     pub fn exchange(&mut self) -> Result<(), String> {
         let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");

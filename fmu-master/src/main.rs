@@ -1,5 +1,5 @@
-//! `arm-master`: runs ArmPlant and SdreController (or any FMUs with the INTERFACE.md names)
-//! coupled in INTERFACE.md's calling order, on the rust-fmi importer, and writes a CSV.
+//! `arm-master`: runs ArmPlant and SdreController (or any FMUs with the docs/interface.md names)
+//! coupled in docs/interface.md's calling order, on the rust-fmi importer, and writes a CSV.
 //!
 //! ```text
 //! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]

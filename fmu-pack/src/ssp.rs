@@ -1,4 +1,4 @@
-//! The SSP 1.0 file (`ArmLoop.ssp`): SystemStructure.ssd wiring the two FMUs per INTERFACE.md
+//! The SSP 1.0 file (`ArmLoop.ssp`): SystemStructure.ssd wiring the two FMUs per docs/interface.md
 //! (plant q_meas, qd_meas → controller; controller V → plant) with the default scenario's
 //! parameters (thesis Table 5 set 4, motor mode, observer on with positions only, the thesis's
 //! initial estimate), and both FMUs under resources/.
@@ -12,7 +12,7 @@ use zip::write::SimpleFileOptions;
 
 const NS: &str = r#"xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon" xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues""#;
 
-/// (signal, from, to, unit): every connection of INTERFACE.md's Coupling, motor mode.
+/// (signal, from, to, unit): every connection of docs/interface.md's Coupling, motor mode.
 const SIGNALS: &[(&str, &str, &str, &str)] = &[
     ("q_meas", "plant", "controller", "rad"),
     ("qd_meas", "plant", "controller", "rad/s"),
@@ -94,7 +94,7 @@ pub fn system_structure() -> String {
         r#"<ssd:SystemStructureDescription {NS} version="1.0" name="ArmLoop">"#
     );
     out.push_str(
-        "  <ssd:System name=\"ArmLoop\" description=\"SdreController driving ArmPlant through its DC motors (INTERFACE.md Coupling)\">\n    <ssd:Elements>\n",
+        "  <ssd:System name=\"ArmLoop\" description=\"SdreController driving ArmPlant through its DC motors (docs/interface.md Coupling)\">\n    <ssd:Elements>\n",
     );
     component(&mut out, "plant", "ArmPlant", &[], &[("actuator_mode", 0)]);
     component(

@@ -1,4 +1,4 @@
-//! ArmPlant: the three-joint arm on three DC gearmotors (MODEL.md §1–5) as an FMI 2.0
+//! ArmPlant: the three-joint arm on three DC gearmotors (docs/model.md §1–5) as an FMI 2.0
 //! Co-Simulation FMU. The physics lives in `arm-model`; the FMI layer in `fmi2-export`; this
 //! file is the model: how parameters become a plant, how a step is integrated, and what the
 //! outputs are.
@@ -93,7 +93,7 @@ impl Model for ArmPlant {
         // Change this whenever the variable table or the layout of the FMU state changes (a
         // serialized state names the GUID it was made by; another GUID is refused).
         guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
-        description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, MODEL.md 1-5)",
+        description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, docs/model.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
         default_experiment: arm_interface::DEFAULT_EXPERIMENT,

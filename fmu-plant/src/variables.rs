@@ -1,5 +1,5 @@
-//! The ArmPlant variable table (INTERFACE.md, ArmPlant): the one definition of its interface.
-//! Defaults are MODEL.md §4; the physical parameters come from `arm-interface`, shared with
+//! The ArmPlant variable table (docs/interface.md, ArmPlant): the one definition of its interface.
+//! Defaults are docs/model.md §4; the physical parameters come from `arm-interface`, shared with
 //! SdreController's nominal model.
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
@@ -11,7 +11,7 @@ const LOCAL: VarDef = VarDef {
     ..OUT
 };
 
-/// The plant's parameters in use (MODEL.md §5): the nominal ones, or the uncertainty's draw,
+/// The plant's parameters in use (docs/model.md §5): the nominal ones, or the uncertainty's draw,
 /// which changes at communication points only (every step in `uncertainty_mode` = 1).
 const DRAWN: VarDef = VarDef {
     variability: Variability::Discrete,
@@ -73,7 +73,7 @@ arm_interface::arm_variables! {
     R_A_ACTUAL: Real[3] as DRAWN { name: "R_a_actual", description: "Armature resistance of motor {k} in use: R_a, or its uncertainty draw", unit: Some("Ohm") }
     L_A_ACTUAL: Real[3] as DRAWN { name: "L_a_actual", description: "Armature inductance of motor {k} in use: L_a, or its uncertainty draw", unit: Some("H") }
 
-    ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "INTERFACE.md" }
+    ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/interface.md" }
     Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }
     QD0: Real[3] as PAR { name: "qd0", description: "Initial speed of joint {k}", unit: Some("rad/s"), start: Start::Real(0.0) }
     UNCERTAINTY: Real[1] as PAR { name: "uncertainty", description: "Parametric uncertainty fraction u: each perturbed constant is scaled by 1 - u + 2 u alpha, alpha ~ U(0,1) (0 = none, 0.2 = thesis)", start: Start::Real(0.0), min: Some(0.0), max: Some(0.9), source: "thesis 2.62-2.65, 4.7-4.12" }

@@ -20,10 +20,13 @@ use sdre_control::riccati::history::History as SequenceHistory;
 use sdre_control::riccati::Solution;
 use sdre_control::riccati::{lyapunov, solve, solve_cold, stein, Equation, Matrix6, RiccatiError};
 use sdre_control::sampled::tracking_error_pair;
-use sdre_control::sdc::{on_speeds, tracking_error_sdc, InputMatrix};
+use sdre_control::sdc::{assemble_input, on_speeds, tracking_error_sdc, InputMatrix};
 use sdre_control::trajectory::Quintic;
 use std::hint::black_box;
 use std::time::Instant;
+
+/// Table 5's state weights (thesis 6.47).
+const TABLE5_Q: [f64; 6] = [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0];
 
 /// (A, G, M⁻¹) at the times `ts` along the quintic.
 fn problems<const N: usize>(
@@ -37,39 +40,6 @@ fn problems<const N: usize>(
         let (a, m_inv) = tracking_error_sdc(dynamics, &r.q, &r.qd).unwrap();
         (a, on_speeds(&(m_inv * r_inv * m_inv)), m_inv)
     })
-}
-
-/// Writes the benchmarked problems (A, B, Q, R and the previous P of the warm start) to
-/// target/bench/riccati-problems.json, so that bench/baselines.py times scipy and SLICOT on the
-/// identical matrices.
-fn export(problems: &[(&str, Matrix6, Matrix3<f64>, Matrix6)]) {
-    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/bench");
-    let _ = std::fs::create_dir_all(dir);
-    let rows = |m: &[f64]| {
-        m.iter()
-            .map(|x| format!("{x:e}"))
-            .collect::<Vec<_>>()
-            .join(",")
-    };
-    let entries: Vec<String> = problems
-        .iter()
-        .map(|(label, a, m_inv, p_prev)| {
-            // B = [[0], [M⁻¹]] in thesis order, row-major 6×3.
-            let b: Vec<f64> = (0..6)
-                .flat_map(|i| (0..3).map(move |j| if i % 2 == 1 { m_inv[(i / 2, j)] } else { 0.0 }))
-                .collect();
-            format!(
-                r#"{{"label":"{label}","A":[{}],"B":[{}],"Q":[2000,1,315,1,215,1],"R":[0.05,0.05,0.05],"P_previous":[{}]}}"#,
-                rows(a.transpose().as_slice()),
-                rows(&b),
-                rows(p_prev.transpose().as_slice())
-            )
-        })
-        .collect();
-    let _ = std::fs::write(
-        format!("{dir}/riccati-problems.json"),
-        format!("[{}]", entries.join(",")),
-    );
 }
 
 /// The DARE problems of the sampled design for the step `h` at the times `ts`: the
@@ -198,10 +168,20 @@ fn bench_sequence<E: Equation, X>(
     );
 }
 
-/// Writes the sampled design's benchmarked problems (A_d, B_d, Q h, R h and the previous P) to
-/// target/bench/dare-problems.json for bench/baselines.py (scipy and SLICOT on the identical
-/// matrices).
-fn export_discrete(problems: &[(&str, Matrix6, InputMatrix, Matrix6)], h: f64) {
+/// One benchmarked problem for bench/baselines.py: its label, A, B (6×3), the diagonals of Q
+/// and R, and the previous P of the warm start.
+struct Exported {
+    label: &'static str,
+    a: Matrix6,
+    b: InputMatrix,
+    q: [f64; 6],
+    r: [f64; 3],
+    previous: Matrix6,
+}
+
+/// Writes the benchmarked problems to target/bench/`file`, so that bench/baselines.py times
+/// scipy and SLICOT on the identical matrices.
+fn export(file: &str, problems: &[Exported]) {
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../target/bench");
     let _ = std::fs::create_dir_all(dir);
     let rows = |m: &[f64]| {
@@ -212,28 +192,24 @@ fn export_discrete(problems: &[(&str, Matrix6, InputMatrix, Matrix6)], h: f64) {
     };
     let entries: Vec<String> = problems
         .iter()
-        .map(|(label, a, b, p_prev)| {
-            let q: Vec<f64> = [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0]
-                .map(|w| w * h)
-                .to_vec();
+        .map(|e| {
+            // Row-major, as numpy reshapes them.
             format!(
-                r#"{{"label":"{label}","A":[{}],"B":[{}],"Q":[{}],"R":[{}],"P_previous":[{}]}}"#,
-                rows(a.transpose().as_slice()),
-                rows(b.transpose().as_slice()),
-                rows(&q),
-                rows(&[0.05 * h; 3]),
-                rows(p_prev.transpose().as_slice())
+                r#"{{"label":"{}","A":[{}],"B":[{}],"Q":[{}],"R":[{}],"P_previous":[{}]}}"#,
+                e.label,
+                rows(e.a.transpose().as_slice()),
+                rows(e.b.transpose().as_slice()),
+                rows(&e.q),
+                rows(&e.r),
+                rows(e.previous.transpose().as_slice())
             )
         })
         .collect();
-    let _ = std::fs::write(
-        format!("{dir}/dare-problems.json"),
-        format!("[{}]", entries.join(",")),
-    );
+    let _ = std::fs::write(format!("{dir}/{file}"), format!("[{}]", entries.join(",")));
 }
 
 fn bench(c: &mut Criterion) {
-    let q = Matrix6::from_diagonal(&[2000.0, 1.0, 315.0, 1.0, 215.0, 1.0].into());
+    let q = Matrix6::from_diagonal(&TABLE5_Q.into());
     let p = PlantParams::default();
     let back_emf = Vector3::from_fn(|k, _| p.motors[k].back_emf_damping());
     let mut exported = Vec::new();
@@ -251,7 +227,15 @@ fn bench(c: &mut Criterion) {
     ] {
         let [(a0, g0, _), (a1, g1, m_inv1)] = problems(&dynamics, [0.999, 1.0]);
         let previous = solve_cold(&a0, &g0, &q).unwrap().p;
-        exported.push((label, a1, m_inv1, previous));
+        // B = [[0], [M⁻¹]] in thesis order.
+        exported.push(Exported {
+            label,
+            a: a1,
+            b: assemble_input(&Matrix3::zeros(), &m_inv1),
+            q: TABLE5_Q,
+            r: [0.05; 3],
+            previous,
+        });
         let sequence = Sequence {
             up_to: problems(&dynamics, std::array::from_fn(before)),
             at_1s: (a1, g1, m_inv1),
@@ -273,7 +257,14 @@ fn bench(c: &mut Criterion) {
         let q_d = q * h;
         let [(a0, g0, _), (a1, g1, b1)] = discrete_problems(&dynamics, emf, h, [0.999, 1.0]);
         let previous = discrete::solve_cold(&a0, &g0, &q_d).unwrap().p;
-        exported_discrete.push((label, a1, b1, previous));
+        exported_discrete.push(Exported {
+            label,
+            a: a1,
+            b: b1,
+            q: TABLE5_Q.map(|w| w * h),
+            r: [0.05 * h; 3],
+            previous,
+        });
         let sequence = Sequence {
             up_to: discrete_problems(&dynamics, emf, h, std::array::from_fn(before)),
             at_1s: (a1, g1, b1),
@@ -296,8 +287,8 @@ fn bench(c: &mut Criterion) {
             discrete::solve,
         );
     }
-    export(&exported);
-    export_discrete(&exported_discrete, h);
+    export("riccati-problems.json", &exported);
+    export("dare-problems.json", &exported_discrete);
 }
 
 criterion_group!(benches, bench);

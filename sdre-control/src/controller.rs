@@ -1,4 +1,4 @@
-//! The SDRE tracking controller (MODEL.md §7, thesis 3.3–3.5).
+//! The SDRE tracking controller (docs/model.md §7, thesis 3.3–3.5).
 //!
 //! Law: τ = M(q) q̈_ref + C(q, q̇) q̇_ref + D q̇_ref + G(q) + v, v = −R⁻¹ Bᵀ P e, e = x − x_ref,
 //! with P the stabilizing solution of the CARE of the exact error SDC

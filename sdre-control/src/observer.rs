@@ -1,4 +1,4 @@
-//! The SDRE state observer (MODEL.md §8, thesis 3.6 and 6.3).
+//! The SDRE state observer (docs/model.md §8, thesis 3.6 and 6.3).
 //!
 //! x̂̇ = f(x̂, u) + L (y − C x̂), L = P_o Cᵀ R_o⁻¹, with P_o the stabilizing solution of the dual
 //! equation A P + P Aᵀ − P Cᵀ R_o⁻¹ C P + Q_o = 0 for the plant's own SDC with gravity at x̂.
@@ -12,7 +12,7 @@
 //! the one the continuous correction term −L C e would make over h, spread evenly over the
 //! step: Φ(h L C) L (y_k − C x̂_k) with Φ(Z) = (I − e^{−Z}) Z⁻¹ = ∫₀¹ e^{−sZ} ds. For h‖LC‖ ≪ 1
 //! this is the thesis's continuous observer; for the very high gains of measured speeds (h‖LC‖
-//! ≈ 10 at 1 ms with the MODEL.md weights) it stays stable, where holding L (y_k − C x̂_k)
+//! ≈ 10 at 1 ms with the docs/model.md weights) it stays stable, where holding L (y_k − C x̂_k)
 //! itself would overshoot by a factor h‖LC‖ and diverge.
 //!
 //! The sampled-data design (docs/model.md §10) is a predictor–corrector instead: at t_k the

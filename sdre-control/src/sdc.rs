@@ -1,5 +1,5 @@
 //! State-dependent coefficient (SDC) matrices of the arm, in the thesis's state order
-//! x = [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] (MODEL.md §1, §7, §8), and the rank tests of thesis steps 2
+//! x = [θ1, θ̇1, θ2, θ̇2, θ3, θ̇3] (docs/model.md §1, §7, §8), and the rank tests of thesis steps 2
 //! and 8.
 
 use crate::riccati::Matrix6;
@@ -71,7 +71,7 @@ pub fn on_speeds(x: &Matrix3<f64>) -> Matrix6 {
     })
 }
 
-/// The tracking-error SDC of MODEL.md §7: A = [[0, I], [0, −M⁻¹(C + D)]], B = [[0], [M⁻¹]].
+/// The tracking-error SDC of docs/model.md §7: A = [[0, I], [0, −M⁻¹(C + D)]], B = [[0], [M⁻¹]].
 /// Returns A and M⁻¹ (B's only nonzero block).
 pub fn tracking_error_sdc(
     dynamics: &ArmDynamics,
@@ -100,7 +100,7 @@ pub fn tracking_error_blocks(
     Some((-m_inv * damping, m_inv))
 }
 
-/// The plant's SDC with gravity (MODEL.md §8): A = [[0, I], [−M⁻¹G̃, −M⁻¹(C + D + D_emf)]],
+/// The plant's SDC with gravity (docs/model.md §8): A = [[0, I], [−M⁻¹G̃, −M⁻¹(C + D + D_emf)]],
 /// with G = G̃ q exactly and D_emf the quasi-static back-EMF damping (zero without motors).
 pub fn plant_sdc(
     dynamics: &ArmDynamics,

@@ -1,4 +1,4 @@
-//! Quintic joint trajectories (MODEL.md §6, thesis chapter 5 with its coefficient misprint
+//! Quintic joint trajectories (docs/model.md §6, thesis chapter 5 with its coefficient misprint
 //! corrected): q(t) = Σ a_j τ^j, τ = t − t0, from (q0, q̇0, q̈0) at t0 to (qf, q̇f, q̈f) at tf,
 //! holding q0 before t0 and qf after tf.
 

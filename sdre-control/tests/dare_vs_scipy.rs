@@ -5,65 +5,15 @@
 //! masks) along the Table 5 set 4 reference in time order, so that `discrete::History` can run
 //! along each sequence as an SDRE controller would.
 
-use nalgebra::{DMatrix, DVector};
+mod fixtures;
+
+use fixtures::{data, load, Data, Problem};
 use sdre_control::riccati::{discrete, Matrix6, Solution};
-use serde::Deserialize;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Largest relative Frobenius distance to scipy's P, and largest relative residual, accepted.
 const DIFFERENCE: f64 = 1e-9;
 const RESIDUAL: f64 = 1e-10;
-
-#[derive(Deserialize)]
-struct Problem {
-    kind: String,
-    m: usize,
-    /// The arm's problems: which sequence of the kind they belong to (the observer kinds hold
-    /// one per measurement mask); the problems of a sequence are in time order.
-    #[serde(default)]
-    sequence: usize,
-    #[serde(rename = "A")]
-    a: Vec<f64>,
-    #[serde(rename = "B")]
-    b: Vec<f64>,
-    #[serde(rename = "Q")]
-    q: Vec<f64>,
-    #[serde(rename = "R")]
-    r: Vec<f64>,
-    #[serde(rename = "P")]
-    p: Vec<f64>,
-}
-
-#[derive(Deserialize)]
-struct Fixtures {
-    problems: Vec<Problem>,
-}
-
-fn load() -> Vec<Problem> {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../tests/fixtures/dare.json");
-    let text =
-        std::fs::read_to_string(path).expect("fixtures: run tests/fixtures/make_dare_fixtures.py");
-    serde_json::from_str::<Fixtures>(&text).unwrap().problems
-}
-
-struct Data {
-    a: Matrix6,
-    g: Matrix6,
-    q: Matrix6,
-    p_ref: Matrix6,
-}
-
-fn data(pr: &Problem) -> Data {
-    let b = DMatrix::from_row_slice(6, pr.m, &pr.b);
-    let r_inv = DMatrix::from_diagonal(&DVector::from_iterator(pr.m, pr.r.iter().map(|r| 1.0 / r)));
-    let g = &b * r_inv * b.transpose();
-    Data {
-        a: Matrix6::from_row_slice(&pr.a),
-        g: Matrix6::from_fn(|i, j| g[(i, j)]),
-        q: Matrix6::from_diagonal(&nalgebra::SVector::<f64, 6>::from_column_slice(&pr.q)),
-        p_ref: Matrix6::from_row_slice(&pr.p),
-    }
-}
 
 /// The arm's sequences, keyed by (kind, sequence), each in file (time) order.
 fn sequences(problems: &[Problem]) -> BTreeMap<(&str, usize), Vec<&Problem>> {
@@ -135,7 +85,7 @@ fn warm_pairs(
 
 #[test]
 fn cold_solves_match_scipy() {
-    let problems = load();
+    let problems = load("dare", "make_dare_fixtures.py");
     assert!(problems.iter().filter(|p| p.kind == "random").count() >= 1000);
     let mut worst: BTreeMap<&str, (f64, f64, usize)> = BTreeMap::new();
     for (n, pr) in problems.iter().enumerate() {
@@ -161,7 +111,7 @@ fn cold_solves_match_scipy() {
 
 #[test]
 fn warm_solves_match_scipy() {
-    let problems = load();
+    let problems = load("dare", "make_dare_fixtures.py");
     for ((kind, seq), list) in sequences(&problems) {
         let (mut diff, mut res, mut chord, mut newton, mut cold) = (0.0f64, 0.0f64, 0, 0, 0);
         along(kind, seq, &list, |what, d, s| {
@@ -190,7 +140,7 @@ fn warm_solves_match_scipy() {
 
 #[test]
 fn the_solution_stabilizes() {
-    let problems = load();
+    let problems = load("dare", "make_dare_fixtures.py");
     let mut worst: BTreeMap<String, f64> = BTreeMap::new();
     let mut assert_stable = |label: String, what: &str, d: &Data, s: &Solution| {
         let rho = spectral_radius(d, &s.p);

@@ -139,31 +139,7 @@ impl Equation for Continuous {
     }
 }
 
-/// Cold start: matrix sign function, then Newton–Kleinman refinement.
-pub fn solve_cold(a: &Matrix6, g: &Matrix6, q: &Matrix6) -> Result<Solution, RiccatiError> {
-    history::cold::<Continuous>(a, g, q).map(|(s, _)| s)
-}
-
-/// Warm start: Newton–Kleinman from `p0` (a solution for nearby data). Fails with
-/// `NoStabilizingSolution` if `p0` does not stabilize the new (A, G).
-pub fn solve_warm(
-    a: &Matrix6,
-    g: &Matrix6,
-    q: &Matrix6,
-    p0: &Matrix6,
-) -> Result<Solution, RiccatiError> {
-    history::warm::<Continuous>(a, g, q, p0).map(|(s, _)| s)
-}
-
-/// Solves with a warm start from `previous` when given, falling back to the cold start.
-pub fn solve(
-    a: &Matrix6,
-    g: &Matrix6,
-    q: &Matrix6,
-    previous: Option<&Matrix6>,
-) -> Result<Solution, RiccatiError> {
-    history::solve::<Continuous>(a, g, q, previous)
-}
+history::entry_points!(Continuous, "the matrix sign function", "Newton–Kleinman");
 
 #[cfg(test)]
 mod tests {

@@ -223,31 +223,7 @@ impl Equation for Discrete {
     }
 }
 
-/// Cold start: doubling, then Newton–Hewer refinement.
-pub fn solve_cold(a: &Matrix6, g: &Matrix6, q: &Matrix6) -> Result<Solution, RiccatiError> {
-    history::cold::<Discrete>(a, g, q).map(|(s, _)| s)
-}
-
-/// Warm start: Newton–Hewer from `p0` (a solution for nearby data). Fails with
-/// `NoStabilizingSolution` if `p0` does not stabilize the new (A, G).
-pub fn solve_warm(
-    a: &Matrix6,
-    g: &Matrix6,
-    q: &Matrix6,
-    p0: &Matrix6,
-) -> Result<Solution, RiccatiError> {
-    history::warm::<Discrete>(a, g, q, p0).map(|(s, _)| s)
-}
-
-/// Solves with a warm start from `previous` when given, falling back to the cold start.
-pub fn solve(
-    a: &Matrix6,
-    g: &Matrix6,
-    q: &Matrix6,
-    previous: Option<&Matrix6>,
-) -> Result<Solution, RiccatiError> {
-    history::solve::<Discrete>(a, g, q, previous)
-}
+history::entry_points!(Discrete, "doubling", "Newton–Hewer");
 
 #[cfg(test)]
 mod tests {

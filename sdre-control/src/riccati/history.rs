@@ -216,6 +216,40 @@ pub(crate) fn solve<E: Equation>(
     cold::<E>(a, g, q).map(|(s, _)| s)
 }
 
+/// The entry points of an equation's module, `solve_cold`, `solve_warm` and `solve`, written
+/// once for both equations: `$cold` and `$newton` name its cold start and its Newton method in
+/// their documentation.
+macro_rules! entry_points {
+    ($equation:ty, $cold:literal, $newton:literal) => {
+        #[doc = concat!("Cold start: ", $cold, ", then ", $newton, " refinement.")]
+        pub fn solve_cold(a: &Matrix6, g: &Matrix6, q: &Matrix6) -> Result<Solution, RiccatiError> {
+            $crate::riccati::history::cold::<$equation>(a, g, q).map(|(s, _)| s)
+        }
+
+        #[doc = concat!("Warm start: ", $newton, " from `p0` (a solution for nearby data). ")]
+        /// Fails with `NoStabilizingSolution` if `p0` does not stabilize the new (A, G).
+        pub fn solve_warm(
+            a: &Matrix6,
+            g: &Matrix6,
+            q: &Matrix6,
+            p0: &Matrix6,
+        ) -> Result<Solution, RiccatiError> {
+            $crate::riccati::history::warm::<$equation>(a, g, q, p0).map(|(s, _)| s)
+        }
+
+        /// Solves with a warm start from `previous` when given, falling back to the cold start.
+        pub fn solve(
+            a: &Matrix6,
+            g: &Matrix6,
+            q: &Matrix6,
+            previous: Option<&Matrix6>,
+        ) -> Result<Solution, RiccatiError> {
+            $crate::riccati::history::solve::<$equation>(a, g, q, previous)
+        }
+    };
+}
+pub(crate) use entry_points;
+
 /// A closed-loop matrix F and the inverse of its Jacobian operator: frozen by the chord method
 /// and kept from one solve of a sequence to the next. The inverse is formed explicitly, from
 /// the LU factors, because it is applied many times: a chord correction is then one 21×21
@@ -302,21 +336,25 @@ impl<'de, E: Equation> serde::Deserialize<'de> for Chord<E> {
 /// costs one residual and one 21×21 product instead of building and factoring a new operator.
 /// Converges linearly, at a rate of about ‖F − F₀‖ relative to the distance of the closed loop
 /// from instability, which along an SDRE sequence is small. Stops at the relative residual
-/// `CHORD_TARGET`, or when the residual no longer shrinks fast enough; returns P, its
-/// evaluation, the number of corrections and the last contraction factor, or None if it did
-/// not reach `CHORD_ACCEPT`.
+/// `CHORD_TARGET`, or when the residual no longer shrinks fast enough; returns P, the slot of
+/// `evaluations` that holds its evaluation, the number of corrections and the last contraction
+/// factor, or None if it did not reach `CHORD_ACCEPT`. The evaluations (up to 750 bytes) stay in
+/// the two slots the caller provides, alternately, instead of being moved along: the iteration's
+/// copies were a tenth of a sampled controller step.
 fn chord<E: Equation>(
     a: &Matrix6,
     g: &Matrix6,
     q: &Matrix6,
     chord: &Chord<E>,
     mut p: Matrix6,
-) -> Option<(Matrix6, Evaluation<E::Certificate>, u32, f64)> {
+    evaluations: &mut [Option<Evaluation<E::Certificate>>; 2],
+) -> Option<(Matrix6, usize, u32, f64)> {
     let mut last = f64::INFINITY;
     let mut rate: f64 = 0.0;
-    let mut best: Option<(Matrix6, Evaluation<E::Certificate>, u32)> = None;
+    let mut best: Option<(Matrix6, usize, u32)> = None;
     for steps in 0..=MAX_CHORD {
-        let e = E::evaluate(a, g, q, &p);
+        let slot = steps as usize % 2;
+        let e = evaluations[slot].insert(E::evaluate(a, g, q, &p));
         let relative = e.relative;
         if !relative.is_finite() {
             break;
@@ -331,7 +369,7 @@ fn chord<E: Equation>(
         }
         let done = relative <= CHORD_TARGET || steps == MAX_CHORD;
         let delta = (!done).then(|| chord.solve(&e.rhs));
-        best = Some((p, e, steps));
+        best = Some((p, slot, steps));
         let Some(delta) = delta else {
             break;
         };
@@ -339,8 +377,9 @@ fn chord<E: Equation>(
         // Δ is symmetric by construction (it is built from the 21 unknowns).
         p += delta;
     }
-    let (p, e, steps) = best?;
-    (e.relative <= CHORD_ACCEPT).then_some((p, e, steps, rate))
+    let (p, slot, steps) = best?;
+    let accepted = evaluations[slot].as_ref()?.relative <= CHORD_ACCEPT;
+    accepted.then_some((p, slot, steps, rate))
 }
 
 /// The memory of an SDRE sequence for the next solve: the last three solutions, and the
@@ -396,6 +435,12 @@ impl<E: Equation> History<E> {
     /// controller FMU brings its working gain state back to the committed one after every
     /// update, and the factorization changes only when it is refreshed.
     pub fn assign_from(&mut self, source: &History<E>) {
+        // The other design's history stays empty: nothing to copy (an Option copies all its
+        // bytes, None too).
+        let empty = |h: &History<E>| h.last.is_none() && h.chord.is_none();
+        if empty(self) && empty(source) {
+            return;
+        }
         let History {
             last,
             before,
@@ -447,8 +492,11 @@ impl<E: Equation> History<E> {
             _ => None,
         };
         if let (Some(p0), Some(kept)) = (&guess, &self.chord) {
-            if let Some((p, e, chord_steps, rate)) = chord(a, g, q, kept, *p0) {
-                if E::stabilizing(a, g, q, &p, &e) {
+            let mut evaluations = [None, None];
+            if let Some((p, slot, chord_steps, rate)) = chord(a, g, q, kept, *p0, &mut evaluations)
+            {
+                let e = evaluations[slot].as_ref().expect("chord's slot");
+                if E::stabilizing(a, g, q, &p, e) {
                     if rate > REFACTOR_RATE {
                         if let Ok(fresh) = E::closed_loop(a, g, &p).and_then(Chord::new) {
                             self.chord = Some(fresh);

@@ -1,6 +1,6 @@
 //! Algebraic Riccati equations of size 6, continuous and discrete, tuned for SDRE sequences.
 //!
-//! - [`continuous`]: the CARE Aᵀ P + P A − P G P + Q = 0 (the continuous-time design, MODEL.md
+//! - [`continuous`]: the CARE Aᵀ P + P A − P G P + Q = 0 (the continuous-time design, docs/model.md
 //!   §7–8); cold start by the matrix sign function ([`sign`]), Newton–Kleinman refinement.
 //! - [`discrete`]: the DARE P = Aᵀ P (I + G P)⁻¹ A + Q (the sampled-data design,
 //!   docs/model.md §10); cold start by structure-preserving doubling, Newton–Hewer refinement.
