@@ -147,7 +147,7 @@ def _design_section(cases, backend: str, figures: Path, out: Path) -> str:
         ax.set_ylabel("max |q − q_ref| [rad]")
         ax.set_title(f"{s.name}: {s.mode} input at {s.step * 1e3:g} ms")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(loc="upper right")
+        ax.legend(loc="lower left")
         fig.tight_layout()
         png = folder / f"{s.name}.png"
         fig.savefig(png, dpi=90)
