@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 import tempfile
 import time as wallclock
 from collections.abc import Callable
@@ -18,6 +17,8 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+
+from armsim.progress import ProgressLine
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
@@ -104,21 +105,23 @@ class Instance:
 
 
 class Progress:
-    """A progress line on stderr, updated about every 5 % of the run."""
+    """A progress line on stderr, updated about every 5 % of the run (in place on a terminal, a
+    few plain lines in a log: armsim.progress)."""
 
     def __init__(self, enabled: bool, n: int, stop_time: float):
         self.enabled, self.n, self.stop_time = enabled, n, stop_time
         self.every = max(1, n // 20)
         self.started = wallclock.monotonic()
+        self.line = ProgressLine()
 
     def update(self, k: int, t: float):
         if self.enabled and k % self.every == 0:
-            print(f"\r  t = {t:7.3f} s  ({100 * k / self.n:3.0f} %)", end="", file=sys.stderr, flush=True)
+            self.line.show(k / self.n, f"  t = {t:7.3f} s  ({100 * k / self.n:3.0f} %)")
 
     def done(self):
         if self.enabled:
             elapsed = wallclock.monotonic() - self.started
-            print(f"\r  t = {self.stop_time:7.3f} s  (100 %) in {elapsed:.1f} s", file=sys.stderr)
+            self.line.finish(f"  t = {self.stop_time:7.3f} s  (100 %) in {elapsed:.1f} s")
 
 
 def _table(times, names, rows, prefix=""):

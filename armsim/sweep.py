@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
+from armsim.progress import ProgressLine
 from armsim.run import PERTURBED, resolve_backend
 from armsim.scenario import Scenario, load
 
@@ -171,6 +172,7 @@ def sweep(
         started = time.monotonic()
         futures = [client.submit(run_one, s, seed, noise, *blobs, pure=False) for seed in seeds]
         rows, bad = [], 0
+        line, text = ProgressLine(), ""
         seed_of = {future.key: seed for future, seed in zip(futures, seeds, strict=True)}
         for future in as_completed(futures):
             try:
@@ -181,15 +183,11 @@ def sweep(
             bad += row["status"] != "ok"
             if progress:
                 rate = len(rows) / (time.monotonic() - started)
-                print(
-                    f"\r  {len(rows)}/{len(seeds)} runs, {bad} not ok, {rate:.2f} runs/s",
-                    end="",
-                    file=sys.stderr,
-                    flush=True,
-                )
+                text = f"  {len(rows)}/{len(seeds)} runs, {bad} not ok, {rate:.2f} runs/s"
+                line.show(len(rows) / len(seeds), text)
         elapsed = time.monotonic() - started
         if progress:
-            print(file=sys.stderr)
+            line.finish(text)
     finally:
         client.close()
         if cluster is not None:

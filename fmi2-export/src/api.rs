@@ -320,7 +320,8 @@ pub unsafe fn get_boolean<M: Model>(
     })
 }
 
-/// Neither FMU has String variables: every reference is refused, after the usual checks.
+/// The variable table has no String kind, so no model of this layer has String variables: every
+/// reference is refused, after the usual checks.
 pub unsafe fn get_string<M: Model>(
     c: fmi2Component,
     vr: *const fmi2ValueReference,
@@ -697,18 +698,20 @@ pub unsafe fn get_nominals_of_continuous_states<M: Model>(
     )
 }
 
-/// The model has no event indicators (the voltage saturation acts on inputs, which only change
-/// at event or communication instants, so it needs none).
+/// The model's `Model::EVENT_INDICATORS` event indicators; `ni` must be that number.
 pub unsafe fn get_event_indicators<M: Model>(
     c: fmi2Component,
-    _z: *mut fmi2Real,
+    z: *mut fmi2Real,
     ni: usize,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetEventIndicators", masks::GET_STATES, |_| {
-        if ni != 0 {
-            refuse!("ni = {ni}, but the model has no event indicators");
+    call::<M>(c, "fmi2GetEventIndicators", masks::GET_STATES, |inst| {
+        if ni != M::EVENT_INDICATORS {
+            refuse!(
+                "ni = {ni}, but the model has {} event indicators",
+                M::EVENT_INDICATORS
+            );
         }
-        Ok(Status::Ok)
+        inst.event_indicators(slice_mut(z, ni, "eventIndicators[]")?)
     })
 }
 

@@ -424,6 +424,19 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
+    /// The event indicators (their number is checked by the caller).
+    pub fn event_indicators(&mut self, z: &mut [f64]) -> FmiResult {
+        if z.is_empty() {
+            return Ok(Status::Ok);
+        }
+        if self.core.mode == Mode::InitializationMode {
+            // The initial indicators follow from the parameters set so far.
+            self.refresh_outputs()?;
+        }
+        self.model()?.event_indicators(&self.core.values, z);
+        Ok(Status::Ok)
+    }
+
     pub fn nominals(&self, x: &mut [f64]) -> FmiResult {
         Self::check_state_count(x.len())?;
         x.fill(1.0);

@@ -88,4 +88,10 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
 
     /// Model Exchange: the state derivatives at the current states and inputs.
     fn derivatives(&self, _values: &Values, _dx: &mut [f64]) {}
+
+    /// Model Exchange: the number of event indicators (0: the model has no state events).
+    const EVENT_INDICATORS: usize = 0;
+
+    /// Model Exchange: the event indicators at the current states and inputs.
+    fn event_indicators(&self, _values: &Values, _z: &mut [f64]) {}
 }

@@ -278,6 +278,7 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))
         .map_err(io_err)?;
     let generation_tool = format!("fmi2-export {}", env!("CARGO_PKG_VERSION"));
+    let event_indicators = M::EVENT_INDICATORS.to_string();
     let root = w
         .create_element("fmiModelDescription")
         .with_attribute(("fmiVersion", "2.0"))
@@ -288,7 +289,7 @@ pub fn model_description<M: Model>() -> Result<String, String> {
         .with_attribute(("version", info.version))
         .with_attribute(("generationTool", generation_tool.as_str()))
         .with_attribute(("variableNamingConvention", "structured"))
-        .with_attribute(("numberOfEventIndicators", "0"));
+        .with_attribute(("numberOfEventIndicators", event_indicators.as_str()));
     let used_units: BTreeSet<&str> = table.iter().filter_map(|d| d.unit).collect();
     let mut structure_error = Ok(());
     root.write_inner_content(|w| {

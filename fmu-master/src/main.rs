@@ -139,6 +139,7 @@ fn run(o: &Options) -> Result<(), String> {
     writeln!(csv, "{}", header.join(",")).map_err(|e| fail("write", &e))?;
 
     let steps = (o.stop_time / o.step).round() as u64;
+    let mut progress = Progress::new();
     let (mut rp, mut rc) = (vec![0.0; rec_plant.len()], vec![0.0; rec_ctrl.len()]);
     let started = Instant::now();
     for k in 0..=steps {
@@ -180,9 +181,12 @@ fn run(o: &Options) -> Result<(), String> {
             break;
         }
         if o.progress && k % (steps / 20).max(1) == 0 {
-            eprint!(
-                "\r  t = {t:7.3} s  ({:3.0} %)",
-                100.0 * k as f64 / steps as f64
+            progress.show(
+                k as f64 / steps as f64,
+                &format!(
+                    "  t = {t:7.3} s  ({:3.0} %)",
+                    100.0 * k as f64 / steps as f64
+                ),
             );
         }
         pair.step(t, o.step)?;
@@ -190,7 +194,10 @@ fn run(o: &Options) -> Result<(), String> {
     csv.flush().map_err(|e| fail("write", &e))?;
     let wall = started.elapsed().as_secs_f64();
     if o.progress {
-        eprintln!("\r  t = {:7.3} s  (100 %) in {wall:.1} s", o.stop_time);
+        progress.finish(&format!(
+            "  t = {:7.3} s  (100 %) in {wall:.1} s",
+            o.stop_time
+        ));
     }
     eprintln!(
         "arm-master: {steps} steps of {} s ({} s simulated) in {wall:.6} s wall ({:.0}x real time); wrote {}",
@@ -234,5 +241,45 @@ fn main() {
     if let Err(e) = run(&options) {
         eprintln!("error: {e}");
         exit(1);
+    }
+}
+
+/// Progress lines on stderr: redrawn in place on a terminal, a few plain lines (at 25, 50 and
+/// 75 %) when stderr is a pipe or a file, as armsim/progress.py does.
+struct Progress {
+    terminal: bool,
+    marks: std::vec::IntoIter<f64>,
+    next: Option<f64>,
+}
+
+impl Progress {
+    fn new() -> Self {
+        use std::io::IsTerminal;
+        let mut marks = vec![0.25, 0.5, 0.75].into_iter();
+        let next = marks.next();
+        Progress {
+            terminal: std::io::stderr().is_terminal(),
+            marks,
+            next,
+        }
+    }
+
+    fn show(&mut self, done: f64, text: &str) {
+        if self.terminal {
+            eprint!("\r{text}");
+        } else if self.next.is_some_and(|mark| done >= mark) {
+            while self.next.is_some_and(|mark| done >= mark) {
+                self.next = self.marks.next();
+            }
+            eprintln!("{text}");
+        }
+    }
+
+    fn finish(&self, text: &str) {
+        if self.terminal {
+            eprintln!("\r{text}");
+        } else {
+            eprintln!("{text}");
+        }
     }
 }

@@ -152,6 +152,10 @@ impl Model for ArmPlant {
     /// per-step mode has no communication steps to redraw at) and the noise sample is held.
     const CONTINUOUS_STATES: usize = plant::STATE_LEN;
 
+    /// No event indicators: the voltage saturation acts on the inputs, which change only at the
+    /// importer's event or communication instants, so it causes no state event.
+    const EVENT_INDICATORS: usize = 0;
+
     fn continuous_states(&self, x: &mut [f64]) {
         x.copy_from_slice(self.x.as_slice());
     }
