@@ -10,7 +10,12 @@ pub struct ModelInfo {
     /// Also the name of the shared object in `binaries/linux64/`.
     pub model_identifier: &'static str,
     /// The instantiation token, checked by fmi2Instantiate; the XML is written from it too.
+    /// Derived with `fmi2_export::guid!(model_identifier, variables, state_version)`, which
+    /// the `pin_interface!` tests check.
     pub guid: &'static str,
+    /// The version of the layout of the model's FMU state: raise it whenever the serialized
+    /// state changes (a field added, removed or retyped), so that the GUID changes with it.
+    pub state_version: u32,
     pub description: &'static str,
     pub version: &'static str,
     pub author: &'static str,

@@ -93,23 +93,28 @@ pub unsafe fn count_step_allocations<M: Model, const I: usize, const O: usize>(
     (allocated, y)
 }
 
-/// The tests every FMU crate pins its interface with: the GUID must change with the variable
-/// table (pin both, and give INFO.guid a new value when the fingerprint changes), and
-/// modelDescription.xml must be generated without problems.
+/// The tests every FMU crate pins its interface with: the GUID is the one derived from the
+/// variable table, the model identifier and the state version (so a change of the interface
+/// cannot ship under the old GUID), and modelDescription.xml is generated without problems.
 #[macro_export]
 macro_rules! pin_interface {
-    ($model:ty, $guid:expr, $fingerprint:expr) => {
+    ($model:ty) => {
         #[cfg(test)]
         mod pinned_interface {
             use super::*;
 
             #[test]
-            fn guid_matches_the_variable_table() {
+            fn guid_is_derived_from_the_variable_table() {
                 let info = &<$model as $crate::Model>::INFO;
+                let derived = $crate::variables::guid_bytes(
+                    info.model_identifier,
+                    info.variables,
+                    info.state_version,
+                );
                 assert_eq!(
-                    (info.guid, $crate::variables::fingerprint(info.variables)),
-                    ($guid, $fingerprint),
-                    "the variable table changed: give INFO.guid a new value and pin both"
+                    info.guid.as_bytes(),
+                    &derived[..],
+                    "INFO.guid must be fmi2_export::guid!(model_identifier, TABLE, state_version)"
                 );
             }
 

@@ -236,27 +236,90 @@ macro_rules! variable_base {
     };
 }
 
-/// A fingerprint of a table's names, kinds, lengths, causalities and variabilities (FNV-1a).
-/// Each FMU pins it in a test next to its GUID, so a change of the interface cannot ship
-/// under the old GUID.
-pub fn fingerprint(table: &[VarDef]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    let mut eat = |bytes: &[u8]| {
-        for &b in bytes {
-            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    };
-    for d in table {
-        eat(d.name.as_bytes());
-        eat(&[
-            d.var.kind as u8,
-            d.var.len as u8,
-            d.causality as u8,
-            d.variability as u8,
-            0xff,
-        ]);
+/// FNV-1a of `bytes`, continuing from `h`.
+const fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    let mut i = 0;
+    while i < bytes.len() {
+        h = (h ^ bytes[i] as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        i += 1;
     }
     h
+}
+
+/// A fingerprint of a table's names, kinds, lengths, causalities and variabilities (FNV-1a):
+/// what a master's value references and connections depend on.
+pub const fn fingerprint(table: &[VarDef]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut i = 0;
+    while i < table.len() {
+        let d = &table[i];
+        h = fnv1a(h, d.name.as_bytes());
+        h = fnv1a(
+            h,
+            &[
+                d.var.kind as u8,
+                d.var.len as u8,
+                d.causality as u8,
+                d.variability as u8,
+                0xff,
+            ],
+        );
+        i += 1;
+    }
+    h
+}
+
+/// The GUID (instantiation token) of a model, derived from what it must change with: the
+/// fingerprint of its variable table, its model identifier and the version of its FMU-state
+/// layout (which a serialized state is checked against). Written as
+/// `{xxxxxxxx-xxxx-4xxx-8xxx-xxxxxxxxxxxx}`, the shape of an RFC 4122 version-4 GUID. Use it
+/// through [`crate::guid!`], which makes the `&'static str`.
+pub const fn guid_bytes(identifier: &str, table: &[VarDef], state_version: u32) -> [u8; 38] {
+    let table_print = fingerprint(table);
+    let first = fnv1a(table_print, identifier.as_bytes());
+    let second = fnv1a(
+        fnv1a(first, &state_version.to_le_bytes()),
+        &table_print.to_le_bytes(),
+    );
+    let mut hex = [0u8; 32];
+    let mut k = 0;
+    while k < 16 {
+        let word = if k < 8 { first } else { second };
+        let byte = (word >> ((k % 8) * 8)) as u8;
+        hex[2 * k] = byte >> 4;
+        hex[2 * k + 1] = byte & 0xf;
+        k += 1;
+    }
+    hex[12] = 4; // version 4
+    hex[16] = 8 | (hex[16] & 3); // variant 10xx
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut out = [0u8; 38];
+    out[0] = b'{';
+    out[37] = b'}';
+    let (mut from, mut to) = (0, 1);
+    while from < 32 {
+        if matches!(to, 9 | 14 | 19 | 24) {
+            out[to] = b'-';
+            to += 1;
+        }
+        out[to] = DIGITS[hex[from] as usize];
+        from += 1;
+        to += 1;
+    }
+    out
+}
+
+/// The GUID of a model as a `&'static str`, from [`guid_bytes`]: for `ModelInfo::guid`,
+/// `fmi2_export::guid!("ArmPlant", TABLE, STATE_VERSION)`.
+#[macro_export]
+macro_rules! guid {
+    ($identifier:expr, $table:expr, $state_version:expr) => {{
+        const BYTES: [u8; 38] = $crate::variables::guid_bytes($identifier, $table, $state_version);
+        match ::core::str::from_utf8(&BYTES) {
+            Ok(guid) => guid,
+            Err(_) => panic!("a derived GUID is ASCII"),
+        }
+    }};
 }
 
 /// What a value reference points to.

@@ -29,6 +29,7 @@ impl Model for Failing {
         model_name: "Failing",
         model_identifier: "Failing",
         guid: "{failing}",
+        state_version: 1,
         description: "test model",
         version: "0",
         author: "tests",

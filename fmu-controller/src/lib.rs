@@ -281,13 +281,21 @@ impl SdreControllerFmu {
     }
 }
 
+/// The model identifier (and name): the shared object's and the GUID's.
+const IDENTIFIER: &str = "SdreController";
+
+/// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
+/// serialized state) is added, removed or retyped; the GUID changes with it.
+const STATE_VERSION: u32 = 3;
+
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
-        model_name: "SdreController",
-        model_identifier: "SdreController",
-        // Change this whenever the variable table or the layout of the FMU state changes (a
-        // serialized state names the GUID it was made by; another GUID is refused).
-        guid: "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0003}",
+        model_name: IDENTIFIER,
+        model_identifier: IDENTIFIER,
+        // Derived from the variable table and the state version: a serialized state names the
+        // GUID it was made by, and another GUID is refused.
+        guid: fmi2_export::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        state_version: STATE_VERSION,
         description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (docs/model.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -408,8 +416,4 @@ impl Model for SdreControllerFmu {
 
 fmi2_export::export_fmi2!(SdreControllerFmu);
 
-fmi2_export::pin_interface!(
-    SdreControllerFmu,
-    "{9d3f6a20-7c41-4e5b-8f02-5dcb1e7a0003}",
-    10971210923414994590
-);
+fmi2_export::pin_interface!(SdreControllerFmu);

@@ -86,13 +86,21 @@ impl ArmPlant {
     }
 }
 
+/// The model identifier (and name): the shared object's and the GUID's.
+const IDENTIFIER: &str = "ArmPlant";
+
+/// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
+/// serialized state) is added, removed or retyped; the GUID changes with it.
+const STATE_VERSION: u32 = 4;
+
 impl Model for ArmPlant {
     const INFO: ModelInfo = ModelInfo {
-        model_name: "ArmPlant",
-        model_identifier: "ArmPlant",
-        // Change this whenever the variable table or the layout of the FMU state changes (a
-        // serialized state names the GUID it was made by; another GUID is refused).
-        guid: "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
+        model_name: IDENTIFIER,
+        model_identifier: IDENTIFIER,
+        // Derived from the variable table and the state version: a serialized state names the
+        // GUID it was made by, and another GUID is refused.
+        guid: fmi2_export::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        state_version: STATE_VERSION,
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, docs/model.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
         author: arm_interface::AUTHOR,
@@ -205,8 +213,4 @@ impl Model for ArmPlant {
 
 fmi2_export::export_fmi2!(ArmPlant);
 
-fmi2_export::pin_interface!(
-    ArmPlant,
-    "{5b0e7c1e-3f4a-4d8e-9a61-2c7d40a10004}",
-    2311768523421492534
-);
+fmi2_export::pin_interface!(ArmPlant);
