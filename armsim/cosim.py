@@ -131,6 +131,12 @@ def _table(times, names, rows, prefix=""):
     return out
 
 
+def current_coupled(plant_vars, controller_vars, mode: str) -> bool:
+    """Whether the plant's currents `i` are wired to the controller's `i_meas` (motor mode, both
+    FMUs offering them): the coupling of docs/interface.md."""
+    return mode == "motor" and "i[1]" in plant_vars and "i_meas[1]" in controller_vars
+
+
 def closed_loop(
     plant_params: dict | None = None,
     controller_params: dict | None = None,
@@ -171,9 +177,17 @@ def closed_loop(
         plant.initialize({**mode_param, **(plant_params or {})})
         # The controller's sampled design assumes `sample_time` until the first step: tell it ours.
         told = {"sample_time": step} if "sample_time" in ctrl.vars else {}
+        # The motors' currents, when the plant has them, feed the current limit (docs/interface.md).
+        measured = vec("q_meas") + vec("qd_meas")
+        if current_coupled(plant.vars, ctrl.vars, mode):
+            told["current_measured"] = True
+            measured_in = measured + vec("i_meas")
+            measured += vec("i")
+        else:
+            measured_in = measured
         ctrl.initialize({"output_mode": output_mode, **told, **(controller_params or {})})
-        meas_out = plant.vrs(vec("q_meas") + vec("qd_meas"))
-        meas_in = ctrl.vrs(vec("q_meas") + vec("qd_meas"))
+        meas_out = plant.vrs(measured)
+        meas_in = ctrl.vrs(measured_in)
         cmd_out = ctrl.vrs(vec(command))
         cmd_in = plant.vrs(vec(command))
         plant_names, ctrl_names = plant.outputs(), ctrl.outputs()

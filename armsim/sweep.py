@@ -65,6 +65,13 @@ def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     return out
 
 
+# The figures `armsim sweep` prints the percentiles of: (row field, label, unit).
+PERCENTILE_FIELDS = (
+    ("final_tracking_error", "final offset |q - q_ref|", "rad"),
+    ("peak_i", "peak current |i|", "A"),
+)
+
+
 def run_one(
     s: Scenario,
     seed: int,
@@ -295,8 +302,11 @@ def main(args) -> int:
     ok = [r for r in rows if r["status"] == "ok"]
     if ok:
         worst_max = max(r["max_tracking_error"] for r in ok)
-        worst_final = max(r["final_tracking_error"] for r in ok)
-        print(f"  worst max tracking error {worst_max:.3e} rad, worst final {worst_final:.3e} rad")
+        print(f"  worst max tracking error {worst_max:.3e} rad")
+        for field, label, unit in PERCENTILE_FIELDS:
+            values = np.array([r[field] for r in ok])
+            cells = ", ".join(f"p{q} {np.percentile(values, q):.4g}" for q in (50, 90, 99))
+            print(f"  {label}: {cells}, worst {values.max():.4g} {unit}")
     for r in rows:
         if r["status"] != "ok":
             print(f"  seed {r['seed']}: {r['status']}: {r['message']}")

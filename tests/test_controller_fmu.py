@@ -7,7 +7,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from support import CONTROLLER, FMI_ERROR, Slave, description, require, vec
 
-INPUTS = vec("q_meas") + vec("qd_meas") + vec("q_ref_in") + vec("qd_ref_in") + vec("qdd_ref_in")
+INPUTS = (
+    vec("q_meas") + vec("qd_meas") + vec("q_ref_in") + vec("qd_ref_in") + vec("qdd_ref_in") + vec("i_meas")
+)
 OUTPUTS = (
     vec("V") + vec("tau") + vec("q_hat") + vec("qd_hat") + vec("q_ref") + vec("qd_ref") + vec("qdd_ref")
 ) + ["riccati_residual", "gain_fallbacks", "controllable", "observable"]
@@ -16,6 +18,7 @@ PARAMETERS = (
     + vec("Q", 6) + vec("R") + vec("measured", 6) + vec("Q_obs", 6) + vec("R_obs", 6) + vec("x_hat0", 6)
     + vec("q_start") + vec("q_goal") + vec("qd_start") + vec("qd_goal") + vec("qdd_start") + vec("qdd_goal")
     + ["tip_goal_x", "tip_goal_y", "tip_goal_phi", "elbow", "gain_update_every"]
+    + ["design", "sample_time", "limit_current", "current_measured"]
     + vec("m") + vec("l") + vec("cm") + vec("I") + vec("mu")
     + ["g", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a", "N_gear", "V_max", "i_peak", "tau_peak"]
 )  # fmt: skip
@@ -45,6 +48,7 @@ def test_validation_and_interface():
     assert by_name["gain_fallbacks"].type == "Integer" and by_name["observable"].type == "Boolean"
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
     assert deps["V[1]"] == set(INPUTS), "commands are direct feedthrough of the measurements"
+    assert deps["tau[1]"] == set(INPUTS) - set(vec("i_meas")), "the currents limit the voltage only"
     assert deps["q_ref[2]"] == {"q_ref_in[2]"}
 
 

@@ -40,7 +40,11 @@ fn a_derived_guid_has_the_shape_of_a_version_4_guid() {
 #[test]
 fn the_guid_changes_with_the_table_the_identifier_and_the_state_version() {
     let base = guid_bytes("Model", one::TABLE, 1);
-    assert_eq!(GUID.as_bytes(), &base[..], "the macro and the function agree");
+    assert_eq!(
+        GUID.as_bytes(),
+        &base[..],
+        "the macro and the function agree"
+    );
     assert_eq!(base, guid_bytes("Model", one::TABLE, 1), "deterministic");
     for other in [
         guid_bytes("Model", two::TABLE, 1),

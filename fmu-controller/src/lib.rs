@@ -24,6 +24,7 @@ use arm_model::params::{check, MotorParams, Rule};
 use arm_model::Vector3;
 use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::{voltage, Design, GainState, SdreController};
+use sdre_control::current_limit::CurrentLimit;
 use sdre_control::observer::{Drive, Estimate, ObserverGain, SdreObserver};
 use sdre_control::sdc::{split, thesis_state, Vector6};
 use sdre_control::trajectory::{Boundary, Quintic, Reference};
@@ -74,6 +75,11 @@ pub struct SdreControllerFmu {
     /// The step the sampled design designs for: `sample_time`, then the last step's.
     step: f64,
     sample_time: f64,
+    /// The current limit (motor mode, `limit_current`): its state at the start of the point,
+    /// and the copy the point's command was limited with, committed at the step.
+    current_limit: Option<CurrentLimit>,
+    current_limit_now: Option<CurrentLimit>,
+    current_measured: bool,
     /// Whether the log was told that the master's step differs from `sample_time`, and the
     /// message waiting for the logger.
     step_reported: bool,
@@ -247,7 +253,19 @@ impl SdreControllerFmu {
                 .torque(&x, &r, &feedforward, self.current.controller.gain.as_ref());
         let (q, qd) = split(&x);
         self.volts = match &self.motors {
-            Some(m) => voltage(m, &self.tau, &qd),
+            Some(m) => {
+                let wanted = voltage(m, &self.tau, &qd);
+                match self.current_limit {
+                    Some(mut limit) => {
+                        let i = vec3(v, I_MEAS);
+                        let limited =
+                            limit.limit(&wanted, &qd, self.current_measured.then_some(&i));
+                        self.current_limit_now = Some(limit);
+                        limited
+                    }
+                    None => wanted,
+                }
+            }
             None => Vector3::zeros(),
         };
         v.set_array(V, self.volts.into());
@@ -264,13 +282,16 @@ impl SdreControllerFmu {
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
     }
 
-    /// The step just taken becomes the sampled design's; the first that differs from
-    /// `sample_time` is reported once.
+    /// The step just taken becomes the one the sampled design and the current limit assume;
+    /// with the sampled design, the first that differs from `sample_time` is reported once.
     fn track_step(&mut self, h: f64) {
-        if !self.sampled() {
-            return;
+        if let Some(limit) = &mut self.current_limit {
+            limit.set_step(h);
         }
-        if !self.step_reported && (h - self.sample_time).abs() > 1e-9 * self.sample_time {
+        if self.sampled()
+            && !self.step_reported
+            && (h - self.sample_time).abs() > 1e-9 * self.sample_time
+        {
             self.step_reported = true;
             self.event = Some(format!(
                 "the communication step {h} s differs from sample_time = {} s: the sampled design uses the master's step from the next point on",
@@ -286,7 +307,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 3;
+const STATE_VERSION: u32 = 4;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
@@ -362,6 +383,11 @@ impl Model for SdreControllerFmu {
             reference: reference_source(v, &params.arm)?,
             step: sample_time,
             sample_time,
+            current_limit: motors
+                .filter(|_| v.boolean(LIMIT_CURRENT))
+                .map(|m| CurrentLimit::new(m, sample_time)),
+            current_limit_now: None,
+            current_measured: v.boolean(CURRENT_MEASURED),
             step_reported: false,
             event: None,
             gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
@@ -402,6 +428,9 @@ impl Model for SdreControllerFmu {
             // The updated gains become the committed ones; the old ones are brought up to date
             // at the next point.
             std::mem::swap(&mut self.committed, &mut self.current);
+        }
+        if self.current_limit_now.is_some() {
+            self.current_limit = self.current_limit_now.take();
         }
         self.steps += 1;
         self.time = t + h;

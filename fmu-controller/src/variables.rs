@@ -13,6 +13,15 @@ const COMMAND_DEPS: &[Dep] = &[
     Dep::All(QD_REF_IN),
     Dep::All(QDD_REF_IN),
 ];
+/// The voltage also depends on the measured currents (its current limit, docs/model.md 11).
+const VOLTAGE_DEPS: &[Dep] = &[
+    Dep::All(Q_MEAS),
+    Dep::All(QD_MEAS),
+    Dep::All(Q_REF_IN),
+    Dep::All(QD_REF_IN),
+    Dep::All(QDD_REF_IN),
+    Dep::All(I_MEAS),
+];
 /// Diagnostics of the gain update, which runs at the measured (or estimated) state.
 const GAIN_DEPS: &[Dep] = &[Dep::All(Q_MEAS), Dep::All(QD_MEAS)];
 const ALL: &[Dep] = &[Dep::AllKnowns];
@@ -24,8 +33,9 @@ arm_interface::arm_variables! {
     Q_REF_IN: Real[3] as INPUT { name: "q_ref_in", description: "External reference angle of joint {k} (reference_mode = 1)", unit: Some("rad") }
     QD_REF_IN: Real[3] as INPUT { name: "qd_ref_in", description: "External reference speed of joint {k} (reference_mode = 1)", unit: Some("rad/s") }
     QDD_REF_IN: Real[3] as INPUT { name: "qdd_ref_in", description: "External reference acceleration of joint {k} (reference_mode = 1)", unit: Some("rad/s2") }
+    I_MEAS: Real[3] as INPUT { name: "i_meas", description: "Measured armature current of motor {k} (used if current_measured: the plant's i[k])", unit: Some("A") }
 
-    V: Real[3] as OUT { name: "V", description: "Voltage command of motor {k}, saturated at +-V_max (output_mode = 0; 0 otherwise)", unit: Some("V"), depends: COMMAND_DEPS, initial_depends: ALL }
+    V: Real[3] as OUT { name: "V", description: "Voltage command of motor {k}, saturated at +-V_max and, with limit_current, held within the window that keeps the current within +-i_peak (output_mode = 0; 0 otherwise)", unit: Some("V"), depends: VOLTAGE_DEPS, initial_depends: ALL }
     TAU: Real[3] as OUT { name: "tau", description: "Joint torque command of joint {k} (feed-forward plus SDRE feedback)", unit: Some("N.m"), depends: COMMAND_DEPS, initial_depends: ALL }
     Q_HAT: Real[3] as OUT { name: "q_hat", description: "Estimated angle of joint {k} (the measurement when use_observer is false)", unit: Some("rad"), depends: &[Dep::Same(Q_MEAS)], initial_depends: ALL }
     QD_HAT: Real[3] as OUT { name: "qd_hat", description: "Estimated speed of joint {k} (the measurement when use_observer is false)", unit: Some("rad/s"), depends: &[Dep::Same(QD_MEAS)], initial_depends: ALL }
@@ -62,4 +72,6 @@ arm_interface::arm_variables! {
     ELBOW: Integer[1] as PAR { name: "elbow", description: "Elbow branch of the inverse kinematics: +1 or -1 (sign of theta2)", start: Start::Integer(1), min: Some(-1.0), max: Some(1.0) }
     DESIGN: Integer[1] as PAR { name: "design", description: "0 = sampled-data design for the communication step in use (discrete Riccati equations of the zero-order-hold model, predictor-corrector observer), 1 = continuous-time design (the thesis's)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/model.md 10" }
     SAMPLE_TIME: Real[1] as PAR { name: "sample_time", description: "Step the sampled design assumes before the first fmi2DoStep (afterwards the last communicationStepSize; > 0)", unit: Some("s"), start: Start::Real(1e-3), min: Some(0.0), source: "docs/model.md 10" }
+    LIMIT_CURRENT: Boolean[1] as PAR { name: "limit_current", description: "Hold each voltage within the window that keeps the motor current within +-i_peak over the step (output_mode = 0)", start: Start::Boolean(true), source: "docs/model.md 11" }
+    CURRENT_MEASURED: Boolean[1] as PAR { name: "current_measured", description: "The master sets i_meas[1..3] to the plant's currents at every point: the current limit learns the motors from them (else it uses a wider worst-case window)", start: Start::Boolean(false), source: "docs/model.md 11" }
 }

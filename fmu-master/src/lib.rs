@@ -218,6 +218,8 @@ pub struct Coupling {
     meas_in: Vec<u32>,
     cmd_out: Vec<u32>,
     cmd_in: Vec<u32>,
+    /// Whether the plant's currents feed the controller's `i_meas`.
+    currents: bool,
     y: Vec<f64>,
     u: Vec<f64>,
 }
@@ -231,16 +233,24 @@ impl Coupling {
             Fmu::open(controller, "controller")?,
         );
         let meas: Vec<String> = names("q_meas").chain(names("qd_meas")).collect();
+        let (mut meas_out, mut meas_in) = (meas.clone(), meas);
+        // The motors' currents, when the plant has them, feed the current limit.
+        let currents = setup.motor_mode && plant.has("i[1]") && controller.has("i_meas[1]");
+        if currents {
+            meas_out.extend(names("i"));
+            meas_in.extend(names("i_meas"));
+        }
         let command = if setup.motor_mode { "V" } else { "tau" };
         let mut coupling = Coupling {
-            meas_out: plant.vrs(meas.clone())?,
-            meas_in: controller.vrs(meas)?,
+            meas_out: plant.vrs(meas_out)?,
+            meas_in: controller.vrs(meas_in)?,
             cmd_out: controller.vrs(names(command))?,
             cmd_in: plant.vrs(names(command))?,
             plant,
             controller,
             setup,
-            y: vec![0.0; 6],
+            currents,
+            y: vec![0.0; if currents { 9 } else { 6 }],
             u: vec![0.0; 3],
         };
         coupling.initialize()?;
@@ -273,6 +283,9 @@ impl Coupling {
                 if fmu.has("sample_time") {
                     all.push(("sample_time".into(), h.to_string()));
                 }
+            }
+            if mode_param == "output_mode" && self.currents {
+                all.push(("current_measured".into(), "true".into()));
             }
             all.extend(params.iter().cloned());
             fmu.initialize(&all)?;

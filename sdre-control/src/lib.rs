@@ -6,6 +6,7 @@
 //! The nominal model is `arm-model`'s, the same code the ArmPlant FMU integrates.
 
 pub mod controller;
+pub mod current_limit;
 pub mod observer;
 pub mod riccati;
 pub mod sampled;
