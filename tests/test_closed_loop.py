@@ -71,10 +71,12 @@ MASKS = {
 @pytest.mark.parametrize("design", [0, 1], ids=["sampled", "continuous"])
 @pytest.mark.parametrize("mask", MASKS.values(), ids=MASKS.keys())
 def test_motor_mode_with_the_observer(mask, design):
+    # The thesis's observer test: without the disturbance estimate (docs/model.md 12).
     params = {
         **THESIS_X_HAT0,
         **{f"measured[{k + 1}]": bool(m) for k, m in enumerate(mask)},
         "design": design,
+        "estimate_disturbance": False,
     }
     r = closed_loop(controller_params=params, mode="motor", step=1e-3, stop_time=3.0)
     t = r["time"]
@@ -128,11 +130,12 @@ def test_parametric_uncertainty_twenty_seeds():
     under model error d the observer's steady state has a speed bias (l1/l2)·d (l1/l2 ≈ 0.017 s
     for these weights), which the controller's speed gain turns into torque. With speed weights
     1e6 the bias is four times smaller and every seed stays within the 2e-2 bound."""
-    peak, final, median = uncertainty_sweep(STIFF_SPEED_OBSERVER)
+    # Without the disturbance estimate, the thesis's controller (docs/model.md 12 removes the offset).
+    peak, final, median = uncertainty_sweep({**STIFF_SPEED_OBSERVER, "estimate_disturbance": False})
     print(f"Q_obs speeds 1e6: worst max error {peak:.3e} rad, worst final {final:.3e}, median {median:.3e}")
     assert peak <= 2e-2
     assert final > 1e-4, "a perturbed plant should leave a visible offset (no integral action)"
-    peak, final, median = uncertainty_sweep({})
+    peak, final, median = uncertainty_sweep({"estimate_disturbance": False})
     print(f"default Q_obs: worst max error {peak:.3e} rad, worst final {final:.3e}, median {median:.3e}")
     assert peak <= 5e-2  # regression guard for the default weights (measured 3.75e-2)
 

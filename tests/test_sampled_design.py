@@ -18,8 +18,12 @@ from armsim.cosim import closed_loop, joint_matrix
 CONTINUOUS = {"design": 1}
 
 
+# The design itself, without the disturbance estimate (its figures are tests/test_disturbance.py's).
+PLAIN = {"estimate_disturbance": False}
+
+
 def run(mode, step, observer, design=0, stop_time=3.0, plant=None, extra=None):
-    params = {**(THESIS_X_HAT0 if observer else FULL_STATE), "design": design, **(extra or {})}
+    params = {**(THESIS_X_HAT0 if observer else FULL_STATE), "design": design, **PLAIN, **(extra or {})}
     return closed_loop(plant, params, mode=mode, step=step, stop_time=stop_time, abort_error=1.0)
 
 
@@ -129,7 +133,7 @@ def test_a_step_that_changes_during_the_run_stays_stable(observer):
     """1 ms for 1 s, then 5 ms to 3 s: the design follows the master's step; the first 5 ms step
     is taken with the gain designed for 1 ms. (Once the estimate has converged the two runs give
     the same figures.) The bound is the 10 ms rows' tighter one."""
-    params = THESIS_X_HAT0 if observer else FULL_STATE
+    params = {**(THESIS_X_HAT0 if observer else FULL_STATE), **PLAIN}
     err, plant, ctrl = loop([(1e-3, 1000), (5e-3, 400)], params, logging_on=True)
     print(
         f"1 ms then 5 ms, {'observer' if observer else 'full state'}:"

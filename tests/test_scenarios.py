@@ -323,6 +323,7 @@ def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
     assert p.returncode == 0, p.stderr
     assert "4/4 runs" in p.stderr
     assert "4 ok, 0 diverged, 0 failed" in p.stdout and "runs/s" in p.stdout
+    assert "final offset |q - q_ref|: p50" in p.stdout and "peak current |i|: p50" in p.stdout
     with (tmp_path / "sweep.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert [int(r["seed"]) for r in rows] == [1, 2, 3, 4]
@@ -332,7 +333,8 @@ def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
         assert r["status"] == "ok" and float(r["uncertainty"]) == 0.2
         assert 0.8 * 0.275 <= float(r["m_actual[1]"]) <= 1.2 * 0.275
         assert float(r["max_tracking_error"]) < 0.1
-        assert float(r["final_tracking_error"]) > 1e-5, "a perturbed plant leaves an offset (docs/model.md 5)"
+        # The disturbance estimate (docs/model.md 12) removes the offset a perturbed plant leaves.
+        assert float(r["final_tracking_error"]) < 1e-6
     # the same seed on the single-process path gives the same run
     s = sc.load(ROOT / "scenarios" / "default.toml")
     again = run_one(s, 2, False, *blobs())

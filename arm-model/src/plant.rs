@@ -27,6 +27,9 @@ pub struct Plant {
     params: PlantParams,
     dynamics: ArmDynamics,
     actuation: Actuation,
+    /// A constant load torque on each joint, added to what the actuators deliver (a known
+    /// disturbance, for tests of its rejection).
+    load: Vector3<f64>,
 }
 
 pub fn theta(x: &PlantState) -> Vector3<f64> {
@@ -61,6 +64,7 @@ impl Plant {
             params,
             dynamics,
             actuation,
+            load: Vector3::zeros(),
         })
     }
 
@@ -74,6 +78,16 @@ impl Plant {
 
     pub fn actuation(&self) -> Actuation {
         self.actuation
+    }
+
+    /// The plant with a constant load torque `load` on the joints.
+    pub fn with_load(mut self, load: Vector3<f64>) -> Self {
+        self.load = load;
+        self
+    }
+
+    pub fn load(&self) -> &Vector3<f64> {
+        &self.load
     }
 
     /// Terminal voltages after saturation (zero when the motors are not modelled).
@@ -98,7 +112,7 @@ impl Plant {
     /// NaN entries only if M is not positive definite, which validated parameters exclude.
     pub fn derivative(&self, x: &PlantState, input: &Vector3<f64>) -> PlantState {
         let (q, w) = (theta(x), omega(x));
-        let tau = self.joint_torque(x, input);
+        let tau = self.joint_torque(x, input) + self.load;
         let acc = self
             .dynamics
             .acceleration(&q, &w, &tau)

@@ -25,11 +25,18 @@ use arm_model::Vector3;
 use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::{voltage, Design, GainState, SdreController};
 use sdre_control::current_limit::CurrentLimit;
-use sdre_control::observer::{Drive, Estimate, ObserverGain, SdreObserver};
+use sdre_control::disturbance::DisturbanceEstimate;
+use sdre_control::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
 use sdre_control::sdc::{split, thesis_state, Vector6};
 use sdre_control::trajectory::{Boundary, Quintic, Reference};
 use serde::{Deserialize, Serialize};
 use variables::*;
+
+/// The joint torque [N·m] beyond which the estimator's correction is not taken for a
+/// disturbance's: a correction Δq̇ over a step h implies the torque error M Δq̇ / h. 1 N·m is
+/// about half the motors' peak torque; the observer's first corrections from the thesis's wrong
+/// start imply several N·m.
+const DISTURBANCE_GATE: f64 = 1.0;
 
 /// Gains and diagnostics of the controller and the observer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -75,6 +82,14 @@ pub struct SdreControllerFmu {
     /// The step the sampled design designs for: `sample_time`, then the last step's.
     step: f64,
     sample_time: f64,
+    /// The disturbance estimate (`estimate_disturbance`) at the start of the point and after the
+    /// point's correction (committed at the step).
+    disturbance: Option<DisturbanceEstimate>,
+    disturbance_now: Option<DisturbanceEstimate>,
+    /// Without the observer: the model the disturbance estimate predicts the measurements with,
+    /// and the prediction of this point's from the last.
+    predictor: NominalModel,
+    prediction: Option<Estimate>,
     /// The current limit (motor mode, `limit_current`): its state at the start of the point,
     /// and the copy the point's command was limited with, committed at the step.
     current_limit: Option<CurrentLimit>,
@@ -247,10 +262,21 @@ impl SdreControllerFmu {
                 .controller
                 .update_gain(&x, &mut self.current.controller, h);
         }
+        self.disturbance_now = self.disturbance.map(|mut d| {
+            let correction = self.speed_correction();
+            d.learn(&self.nominal().mass_matrix(&x), correction.as_ref());
+            d
+        });
+        let d_hat = self.disturbance_now.as_ref().map(|d| &d.d_hat);
         let (r, feedforward) = self.reference(v);
-        self.tau =
-            self.controller
-                .torque(&x, &r, &feedforward, self.current.controller.gain.as_ref());
+        self.tau = self.controller.torque(
+            &x,
+            &r,
+            &feedforward,
+            self.current.controller.gain.as_ref(),
+            d_hat,
+        );
+        v.set_array(D_HAT, d_hat.copied().unwrap_or_default().into());
         let (q, qd) = split(&x);
         self.volts = match &self.motors {
             Some(m) => {
@@ -282,6 +308,35 @@ impl SdreControllerFmu {
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
     }
 
+    /// The nominal model the estimates predict with.
+    fn nominal(&self) -> &NominalModel {
+        match &self.observer {
+            Some(obs) => obs.model(),
+            None => &self.predictor,
+        }
+    }
+
+    /// The speed correction Δq̇ the state estimator makes at this point (docs/model.md §12): the
+    /// sampled observer's x̂ − x̂⁻, the continuous observer's correction over the coming step,
+    /// or the measured speeds against their prediction from the last point. None while a
+    /// correction implies more torque than a disturbance explains (`DISTURBANCE_GATE`): then
+    /// the estimate is still converging from its start, and its corrections are no
+    /// disturbance's.
+    fn speed_correction(&self) -> Option<Vector3<f64>> {
+        let correction = match &self.observer {
+            Some(_) if self.sampled() => self.x_point - self.estimate.x_hat,
+            Some(obs) => {
+                let gain = self.current.observer.gain;
+                obs.correction_rate(&self.estimate.x_hat, &self.y, gain.as_ref(), self.step)
+                    * self.step
+            }
+            None => self.y - self.prediction.as_ref()?.x_hat,
+        };
+        let speeds = split(&correction).1;
+        let implied = self.nominal().mass_matrix(&self.x_point) * speeds / self.step;
+        (implied.amax() <= DISTURBANCE_GATE).then_some(speeds)
+    }
+
     /// The step just taken becomes the one the sampled design and the current limit assume;
     /// with the sampled design, the first that differs from `sample_time` is reported once.
     fn track_step(&mut self, h: f64) {
@@ -307,7 +362,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 4;
+const STATE_VERSION: u32 = 5;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
@@ -347,6 +402,10 @@ impl Model for SdreControllerFmu {
         };
         let sample_time = v.real(SAMPLE_TIME);
         check("sample_time", sample_time, Rule::Positive).map_err(|e| e.to_string())?;
+        let t_dist: [f64; 3] = v.array(T_DIST);
+        for (k, t) in t_dist.iter().enumerate() {
+            check(&format!("T_dist[{}]", k + 1), *t, Rule::Positive).map_err(|e| e.to_string())?;
+        }
         let controller =
             SdreController::new(dynamics, q_diag, v.array(R_WEIGHT), design, motors.as_ref());
         let x_hat0 = Vector6::from(v.array::<6>(X_HAT0));
@@ -387,6 +446,12 @@ impl Model for SdreControllerFmu {
                 .filter(|_| v.boolean(LIMIT_CURRENT))
                 .map(|m| CurrentLimit::new(m, sample_time)),
             current_limit_now: None,
+            disturbance: v
+                .boolean(ESTIMATE_DISTURBANCE)
+                .then(|| DisturbanceEstimate::new(t_dist)),
+            disturbance_now: None,
+            predictor: NominalModel::new(dynamics, motors.map_or(Drive::Torques, Drive::Motors)),
+            prediction: None,
             current_measured: v.boolean(CURRENT_MEASURED),
             step_reported: false,
             event: None,
@@ -409,20 +474,31 @@ impl Model for SdreControllerFmu {
     }
 
     fn do_step(&mut self, _v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
+        let u = if self.motors.is_some() {
+            self.volts
+        } else {
+            self.tau
+        };
+        let d = self.disturbance_now.map(|d| d.d_hat).unwrap_or_default();
         if let Some(obs) = &self.observer {
-            let u = if self.motors.is_some() {
-                self.volts
-            } else {
-                self.tau
-            };
             let result = if self.controller.design() == Design::Sampled {
                 self.estimate.x_hat = self.x_point;
-                obs.predict(&mut self.estimate, &u, t, h)
+                obs.predict(&mut self.estimate, &u, &d, t, h)
             } else {
                 let gain = self.current.observer.gain;
-                obs.advance(&mut self.estimate, &u, &self.y, gain.as_ref(), t, h)
+                obs.advance(&mut self.estimate, &u, &d, &self.y, gain.as_ref(), t, h)
             };
             result.map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
+        } else if self.disturbance.is_some() {
+            // The measurement's prediction for the next point, from this one.
+            let prediction = self.prediction.get_or_insert_with(|| Estimate::new(self.y));
+            prediction.x_hat = self.y;
+            self.predictor
+                .integrate(prediction, &u, &d, &Vector6::zeros(), t, h)
+                .map_err(|e| StepFailure::Error(format!("disturbance prediction: {e}")))?;
+        }
+        if self.disturbance_now.is_some() {
+            self.disturbance = self.disturbance_now.take();
         }
         if !self.in_sync {
             // The updated gains become the committed ones; the old ones are brought up to date

@@ -46,6 +46,7 @@ arm_interface::arm_variables! {
     GAIN_FALLBACKS: Integer[1] as OUT { name: "gain_fallbacks", description: "Gain updates (controller and observer) that kept the previous gain", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     CONTROLLABLE: Boolean[1] as OUT { name: "controllable", description: "Result of the last controllability check of (A(x), B(x))", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     OBSERVABLE: Boolean[1] as OUT { name: "observable", description: "Result of the last observability check of (A(x_hat), C) (true when the observer is off)", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
+    D_HAT: Real[3] as OUT { name: "d_hat", description: "Estimated disturbance torque on joint {k}, subtracted by the law (estimate_disturbance; 0 otherwise)", unit: Some("N.m"), depends: GAIN_DEPS, initial_depends: ALL }
 
     OUTPUT_MODE: Integer[1] as PAR { name: "output_mode", description: "0 = drive DC motors (V; nominal model with the motors), 1 = drive joint torques (tau; bare arm)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/interface.md" }
     Q_WEIGHT: Real[6] as PAR { name: "Q", description: "State weight {k} (order theta1, theta1', theta2, theta2', theta3, theta3')", start: Start::Reals(&[2000.0, 1.0, 315.0, 1.0, 215.0, 1.0]), min: Some(0.0), source: "thesis 6.47 (Table 5)" }
@@ -74,4 +75,6 @@ arm_interface::arm_variables! {
     SAMPLE_TIME: Real[1] as PAR { name: "sample_time", description: "Step the sampled design assumes before the first fmi2DoStep (afterwards the last communicationStepSize; > 0)", unit: Some("s"), start: Start::Real(1e-3), min: Some(0.0), source: "docs/model.md 10" }
     LIMIT_CURRENT: Boolean[1] as PAR { name: "limit_current", description: "Hold each voltage within the window that keeps the motor current within +-i_peak over the step (output_mode = 0)", start: Start::Boolean(true), source: "docs/model.md 11" }
     CURRENT_MEASURED: Boolean[1] as PAR { name: "current_measured", description: "The master sets i_meas[1..3] to the plant's currents at every point: the current limit learns the motors from them (else it uses a wider worst-case window)", start: Start::Boolean(false), source: "docs/model.md 11" }
+    ESTIMATE_DISTURBANCE: Boolean[1] as PAR { name: "estimate_disturbance", description: "Estimate a constant joint-torque disturbance from the estimator's corrections and subtract it (offset-free under model error)", start: Start::Boolean(true), source: "docs/model.md 12" }
+    T_DIST: Real[3] as PAR { name: "T_dist", description: "Time constant of the disturbance estimate of joint {k} (> 0)", unit: Some("s"), start: Start::Real(0.02), min: Some(0.0), source: "docs/model.md 12" }
 }

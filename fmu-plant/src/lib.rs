@@ -91,7 +91,7 @@ const IDENTIFIER: &str = "ArmPlant";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 4;
+const STATE_VERSION: u32 = 5;
 
 impl Model for ArmPlant {
     const INFO: ModelInfo = ModelInfo {
@@ -129,7 +129,8 @@ impl Model for ArmPlant {
             None => nominal,
         };
         let plant = Plant::new(params, actuation)
-            .map_err(|e| format!("{e} (after the parametric uncertainty was applied)"))?;
+            .map_err(|e| format!("{e} (after the parametric uncertainty was applied)"))?
+            .with_load(Vector3::from(v.array(TAU_LOAD)));
         let rel = experiment.tolerance.unwrap_or(v.real(REL_TOL));
         let mut model = ArmPlant {
             nominal,
@@ -184,7 +185,8 @@ impl Model for ArmPlant {
             if u.mode() == UncertaintyMode::EveryStep {
                 let params = u.next_params(&self.nominal);
                 self.plant = Plant::new(params, self.plant.actuation())
-                    .map_err(|e| StepFailure::Error(format!("uncertainty draw: {e}")))?;
+                    .map_err(|e| StepFailure::Error(format!("uncertainty draw: {e}")))?
+                    .with_load(*self.plant.load());
             }
         }
         let u = self.input(v);

@@ -76,6 +76,7 @@ arm_interface::arm_variables! {
     ACTUATOR_MODE: Integer[1] as PAR { name: "actuator_mode", description: "0 = DC gearmotors driven by V, 1 = ideal joint torques tau", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/interface.md" }
     Q0: Real[3] as PAR { name: "q0", description: "Initial angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0), source: "thesis Figure 17 uses (0, 0, pi/6)" }
     QD0: Real[3] as PAR { name: "qd0", description: "Initial speed of joint {k}", unit: Some("rad/s"), start: Start::Real(0.0) }
+    TAU_LOAD: Real[3] as PAR { name: "tau_load", description: "Constant load torque on joint {k}, added to the actuator's (a known disturbance; 0: none)", unit: Some("N.m"), start: Start::Real(0.0) }
     UNCERTAINTY: Real[1] as PAR { name: "uncertainty", description: "Parametric uncertainty fraction u: each perturbed constant is scaled by 1 - u + 2 u alpha, alpha ~ U(0,1) (0 = none, 0.2 = thesis)", start: Start::Real(0.0), min: Some(0.0), max: Some(0.9), source: "thesis 2.62-2.65, 4.7-4.12" }
     UNCERTAINTY_SEED: Integer[1] as PAR { name: "uncertainty_seed", description: "Seed of the uncertainty draw (the same seed gives the same plant on every machine)", start: Start::Integer(1) }
     UNCERTAINTY_MODE: Integer[1] as PAR { name: "uncertainty_mode", description: "0 = drawn once per run, 1 = redrawn every communication step from a 100-value table (thesis 6.5)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0) }

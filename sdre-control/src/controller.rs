@@ -223,14 +223,15 @@ impl SdreController {
     }
 
     /// The joint torques for state `x`, the reference `r` at the point, `feedforward` the
-    /// reference its feed-forward term uses (the point's, or the mean over the held step) and
-    /// the gain in use.
+    /// reference its feed-forward term uses (the point's, or the mean over the held step), the
+    /// gain in use and the estimated disturbance torque `d_hat` (subtracted; docs/model.md §12).
     pub fn torque(
         &self,
         x: &Vector6,
         r: &Reference,
         feedforward: &Reference,
         gain: Option<&Gain>,
+        d_hat: Option<&Vector3<f64>>,
     ) -> Vector3<f64> {
         let (q, qd) = split(x);
         let d = &self.dynamics;
@@ -243,6 +244,9 @@ impl SdreController {
         }
         if let Some(k) = gain {
             tau -= k * (x - crate::sdc::thesis_state(&r.q, &r.qd));
+        }
+        if let Some(d) = d_hat {
+            tau -= d;
         }
         tau
     }
@@ -280,7 +284,7 @@ mod tests {
                 qd: Vector3::zeros(),
                 qdd: Vector3::zeros(),
             };
-            let tau = c.torque(&x, &r, &r, s.gain.as_ref());
+            let tau = c.torque(&x, &r, &r, s.gain.as_ref(), None);
             assert!((tau - d.gravity(&q)).norm() < 1e-12, "{design:?}");
             assert!(s.residual < 1e-10 && s.controllable);
             // A warm second update at a nearby state reuses P.
@@ -354,7 +358,7 @@ mod tests {
         let emf = params.motors[0].back_emf_damping();
         let qd = Vector3::new(0.1, 0.2, -0.5);
         let x = thesis_state(&q, &qd);
-        let tau = c.torque(&x, &r, &r, None);
+        let tau = c.torque(&x, &r, &r, None, None);
         let link = LinkAngles::new(&q);
         let want = d.mass_matrix_at(&link) * r.qdd
             + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * r.qd

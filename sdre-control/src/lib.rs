@@ -7,6 +7,7 @@
 
 pub mod controller;
 pub mod current_limit;
+pub mod disturbance;
 pub mod observer;
 pub mod riccati;
 pub mod sampled;

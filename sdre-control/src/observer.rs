@@ -28,7 +28,7 @@ use crate::sdc::{plant_sdc, spans_state_space, split, thesis_state, Vector6};
 use arm_model::arm::ArmDynamics;
 use arm_model::ode::{Dopri5, OdeError, Tolerance};
 use arm_model::params::MotorParams;
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// What drives the observer's model. (Held by value in the observer, whose size does not
@@ -98,10 +98,62 @@ pub enum ObserverFailure {
     Riccati(RiccatiError),
 }
 
+/// The nominal model the observer (and, without it, the disturbance estimator) predicts with:
+/// ẋ = f(x, u, d), the arm driven by the command u and a joint-torque disturbance d.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NominalModel {
+    dynamics: ArmDynamics,
+    drive: Drive,
+}
+
+impl NominalModel {
+    pub fn new(dynamics: ArmDynamics, drive: Drive) -> Self {
+        NominalModel { dynamics, drive }
+    }
+
+    /// f(x, u, d): u is the commanded torque or the saturated voltage, d a joint torque added
+    /// to what u gives.
+    pub fn rate(&self, x: &Vector6, u: &Vector3<f64>, d: &Vector3<f64>) -> Vector6 {
+        let (q, qd) = split(x);
+        let tau = match &self.drive {
+            Drive::Torques => *u,
+            Drive::Motors(m) => Vector3::from_fn(|k, _| {
+                m[k].joint_torque((u[k] - m[k].k_g * m[k].n_gear * qd[k]) / m[k].r_a)
+            }),
+        } + d;
+        let qdd = self
+            .dynamics
+            .acceleration(&q, &qd, &tau)
+            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
+        thesis_state(&qd, &qdd)
+    }
+
+    /// The estimate over [t, t + h] with `u`, `d` and `correction` (a rate) held.
+    pub fn integrate(
+        &self,
+        est: &mut Estimate,
+        u: &Vector3<f64>,
+        d: &Vector3<f64>,
+        correction: &Vector6,
+        t: f64,
+        h: f64,
+    ) -> Result<(), OdeError> {
+        let rhs = |_t: f64, x: &Vector6| self.rate(x, u, d) + correction;
+        est.integrator
+            .integrate(rhs, t, &mut est.x_hat, t + h, &TOLERANCE)
+            .map(|_| ())
+    }
+
+    /// The mass matrix at the angles of `x`.
+    pub fn mass_matrix(&self, x: &Vector6) -> Matrix3<f64> {
+        self.dynamics.mass_matrix(&split(x).0)
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SdreObserver {
     dynamics: ArmDynamics,
-    drive: Drive,
+    model: NominalModel,
     back_emf: Vector3<f64>,
     measured: [bool; 6],
     q_obs: Matrix6,
@@ -132,7 +184,7 @@ impl SdreObserver {
         }));
         SdreObserver {
             dynamics,
-            drive,
+            model: NominalModel::new(dynamics, drive),
             back_emf,
             measured,
             q_obs: Matrix6::from_diagonal(&q_obs.into()),
@@ -229,38 +281,42 @@ impl SdreObserver {
         }
     }
 
-    /// The nominal model f(x̂, u): u is the commanded torque or the saturated voltage.
-    pub fn model(&self, x_hat: &Vector6, u: &Vector3<f64>) -> Vector6 {
-        let (q, qd) = split(x_hat);
-        let tau = match &self.drive {
-            Drive::Torques => *u,
-            Drive::Motors(m) => Vector3::from_fn(|k, _| {
-                m[k].joint_torque((u[k] - m[k].k_g * m[k].n_gear * qd[k]) / m[k].r_a)
-            }),
-        };
-        let qdd = self
-            .dynamics
-            .acceleration(&q, &qd, &tau)
-            .unwrap_or_else(|| Vector3::repeat(f64::NAN));
-        thesis_state(&qd, &qdd)
+    /// The nominal model it predicts with.
+    pub fn model(&self) -> &NominalModel {
+        &self.model
     }
 
-    /// Advances x̂ over [t, t + h] with the input `u` and the measurement sample `y` (thesis
-    /// order, unmeasured entries ignored) held: the continuous design's observer.
+    /// The continuous design's correction of x̂ at the sample `y`, as the rate held over the step
+    /// h: Φ(h L C) L (y − C x̂) (module documentation; zero before a first gain).
+    pub fn correction_rate(
+        &self,
+        x_hat: &Vector6,
+        y: &Vector6,
+        gain: Option<&Matrix6>,
+        h: f64,
+    ) -> Vector6 {
+        match gain {
+            Some(l) => sampled_gain(l, h) * (y - x_hat),
+            None => Vector6::zeros(),
+        }
+    }
+
+    /// Advances x̂ over [t, t + h] with the input `u`, the disturbance estimate `d` and the
+    /// measurement sample `y` (thesis order, unmeasured entries ignored) held: the continuous
+    /// design's observer.
+    #[allow(clippy::too_many_arguments)]
     pub fn advance(
         &self,
         est: &mut Estimate,
         u: &Vector3<f64>,
+        d: &Vector3<f64>,
         y: &Vector6,
         gain: Option<&Matrix6>,
         t: f64,
         h: f64,
     ) -> Result<(), OdeError> {
-        let correction = match gain {
-            Some(l) => sampled_gain(l, h) * (y - est.x_hat),
-            None => Vector6::zeros(),
-        };
-        self.integrate(est, u, &correction, t, h)
+        let correction = self.correction_rate(&est.x_hat, y, gain, h);
+        self.model.integrate(est, u, d, &correction, t, h)
     }
 
     /// The sampled design's correction at a sample: x̂ = x̂⁻ + L_d (y − C x̂⁻), with `gain` the
@@ -272,30 +328,16 @@ impl SdreObserver {
         }
     }
 
-    /// The sampled design's prediction: x̂ over [t, t + h] by the model alone, `u` held.
+    /// The sampled design's prediction: x̂ over [t, t + h] by the model alone, `u` and `d` held.
     pub fn predict(
         &self,
         est: &mut Estimate,
         u: &Vector3<f64>,
+        d: &Vector3<f64>,
         t: f64,
         h: f64,
     ) -> Result<(), OdeError> {
-        self.integrate(est, u, &Vector6::zeros(), t, h)
-    }
-
-    /// x̂̇ = f(x̂, u) + `correction` over [t, t + h].
-    fn integrate(
-        &self,
-        est: &mut Estimate,
-        u: &Vector3<f64>,
-        correction: &Vector6,
-        t: f64,
-        h: f64,
-    ) -> Result<(), OdeError> {
-        let rhs = |_t: f64, x: &Vector6| self.model(x, u) + correction;
-        est.integrator
-            .integrate(rhs, t, &mut est.x_hat, t + h, &TOLERANCE)
-            .map(|_| ())
+        self.model.integrate(est, u, d, &Vector6::zeros(), t, h)
     }
 }
 
@@ -462,8 +504,16 @@ mod tests {
         for k in 0..400 {
             let t = k as f64 * h;
             o.update_gain(&est.x_hat, &mut g).unwrap();
-            o.advance(&mut est, &Vector3::zeros(), &x, g.gain.as_ref(), t, h)
-                .unwrap();
+            o.advance(
+                &mut est,
+                &Vector3::zeros(),
+                &Vector3::zeros(),
+                &x,
+                g.gain.as_ref(),
+                t,
+                h,
+            )
+            .unwrap();
             let f = |_t: f64, s: &Vector6| {
                 let (q, qd) = split(s);
                 thesis_state(&qd, &d.acceleration(&q, &qd, &Vector3::zeros()).unwrap())
