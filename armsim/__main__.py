@@ -139,7 +139,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--sweep-runs",
         type=int,
-        default=20,
+        default=100,
         help="seeds of the default scenario's sweep on the page (0: none)",
     )
     add_backend(p)

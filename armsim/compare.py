@@ -77,30 +77,52 @@ def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
 SWEPT = "default"  # the scenario the page sweeps
 
 
+# The controller as the thesis had it: no current limit, no disturbance estimate.
+WITHOUT_NEW_FEATURES = {"limit_current": False, "estimate_disturbance": False}
+
+
 def _sweep_section(s, runs: int, backend: str, figures: Path, out: Path) -> str:
-    """Beyond the thesis: the default scenario over `runs` seeds of ±20 % uncertainty."""
-    print(f"sweep: {s.name}, {runs} seeds", file=sys.stderr)
-    rows, summary = sweep(s, list(range(1, runs + 1)), backend=backend)
+    """Beyond the thesis: the default scenario over `runs` seeds of ±20 % uncertainty, with the
+    current limit and the disturbance estimate (the defaults) and without them."""
     folder = figures / f"sweep-{s.name}"
     folder.mkdir(parents=True, exist_ok=True)
-    plot_envelope(s, rows, folder / "envelope.png")
-    ok = [r for r in rows if r["status"] == "ok"]
-    counts = ", ".join(f"{sum(r['status'] == k for r in rows)} {k}" for k in ("ok", "diverged", "failed"))
     lines = [f"## Beyond the thesis: `{s.name}` over {runs} plants drawn with ±20 % uncertainty", ""]
     lines.append(
-        f"`python -m armsim sweep scenarios/{s.path.name} --runs {runs}`: {counts}"
-        f" ({summary['runs_per_s']:.1f} runs/s on {summary['workers']} workers)."
+        f"`python -m armsim sweep scenarios/{s.path.name} --runs {runs}`, with the controller's"
+        " defaults (the current limit and the disturbance estimate, docs/model.md 11-12) and"
+        " without them (`limit_current` and `estimate_disturbance` false: the thesis's controller)."
     )
-    if ok:
-        final = np.array([r["final_tracking_error"] for r in ok])
-        peak = np.array([r["max_tracking_error"] for r in ok])
-        lines.append(
-            f" Final tracking error (the steady offset a perturbed plant leaves without integral"
-            f" action): median {np.median(final):.2e} rad, worst {final.max():.2e} rad; max during the run:"
-            f" median {np.median(peak):.2e} rad, worst {peak.max():.2e} rad;"
-            f" peak |i| up to {max(r['peak_i'] for r in ok):.2f} A."
-        )
-    lines += ["", f"![envelope]({(folder / 'envelope.png').relative_to(out).as_posix()})", ""]
+    lines += [
+        "",
+        "| controller | runs | final offset: median / worst [rad] | max error after 0.5 s: worst [rad]"
+        " | peak \\|i\\|: median / worst [A] |",
+        "|---|---|---|---|---|",
+    ]
+    pictures = []
+    for label, params, name in (
+        ("defaults", {}, "envelope.png"),
+        ("without the new features", WITHOUT_NEW_FEATURES, "envelope-without.png"),
+    ):
+        print(f"sweep: {s.name} ({label}), {runs} seeds", file=sys.stderr)
+        variant = replace(s, controller={**s.controller, **params})
+        rows, summary = sweep(variant, list(range(1, runs + 1)), backend=backend)
+        plot_envelope(variant, rows, folder / name)
+        ok = [r for r in rows if r["status"] == "ok"]
+        counts = ", ".join(f"{sum(r['status'] == k for r in rows)} {k}" for k in ("ok", "diverged", "failed"))
+        if ok:
+            final = np.array([r["final_tracking_error"] for r in ok])
+            late = max(r["late_tracking_error"] for r in ok)
+            peak = np.array([r["peak_i"] for r in ok])
+            cells = [
+                label,
+                counts,
+                f"{np.median(final):.2e} / {final.max():.2e}",
+                _number(late),
+                f"{np.median(peak):.4f} / {peak.max():.4f}",
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+        pictures.append(f"![{label}]({(folder / name).relative_to(out).as_posix()})")
+    lines += ["", *pictures, ""]
     return "\n".join(lines)
 
 

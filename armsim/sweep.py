@@ -65,9 +65,12 @@ def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     return out
 
 
+# `late_tracking_error`: the largest tracking error from this time on [s].
+LATE_FROM = 0.5
 # The figures `armsim sweep` prints the percentiles of: (row field, label, unit).
 PERCENTILE_FIELDS = (
     ("final_tracking_error", "final offset |q - q_ref|", "rad"),
+    ("late_tracking_error", "max |q - q_ref| after 0.5 s", "rad"),
     ("peak_i", "peak current |i|", "A"),
 )
 
@@ -109,6 +112,8 @@ def run_one(
             for k, value in enumerate(joint_matrix(r, name).mean(axis=0)):
                 row[f"{name}[{k + 1}]"] = float(value)
         track = tracking_error(r)
+        # After the start's transient: the figure the offset-free control is judged by.
+        row["late_tracking_error"] = float(track[r["time"] >= LATE_FROM].max(initial=0.0))
         tail = track[int(0.9 * len(track)) :]
         if not m.finite or not np.all(np.isfinite(track)):
             row.update(status="diverged", message="non-finite angles")
