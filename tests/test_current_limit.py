@@ -116,8 +116,16 @@ def test_a_joint_braking_hard_from_full_speed():
 
 def test_without_a_measured_current_the_window_uses_the_speed():
     """A plant without a current output (the controller's `current_measured` false): the
-    window comes from the estimated speed, with a worst-case margin for the motor constants."""
+    window comes from the estimated speed and the angles' difference quotient, with worst-case
+    margins for the motor constants; it holds through the observer's start transient too."""
     r = closed_loop(None, {**FULL_STATE, "current_measured": False}, mode="motor", step=1e-3, stop_time=3.0)
     print(f"no i_meas, full state: peak |i| {peak_current(r):.4f} A, final error {tracking_error(r)[-1]:.1e}")
     assert peak_current(r) <= BOUND
     assert tracking_error(r)[-1] <= 1e-9
+    peaks = []
+    for seed in range(1, 21):
+        plant = {"uncertainty": 0.2, "uncertainty_seed": seed}
+        params = {**THESIS_X_HAT0, "current_measured": False}
+        peaks.append(peak_current(closed_loop(plant, params, mode="motor", step=1e-3, stop_time=1.0)))
+    print(f"no i_meas, observer, 20 seeds: worst peak |i| {max(peaks):.4f} A")
+    assert max(peaks) <= BOUND

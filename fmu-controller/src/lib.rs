@@ -86,6 +86,9 @@ pub struct SdreControllerFmu {
     /// point's correction (committed at the step).
     disturbance: Option<DisturbanceEstimate>,
     disturbance_now: Option<DisturbanceEstimate>,
+    /// The measured angles of the last point, and which angles are measured.
+    last_angles: Option<Vector3<f64>>,
+    angles_measured: [bool; 3],
     /// Without the observer: the model the disturbance estimate predicts the measurements with,
     /// and the prediction of this point's from the last.
     predictor: NominalModel,
@@ -284,8 +287,9 @@ impl SdreControllerFmu {
                 match self.current_limit {
                     Some(mut limit) => {
                         let i = vec3(v, I_MEAS);
-                        let limited =
-                            limit.limit(&wanted, &qd, self.current_measured.then_some(&i));
+                        let w_alt = self.angle_speeds();
+                        let current = self.current_measured.then_some(&i);
+                        let limited = limit.limit(&wanted, &qd, &w_alt, current);
                         self.current_limit_now = Some(limit);
                         limited
                     }
@@ -306,6 +310,17 @@ impl SdreControllerFmu {
         v.integer[GAIN_FALLBACKS.slot] = (g.controller.fallbacks + g.observer.fallbacks) as i32;
         v.set_boolean(CONTROLLABLE, g.controller.controllable);
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
+    }
+
+    /// The measured angles' difference quotients over the last step (NaN where an angle is not
+    /// measured, or at the first point): a speed estimate the observer's start transient does
+    /// not disturb, for the current limit without a measured current.
+    fn angle_speeds(&self) -> Vector3<f64> {
+        let (q, _) = split(&self.y);
+        Vector3::from_fn(|k, _| match &self.last_angles {
+            Some(last) if self.angles_measured[k] => (q[k] - last[k]) / self.step,
+            _ => f64::NAN,
+        })
     }
 
     /// The nominal model the estimates predict with.
@@ -362,7 +377,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 5;
+const STATE_VERSION: u32 = 6;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
@@ -452,6 +467,8 @@ impl Model for SdreControllerFmu {
             disturbance_now: None,
             predictor: NominalModel::new(dynamics, motors.map_or(Drive::Torques, Drive::Motors)),
             prediction: None,
+            last_angles: None,
+            angles_measured: [measured[0], measured[2], measured[4]],
             current_measured: v.boolean(CURRENT_MEASURED),
             step_reported: false,
             event: None,
@@ -500,6 +517,7 @@ impl Model for SdreControllerFmu {
         if self.disturbance_now.is_some() {
             self.disturbance = self.disturbance_now.take();
         }
+        self.last_angles = Some(split(&self.y).0);
         if !self.in_sync {
             // The updated gains become the committed ones; the old ones are brought up to date
             // at the next point.

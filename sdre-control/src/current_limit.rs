@@ -124,19 +124,27 @@ impl CurrentLimit {
 
     /// The voltages to hold over the next step: `v` (already within ±V_max) limited, with the
     /// measured currents `i` when the master provides them, else from the estimated speeds
-    /// `w`. The caller keeps the state of the start of the point and calls this on a copy, as
-    /// often as the point is read.
+    /// `w` and, where finite, the second estimates `w_alt` (the angles' difference quotient
+    /// over the last step, which the observer's start transient does not disturb): the window
+    /// then holds for both. The caller keeps the state of the start of the point and calls this
+    /// on a copy, as often as the point is read.
     pub fn limit(
         &mut self,
         v: &Vector3<f64>,
         w: &Vector3<f64>,
+        w_alt: &Vector3<f64>,
         i: Option<&Vector3<f64>>,
     ) -> Vector3<f64> {
         let h = self.h;
         let Some(i) = i else {
             return Vector3::from_fn(|k, _| {
                 let m = &self.motors[k];
-                clip(m, v[k], quasi_static_window(m, w[k]))
+                let (mut lo, mut hi) = quasi_static_window(m, w[k]);
+                if w_alt[k].is_finite() {
+                    let (lo_alt, hi_alt) = quasi_static_window(m, w_alt[k]);
+                    (lo, hi) = (lo.max(lo_alt), hi.min(hi_alt));
+                }
+                clip(m, v[k], (lo, hi))
             });
         };
         let (last, before) = (self.last, self.before);
@@ -208,8 +216,18 @@ mod tests {
             let (i, w) = (Vector3::repeat(x[0]), Vector3::repeat(x[1]));
             let v = match limiter {
                 Limiter::Off => desired,
-                Limiter::WithoutCurrent => limit.limit(&Vector3::repeat(desired), &w, None)[0],
-                Limiter::WithCurrent => limit.limit(&Vector3::repeat(desired), &w, Some(&i))[0],
+                Limiter::WithoutCurrent => limit.limit(
+                    &Vector3::repeat(desired),
+                    &w,
+                    &Vector3::repeat(f64::NAN),
+                    None,
+                )[0],
+                Limiter::WithCurrent => limit.limit(
+                    &Vector3::repeat(desired),
+                    &w,
+                    &Vector3::repeat(f64::NAN),
+                    Some(&i),
+                )[0],
             };
             let load = 0.2 + 0.3 * (2.0 * std::f64::consts::PI * 1.3 * t).sin();
             let f = |x: [f64; 2]| {
