@@ -161,14 +161,17 @@ def test_a_master_at_its_sample_time_is_not_told_anything():
 def test_the_command_uses_the_measurement_of_its_own_point(design):
     """With the observer on, the sampled design corrects the estimate with y_k before the
     command of t_k; the continuous design uses y_k only from the next step on."""
-    ctrl = Slave(CONTROLLER, "controller").initialize({"output_mode": 0, "design": design, **THESIS_X_HAT0})
+    # The observers alone (the disturbance estimate also reads y_k), in torque mode, whose
+    # command does not saturate here.
+    params = {"output_mode": 1, "design": design, **THESIS_X_HAT0, **PLAIN}
+    ctrl = Slave(CONTROLLER, "controller").initialize(params)
     for _ in range(5):
         ctrl.step(1e-3)
-    v_before = ctrl.get(vec("V"))
+    before = ctrl.get(vec("tau"))
     ctrl.set({"q_meas[1]": 0.05})
-    v_after = ctrl.get(vec("V"))
-    moved = max(abs(a - b) for a, b in zip(v_before, v_after, strict=True))
-    print(f"design {design}: a 0.05 rad measurement moves the command by {moved:.3e} V at its own point")
+    after = ctrl.get(vec("tau"))
+    moved = max(abs(a - b) for a, b in zip(before, after, strict=True))
+    print(f"design {design}: a 0.05 rad measurement moves the command by {moved:.3e} N.m at its own point")
     if design == 0:
         assert moved > 0.1
     else:

@@ -233,7 +233,7 @@ def test_run_writes_every_output_plots_and_the_figures_of_merit(tmp_path):
     for label in ("peak |V|", "peak |i|", "peak |tau|", "gain fallbacks", "max Riccati residual"):
         assert label in out
     settle = float(out.split("estimation error below the bound from")[1].split()[0])
-    assert 0.1 <= settle <= 0.25, "docs/model.md 8: 0.16-0.19 s"
+    assert 0.05 <= settle <= 0.25, "docs/model.md 8 and 12: about 0.08 s with the default weights"
 
 
 def test_figures_of_merit_against_the_recorded_signals():

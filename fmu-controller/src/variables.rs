@@ -54,7 +54,7 @@ arm_interface::arm_variables! {
     GAIN_UPDATE_EVERY: Integer[1] as PAR { name: "gain_update_every", description: "Recompute the SDRE gains every n communication steps", start: Start::Integer(1), min: Some(1.0) }
     USE_OBSERVER: Boolean[1] as PAR { name: "use_observer", description: "Estimate the state with the SDRE observer (false: use the measurements directly; all six must be measured)", start: Start::Boolean(true) }
     MEASURED: Boolean[6] as PAR { name: "measured", description: "Whether state {k} is measured (thesis order; default positions only)", start: Start::Booleans(&[true, false, true, false, true, false]), source: "docs/model.md 8 (encoder case)" }
-    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&[1.0, 1e4, 1.0, 1e4, 1.0, 1e4]), min: Some(0.0), source: "docs/model.md 8" }
+    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&[1.0, 1e5, 1.0, 1e5, 1.0, 1e5]), min: Some(0.0), source: "docs/model.md 8 and 12 (retuned with the disturbance estimate; the thesis scenarios use 1e4)" }
     R_OBS: Real[6] as PAR { name: "R_obs", description: "Observer measurement weight of state {k} (> 0; ignored if unmeasured)", start: Start::Real(1e-4), min: Some(0.0), source: "docs/model.md 8" }
     X_HAT0: Real[6] as PAR { name: "x_hat0", description: "Initial estimate of state {k} (thesis order)", start: Start::Real(0.0) }
     REFERENCE_MODE: Integer[1] as PAR { name: "reference_mode", description: "0 = internal quintic, 1 = external inputs q_ref_in, qd_ref_in, qdd_ref_in", start: Start::Integer(0), min: Some(0.0), max: Some(1.0) }
