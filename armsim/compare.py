@@ -77,7 +77,7 @@ def _section(s, merit, figures: list[Path], out: Path, seconds: float) -> str:
 SWEPT = "default"  # the scenario the page sweeps
 
 
-# The controller as the thesis had it: no current limit, no disturbance estimate.
+# The controller without the current limit and the disturbance estimate.
 WITHOUT_NEW_FEATURES = {"limit_current": False, "estimate_disturbance": False}
 
 
@@ -90,7 +90,7 @@ def _sweep_section(s, runs: int, backend: str, figures: Path, out: Path) -> str:
     lines.append(
         f"`python -m armsim sweep scenarios/{s.path.name} --runs {runs}`, with the controller's"
         " defaults (the current limit and the disturbance estimate, docs/model.md 11-12) and"
-        " without them (`limit_current` and `estimate_disturbance` false: the thesis's controller)."
+        " without them (`limit_current` and `estimate_disturbance` false, the rest as the defaults)."
     )
     lines += [
         "",

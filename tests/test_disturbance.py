@@ -14,9 +14,8 @@ CASES = {
     "motor, observer on the angles": ("motor", 1e-3, THESIS_X_HAT0),
     "motor, every state measured": ("motor", 1e-3, FULL_STATE),
     "torque, every state measured": ("torque", 1e-3, FULL_STATE),
+    "torque, observer on the angles": ("torque", 1e-3, THESIS_X_HAT0),
 }
-# Torque mode with the observer on the angles converges slowly (time constant about 0.6 s: d_hat
-# within 2.5 % and an offset of 8e-4 rad at 3 s, 4.5e-6 rad at 6 s; docs/model.md 12).
 
 
 @pytest.mark.parametrize(("mode", "step", "params"), CASES.values(), ids=CASES.keys())
@@ -64,8 +63,7 @@ def test_twenty_plants_with_twenty_percent_uncertainty_settle_without_offset():
     )
     assert max(finals_without) > 1e-2, "the uncertainty must leave offsets without the estimate"
     assert max(finals) <= 1e-4
-    # The bound is 3e-3; measured 3.56e-3 (see the closing note): a regression guard.
-    assert max(lates) <= 4e-3
+    assert max(lates) <= 3e-3
 
 
 def test_with_both_features_off_the_current_input_is_ignored():
