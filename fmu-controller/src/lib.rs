@@ -32,12 +32,6 @@ use sdre_control::trajectory::{Boundary, Quintic, Reference};
 use serde::{Deserialize, Serialize};
 use variables::*;
 
-/// The joint torque [N·m] beyond which the estimator's correction is not taken for a
-/// disturbance's: a correction Δq̇ over a step h implies the torque error M Δq̇ / h. 1 N·m is
-/// about half the motors' peak torque; the observer's first corrections from the thesis's wrong
-/// start imply several N·m.
-const DISTURBANCE_GATE: f64 = 1.0;
-
 /// Gains and diagnostics of the controller and the observer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 struct Gains {
@@ -267,7 +261,11 @@ impl SdreControllerFmu {
         }
         self.disturbance_now = self.disturbance.map(|mut d| {
             let correction = self.speed_correction();
-            d.learn(&self.nominal().mass_matrix(&x), correction.as_ref());
+            d.learn(
+                &self.nominal().mass_matrix(&x),
+                correction.as_ref(),
+                self.step,
+            );
             d
         });
         let d_hat = self.disturbance_now.as_ref().map(|d| &d.d_hat);
@@ -333,10 +331,8 @@ impl SdreControllerFmu {
 
     /// The speed correction Δq̇ the state estimator makes at this point (docs/model.md §12): the
     /// sampled observer's x̂ − x̂⁻, the continuous observer's correction over the coming step,
-    /// or the measured speeds against their prediction from the last point. None while a
-    /// correction implies more torque than a disturbance explains (`DISTURBANCE_GATE`): then
-    /// the estimate is still converging from its start, and its corrections are no
-    /// disturbance's.
+    /// or the measured speeds against their prediction from the last point (None at the first
+    /// point without the observer: nothing was predicted).
     fn speed_correction(&self) -> Option<Vector3<f64>> {
         let correction = match &self.observer {
             Some(_) if self.sampled() => self.x_point - self.estimate.x_hat,
@@ -347,9 +343,7 @@ impl SdreControllerFmu {
             }
             None => self.y - self.prediction.as_ref()?.x_hat,
         };
-        let speeds = split(&correction).1;
-        let implied = self.nominal().mass_matrix(&self.x_point) * speeds / self.step;
-        (implied.amax() <= DISTURBANCE_GATE).then_some(speeds)
+        Some(split(&correction).1)
     }
 
     /// The step just taken becomes the one the sampled design and the current limit assume;

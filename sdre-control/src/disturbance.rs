@@ -27,9 +27,14 @@
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Points a correction must have stayed within the gate before the estimate learns from it:
-/// the observer's start from a wrong estimate makes large corrections that decay, which are no
-/// disturbance's.
+/// The joint torque [N·m] beyond which a correction is not taken for a disturbance's: a
+/// correction Δq̇ over a step h implies the torque error M Δq̇ / h. 1 N·m is about half the
+/// motors' peak torque; the observer's first corrections from the thesis's wrong start imply
+/// several N·m.
+const GATE: f64 = 1.0;
+/// Points in a row whose corrections must have stayed within the gate before the estimate
+/// learns from them: the observer's start from a wrong estimate makes large corrections that
+/// decay, which are no disturbance's.
 const QUIET_POINTS: u32 = 30;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -52,17 +57,19 @@ impl DisturbanceEstimate {
         }
     }
 
-    /// Learns from the estimator's speed correction Δq̇ at a sample, with the mass matrix `m` at
-    /// the estimate: None when the correction is beyond what a disturbance explains (the
-    /// caller's gate), which restarts the count of quiet points.
-    pub fn learn(&mut self, m: &Matrix3<f64>, speed_correction: Option<&Vector3<f64>>) {
-        let Some(correction) = speed_correction else {
-            self.quiet = 0;
-            return;
-        };
-        self.quiet = self.quiet.saturating_add(1);
-        if self.quiet >= QUIET_POINTS {
-            self.d_hat += (m * correction).component_mul(&self.inverse_time);
+    /// Learns from the estimator's speed correction Δq̇ at a sample after a step of `h`, with the
+    /// mass matrix `m` at the estimate. A correction that implies more than `GATE`, or none
+    /// (nothing was predicted), restarts the count of quiet points.
+    pub fn learn(&mut self, m: &Matrix3<f64>, speed_correction: Option<&Vector3<f64>>, h: f64) {
+        let torque = speed_correction.map(|c| m * c);
+        match torque {
+            Some(t) if t.amax() <= GATE * h => {
+                self.quiet = self.quiet.saturating_add(1);
+                if self.quiet >= QUIET_POINTS {
+                    self.d_hat += t.component_mul(&self.inverse_time);
+                }
+            }
+            _ => self.quiet = 0,
         }
     }
 }
@@ -97,7 +104,7 @@ mod tests {
                 split(&e.x_hat).1
             };
             let correction = step(&d_true) - step(&estimate.d_hat);
-            estimate.learn(&model.mass_matrix(&x), Some(&correction));
+            estimate.learn(&model.mass_matrix(&x), Some(&correction), h);
         }
         assert!(
             (estimate.d_hat - d_true).norm() < 1e-3 * d_true.norm(),
