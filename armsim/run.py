@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,8 +73,21 @@ def _only(fmus: dict, key: str) -> dict:
     return {key: fmus[key]} if key in fmus else {}
 
 
-# The constants the uncertainty perturbs (docs/model.md 5): per link, and per motor (scalar parameters).
-PERTURBED = ("m", "l", "cm", "I", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a")
+# ArmPlant reports each constant its uncertainty perturbs (docs/model.md 5) as an output
+# `<name>_actual`: the list is read from there, not restated.
+ACTUAL = "_actual"
+
+
+@functools.cache
+def perturbed(plant_fmu: str = str(PLANT)) -> tuple[str, ...]:
+    """The base names of the constants the plant's uncertainty perturbs (its `*_actual`
+    outputs), in the plant's order; none for a plant without them."""
+    outputs = (
+        v.name.split("[")[0]
+        for v in read_model_description(plant_fmu).modelVariables
+        if v.causality == "output"
+    )
+    return tuple(dict.fromkeys(n.removesuffix(ACTUAL) for n in outputs if n.endswith(ACTUAL)))
 
 
 def nominal_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
@@ -82,7 +96,8 @@ def nominal_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
     starts = {
         v.name: float(v.start) for v in read_model_description(str(plant_fmu)).modelVariables if v.start
     }
-    names = [*MOTOR_CONSTANTS, *(n for n in starts if n.split("[")[0] in PERTURBED)]
+    drawn = perturbed(str(plant_fmu))
+    names = [*MOTOR_CONSTANTS, *(n for n in starts if n.split("[")[0] in drawn)]
     return {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
 
 
@@ -275,7 +290,8 @@ def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
         ax.set_ylabel("E(0) - E(t) [J]")
         ax.set_title("Energy dissipated", fontsize=9)
     elif name == "parameters":
-        for c, base in enumerate(PERTURBED):
+        drawn = [name.removesuffix(f"{ACTUAL}[1]") for name in r if name.endswith(f"{ACTUAL}[1]")]
+        for c, base in enumerate(drawn):
             ref = constants.get(f"{base}[1]", constants.get(base))
             ax.plot(t, r[f"{base}_actual[1]"] / ref, color=f"C{c}", lw=0.8, label=base)
         ax.set_ylabel("in use / nominal")

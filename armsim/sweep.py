@@ -28,11 +28,9 @@ import numpy as np
 
 from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
 from armsim.progress import ProgressLine
-from armsim.run import PERTURBED, resolve_backend
+from armsim.run import ACTUAL, perturbed, resolve_backend
 from armsim.scenario import Scenario, load
 
-# The plant's parameters in use (ArmPlant outputs), written to the table for every run.
-DRAWN = [f"{name}_actual" for name in PERTURBED]
 ENVELOPE_POINTS = 400
 
 _fmu_cache: dict[str, Path] = {}
@@ -108,7 +106,8 @@ def run_one(
         m = merit(s, r, nominal_constants(s, fmus["plant_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
-        for name in DRAWN:
+        # The plant's parameters in use (its `*_actual` outputs), in the table for every run.
+        for name in (f"{base}{ACTUAL}" for base in perturbed(str(fmus["plant_fmu"]))):
             for k, value in enumerate(joint_matrix(r, name).mean(axis=0)):
                 row[f"{name}[{k + 1}]"] = float(value)
         track = tracking_error(r)
