@@ -3,6 +3,10 @@
 At each communication point t_k: read the plant's measurements, set them on the controller, read
 the controller's command (computed from them: direct feedthrough), set it on the plant, then
 fmi2DoStep(t_k, h) on both. Every output of both FMUs is recorded at every communication point.
+
+The Jacobi coupling (`coupling="jacobi"`) is that of masters that exchange all values at once
+(libcosim, Ecos): every connected output of both FMUs is read, then every input set, so the
+command reaches the plant computed from the measurements of the point before.
 """
 
 from __future__ import annotations
@@ -27,6 +31,8 @@ NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
 # mode: (plant actuator_mode, controller output_mode, the command's name)
 MODES = {"motor": (0, 0, "V"), "torque": (1, 1, "tau")}
+# How a point's values are exchanged: docs/interface.md's order, or all outputs read first.
+COUPLINGS = ("sequential", "jacobi")
 CONTROLLER_PREFIX = "ctrl."
 
 
@@ -131,10 +137,14 @@ def _table(times, names, rows, prefix=""):
     return out
 
 
-def current_coupled(plant_vars, controller_vars, mode: str) -> bool:
+def current_coupled(
+    plant_vars, controller_vars, mode: str, coupling: str = "sequential", command_delay: int = 0
+) -> bool:
     """Whether the plant's currents `i` are wired to the controller's `i_meas` (motor mode, both
-    FMUs offering them): the coupling of docs/interface.md."""
-    return mode == "motor" and "i[1]" in plant_vars and "i_meas[1]" in controller_vars
+    FMUs offering them, docs/interface.md's order and no command delay): the coupling of
+    docs/interface.md, whose learned current window needs the command applied at its own point."""
+    offered = "i[1]" in plant_vars and "i_meas[1]" in controller_vars
+    return mode == "motor" and offered and coupling == "sequential" and command_delay == 0
 
 
 def closed_loop(
@@ -150,6 +160,7 @@ def closed_loop(
     master: Path | None = None,
     abort_error: float | None = None,
     time_limit: float | None = None,
+    coupling: str = "sequential",
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
     third-party plant needs only the docs/interface.md names) and of the controller (prefixed
@@ -160,8 +171,16 @@ def closed_loop(
 
     `abort_error`: end the run early (the record stops there) once max_k |q_k − q_ref,k| exceeds
     it or is not finite; `time_limit`: raise TimeoutError after that many seconds of wall time.
-    Both keep a diverging run, which the plant's adaptive integrator makes very slow, short."""
+    Both keep a diverging run, which the plant's adaptive integrator makes very slow, short.
+
+    `coupling`: "sequential" (docs/interface.md's order) or "jacobi" (module documentation; the
+    controller's recorded outputs are then those after the point's measurements were set, the
+    plant's `V_applied` or `tau_motor` what it was given; fmpy only)."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}: choose one of {', '.join(COUPLINGS)}")
     limits = {"abort_error": abort_error, "time_limit": time_limit}
+    if master is not None and coupling != "sequential":
+        raise ValueError("the native master runs the sequential coupling only: leave out `master`")
     if master is not None:
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
@@ -179,7 +198,8 @@ def closed_loop(
         told = {"sample_time": step} if "sample_time" in ctrl.vars else {}
         # The motors' currents, when the plant has them, feed the current limit (docs/interface.md).
         measured = vec("q_meas") + vec("qd_meas")
-        if current_coupled(plant.vars, ctrl.vars, mode):
+        delay = int((controller_params or {}).get("command_delay", 0))
+        if current_coupled(plant.vars, ctrl.vars, mode, coupling, delay):
             told["current_measured"] = True
             measured_in = measured + vec("i_meas")
             measured += vec("i")
@@ -201,8 +221,13 @@ def closed_loop(
         deadline = None if time_limit is None else wallclock.monotonic() + time_limit
         for k in range(n + 1):
             t = times[k]
-            ctrl.fmu.setReal(meas_in, plant.fmu.getReal(meas_out))
-            plant.fmu.setReal(cmd_in, ctrl.fmu.getReal(cmd_out))
+            if coupling == "jacobi":
+                y, u = plant.fmu.getReal(meas_out), ctrl.fmu.getReal(cmd_out)
+                ctrl.fmu.setReal(meas_in, y)
+                plant.fmu.setReal(cmd_in, u)
+            else:
+                ctrl.fmu.setReal(meas_in, plant.fmu.getReal(meas_out))
+                plant.fmu.setReal(cmd_in, ctrl.fmu.getReal(cmd_out))
             rows_p.append(read_plant())
             rows_c.append(read_ctrl())
             if abort_error is not None:

@@ -66,6 +66,8 @@ def test_validation_and_interface():
         ({"m[1]": -1.0}, "m[1] = -1"),
         ({"L_a": 0.0}, "L_a = 0"),
         ({"gain_update_every": 0}, "gain_update_every = 0"),
+        ({"command_delay": 2}, "command_delay = 2"),
+        ({"command_delay": 1, "current_measured": True}, "set current_measured = false"),
         ({"x_hat0[2]": math.nan}, "x_hat0[2] = NaN"),
     ],
 )

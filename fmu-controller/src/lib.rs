@@ -15,6 +15,12 @@
 //! fmi2DoStep, `sample_time` before the first. With the observer, the sampled design corrects
 //! the prediction with y_k at the point, so the command of t_k uses y_k, and predicts over
 //! the step with the command held.
+//!
+//! With `command_delay` = 1 (docs/model.md §13) the command read at t_k is the one made at the
+//! step into t_k, from y_{k−1} and the state predicted for t_k with the command already sent:
+//! it no longer depends on the inputs of the point (but at the first), so a Jacobi master,
+//! which hands the plant the command read before the point's measurements were set, and a
+//! master in docs/interface.md's order drive the same loop.
 
 pub mod variables;
 
@@ -27,7 +33,7 @@ use sdre_control::controller::{voltage, Design, GainState, SdreController};
 use sdre_control::current_limit::CurrentLimit;
 use sdre_control::disturbance::DisturbanceEstimate;
 use sdre_control::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
-use sdre_control::sdc::{split, thesis_state, Vector6};
+use sdre_control::sdc::{split, thesis_state, Gain, Vector6};
 use sdre_control::trajectory::{Boundary, Quintic, Reference};
 use serde::{Deserialize, Serialize};
 use variables::*;
@@ -92,6 +98,10 @@ pub struct SdreControllerFmu {
     current_limit: Option<CurrentLimit>,
     current_limit_now: Option<CurrentLimit>,
     current_measured: bool,
+    /// `command_delay` = 1, and the command (torques, voltages) made at the last step for this
+    /// point (None at the first point, whose command is made there).
+    delayed: bool,
+    pending: Option<(Vector3<f64>, Vector3<f64>)>,
     /// Whether the log was told that the master's step differs from `sample_time`, and the
     /// message waiting for the logger.
     step_reported: bool,
@@ -268,34 +278,18 @@ impl SdreControllerFmu {
             );
             d
         });
-        let d_hat = self.disturbance_now.as_ref().map(|d| &d.d_hat);
-        let (r, feedforward) = self.reference(v);
-        self.tau = self.controller.torque(
-            &x,
-            &r,
-            &feedforward,
-            self.current.controller.gain.as_ref(),
-            d_hat,
-        );
-        v.set_array(D_HAT, d_hat.copied().unwrap_or_default().into());
-        let (q, qd) = split(&x);
-        self.volts = match &self.motors {
-            Some(m) => {
-                let wanted = voltage(m, &self.tau, &qd);
-                match self.current_limit {
-                    Some(mut limit) => {
-                        let i = vec3(v, I_MEAS);
-                        let w_alt = self.angle_speeds();
-                        let current = self.current_measured.then_some(&i);
-                        let limited = limit.limit(&wanted, &qd, &w_alt, current);
-                        self.current_limit_now = Some(limit);
-                        limited
-                    }
-                    None => wanted,
-                }
+        let d_hat = self.disturbance_now.map(|d| d.d_hat);
+        v.set_array(D_HAT, d_hat.unwrap_or_default().into());
+        (self.tau, self.volts) = match self.pending {
+            Some(command) => command,
+            None => {
+                let current = self.current_measured.then(|| vec3(v, I_MEAS));
+                let gain = self.current.controller.gain;
+                self.command(v, &x, gain.as_ref(), d_hat.as_ref(), current.as_ref())
             }
-            None => Vector3::zeros(),
         };
+        let (r, _) = self.reference(v);
+        let (q, qd) = split(&x);
         v.set_array(V, self.volts.into());
         v.set_array(TAU, self.tau.into());
         v.set_array(Q_HAT, q.into());
@@ -308,6 +302,37 @@ impl SdreControllerFmu {
         v.integer[GAIN_FALLBACKS.slot] = (g.controller.fallbacks + g.observer.fallbacks) as i32;
         v.set_boolean(CONTROLLABLE, g.controller.controllable);
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
+    }
+
+    /// The command for the state `x` at the point `self.time`: the law's torques with the gain
+    /// and the disturbance estimate given and, driving motors, their voltages within the current
+    /// limit (learned from the measured currents `current` when given).
+    fn command(
+        &mut self,
+        v: &Values,
+        x: &Vector6,
+        gain: Option<&Gain>,
+        d_hat: Option<&Vector3<f64>>,
+        current: Option<&Vector3<f64>>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let (r, feedforward) = self.reference(v);
+        let tau = self.controller.torque(x, &r, &feedforward, gain, d_hat);
+        let qd = split(x).1;
+        let volts = match &self.motors {
+            Some(m) => {
+                let wanted = voltage(m, &tau, &qd);
+                match self.current_limit {
+                    Some(mut limit) => {
+                        let limited = limit.limit(&wanted, &qd, &self.angle_speeds(), current);
+                        self.current_limit_now = Some(limit);
+                        limited
+                    }
+                    None => wanted,
+                }
+            }
+            None => Vector3::zeros(),
+        };
+        (tau, volts)
     }
 
     /// The measured angles' difference quotients over the last step (NaN where an angle is not
@@ -371,7 +396,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 6;
+const STATE_VERSION: u32 = 7;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {
@@ -411,6 +436,10 @@ impl Model for SdreControllerFmu {
         };
         let sample_time = v.real(SAMPLE_TIME);
         check("sample_time", sample_time, Rule::Positive).map_err(|e| e.to_string())?;
+        let delayed = v.integer(COMMAND_DELAY) == 1;
+        if delayed && v.boolean(CURRENT_MEASURED) {
+            return Err("command_delay = 1 with current_measured = true: the current limit learns from the current the point's own command drives, which a delayed command does not; set current_measured = false".into());
+        }
         let t_dist: [f64; 3] = v.array(T_DIST);
         for (k, t) in t_dist.iter().enumerate() {
             check(&format!("T_dist[{}]", k + 1), *t, Rule::Positive).map_err(|e| e.to_string())?;
@@ -464,6 +493,8 @@ impl Model for SdreControllerFmu {
             last_angles: None,
             angles_measured: [measured[0], measured[2], measured[4]],
             current_measured: v.boolean(CURRENT_MEASURED),
+            delayed,
+            pending: None,
             step_reported: false,
             event: None,
             gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
@@ -484,14 +515,15 @@ impl Model for SdreControllerFmu {
         self.write_outputs(v);
     }
 
-    fn do_step(&mut self, _v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
+    fn do_step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
         let u = if self.motors.is_some() {
             self.volts
         } else {
             self.tau
         };
         let d = self.disturbance_now.map(|d| d.d_hat).unwrap_or_default();
-        if let Some(obs) = &self.observer {
+        // The state predicted for the next point.
+        let predicted = if let Some(obs) = &self.observer {
             let result = if self.controller.design() == Design::Sampled {
                 self.estimate.x_hat = self.x_point;
                 obs.predict(&mut self.estimate, &u, &d, t, h)
@@ -500,18 +532,21 @@ impl Model for SdreControllerFmu {
                 obs.advance(&mut self.estimate, &u, &d, &self.y, gain.as_ref(), t, h)
             };
             result.map_err(|e| StepFailure::Error(format!("observer: {e}")))?;
-        } else if self.disturbance.is_some() {
+            Some(self.estimate.x_hat)
+        } else if self.disturbance.is_some() || self.delayed {
             // The measurement's prediction for the next point, from this one.
             let prediction = self.prediction.get_or_insert_with(|| Estimate::new(self.y));
             prediction.x_hat = self.y;
             self.predictor
                 .integrate(prediction, &u, &d, &Vector6::zeros(), t, h)
-                .map_err(|e| StepFailure::Error(format!("disturbance prediction: {e}")))?;
-        }
+                .map_err(|e| StepFailure::Error(format!("prediction: {e}")))?;
+            Some(prediction.x_hat)
+        } else {
+            None
+        };
         if self.disturbance_now.is_some() {
             self.disturbance = self.disturbance_now.take();
         }
-        self.last_angles = Some(split(&self.y).0);
         if !self.in_sync {
             // The updated gains become the committed ones; the old ones are brought up to date
             // at the next point.
@@ -523,6 +558,14 @@ impl Model for SdreControllerFmu {
         self.steps += 1;
         self.time = t + h;
         self.track_step(h);
+        if let (true, Some(x_next)) = (self.delayed, predicted) {
+            // The next point's command, from the state predicted for it (docs/model.md §13).
+            let gain = self.committed.controller.gain;
+            let d_hat = self.disturbance.map(|d| d.d_hat);
+            self.pending = Some(self.command(v, &x_next, gain.as_ref(), d_hat.as_ref(), None));
+            self.current_limit = self.current_limit_now.take();
+        }
+        self.last_angles = Some(split(&self.y).0);
         Ok(())
     }
 
