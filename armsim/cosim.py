@@ -22,6 +22,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from armsim.coupling import mode_parameters, wiring
 from armsim.progress import ProgressLine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,10 +30,6 @@ PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
 CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
 NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
-# mode: (plant actuator_mode, controller output_mode, the command's name)
-MODES = {"motor": (0, 0, "V"), "torque": (1, 1, "tau")}
-# How a point's values are exchanged: docs/interface.md's order, or all outputs read first.
-COUPLINGS = ("sequential", "jacobi")
 CONTROLLER_PREFIX = "ctrl."
 
 
@@ -137,14 +134,9 @@ def _table(times, names, rows, prefix=""):
     return out
 
 
-def current_coupled(
-    plant_vars, controller_vars, mode: str, coupling: str = "sequential", command_delay: int = 0
-) -> bool:
-    """Whether the plant's currents `i` are wired to the controller's `i_meas` (motor mode, both
-    FMUs offering them, docs/interface.md's order and no command delay): the coupling of
-    docs/interface.md, whose learned current window needs the command applied at its own point."""
-    offered = "i[1]" in plant_vars and "i_meas[1]" in controller_vars
-    return mode == "motor" and offered and coupling == "sequential" and command_delay == 0
+def _offered(instance: Instance, params: dict) -> dict:
+    """The mode parameters `instance` has (a third-party plant need not have them)."""
+    return {name: value for name, value in params.items() if name in instance.vars}
 
 
 def closed_loop(
@@ -176,15 +168,13 @@ def closed_loop(
     `coupling`: "sequential" (docs/interface.md's order) or "jacobi" (module documentation; the
     controller's recorded outputs are then those after the point's measurements were set, the
     plant's `V_applied` or `tau_motor` what it was given; fmpy only)."""
-    if coupling not in COUPLINGS:
-        raise ValueError(f"coupling = {coupling!r}: choose one of {', '.join(COUPLINGS)}")
     limits = {"abort_error": abort_error, "time_limit": time_limit}
     if master is not None and coupling != "sequential":
         raise ValueError("the native master runs the sequential coupling only: leave out `master`")
     if master is not None:
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
-    actuator_mode, output_mode, command = MODES[mode]
+    modes = mode_parameters(mode)
     plant = Instance(plant_fmu, "plant")
     try:
         ctrl = Instance(controller_fmu, "controller")
@@ -192,24 +182,17 @@ def closed_loop(
         plant.free()
         raise
     try:
-        mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
-        plant.initialize({**mode_param, **(plant_params or {})})
+        plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
+        # The connections of arm-interface/coupling.toml (docs/interface.md §2).
+        wires = wiring(mode, coupling, plant.vars, ctrl.vars, controller_params)
         # The controller's sampled design assumes `sample_time` until the first step: tell it ours.
         told = {"sample_time": step} if "sample_time" in ctrl.vars else {}
-        # The motors' currents, when the plant has them, feed the current limit (docs/interface.md).
-        measured = vec("q_meas") + vec("qd_meas")
-        delay = int((controller_params or {}).get("command_delay", 0))
-        if current_coupled(plant.vars, ctrl.vars, mode, coupling, delay):
-            told["current_measured"] = True
-            measured_in = measured + vec("i_meas")
-            measured += vec("i")
-        else:
-            measured_in = measured
-        ctrl.initialize({"output_mode": output_mode, **told, **(controller_params or {})})
-        meas_out = plant.vrs(measured)
-        meas_in = ctrl.vrs(measured_in)
-        cmd_out = ctrl.vrs(vec(command))
-        cmd_in = plant.vrs(vec(command))
+        told.update(wires.controller_sets)
+        ctrl.initialize({**modes["controller"], **told, **(controller_params or {})})
+        meas_out = plant.vrs([out for out, _ in wires.to_controller])
+        meas_in = ctrl.vrs([in_ for _, in_ in wires.to_controller])
+        cmd_out = ctrl.vrs([out for out, _ in wires.to_plant])
+        cmd_in = plant.vrs([in_ for _, in_ in wires.to_plant])
         plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
         read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
         q_at = [plant_names.index(name) for name in vec("q")]
@@ -315,11 +298,9 @@ def open_loop(
 ) -> dict[str, np.ndarray]:
     """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
     V = 0). Returns every plant output at every communication point, as `closed_loop` does."""
-    actuator_mode = MODES[mode][0]
     plant = Instance(plant_fmu, "plant")
     try:
-        mode_param = {"actuator_mode": actuator_mode} if "actuator_mode" in plant.vars else {}
-        plant.initialize({**mode_param, **(plant_params or {})})
+        plant.initialize({**_offered(plant, mode_parameters(mode)["plant"]), **(plant_params or {})})
         names = plant.outputs()
         read = plant.recorder(names)
         n = int(round(stop_time / step))

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import pytest
 from support import CONTROLLER, PLANT, ROOT, description
 
+from armsim.coupling import table
+
 DOC = ROOT / "docs" / "interface.md"
 SECTION = "## 1. Variables"
 FMUS = {"ArmPlant": PLANT, "SdreController": CONTROLLER}
@@ -249,3 +251,20 @@ def test_type_causality_unit_and_default_are_those_of_the_fmu(fmu):
         ]
         wrong += [f"{r.label()} (line {r.line}): {p}" for p in problems if p]
     assert not wrong, f"docs/interface.md differs from {fmu}'s modelDescription.xml:\n" + "\n".join(wrong)
+
+
+COUPLING_SECTION = "## 2. Coupling and calling order"
+# plant `q_meas[k]` → controller `q_meas[k]`
+ARROW = re.compile(r"(plant|controller) `(\w+)\[k\]` → (plant|controller) `(\w+)\[k\]`")
+
+
+def test_the_coupling_section_lists_the_coupling_table():
+    """docs/interface.md §2 names each connection of arm-interface/coupling.toml (the table the
+    masters and the SSP writer read), and no other."""
+    text = DOC.read_text(encoding="utf-8")
+    section = text[text.index(COUPLING_SECTION) :].split("\n## ", 1)[0]
+    documented = set(ARROW.findall(" ".join(section.split())))
+    tabled = {(c.source, c.output, c.target, c.input) for c in table().connections}
+    assert documented == tabled, (
+        f"only in the docs: {documented - tabled}; only in the table: {tabled - documented}"
+    )

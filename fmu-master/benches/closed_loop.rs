@@ -36,7 +36,7 @@ fn bench(c: &mut Criterion) {
         ),
     ] {
         let setup = Setup {
-            motor_mode: true,
+            mode: "motor".into(),
             step: Some(STEP),
             controller_params,
             ..Setup::default()

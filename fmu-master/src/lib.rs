@@ -4,6 +4,8 @@
 //! output files; the in-process closed-loop benchmark (benches/closed_loop.rs) drives the same
 //! loop.
 
+pub mod table;
+
 use fmi::fmi2::import::Fmi2Import;
 use fmi::fmi2::instance::{CoSimulation, Common, InstanceCS};
 use fmi::schema::fmi2::ScalarVariable;
@@ -197,11 +199,11 @@ pub fn names(base: &str) -> impl Iterator<Item = String> + '_ {
     (1..=3).map(move |k| format!("{base}[{k}]"))
 }
 
-/// How the pair is set up: the actuation (docs/interface.md `actuator_mode` / `output_mode`) and
+/// How the pair is set up: the mode of arm-interface/coupling.toml ("motor" or "torque") and
 /// parameters by name.
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
-    pub motor_mode: bool,
+    pub mode: String,
     /// The communication step, told to a controller that has `sample_time` (the step its
     /// sampled design assumes before the first fmi2DoStep) unless `controller_params` set it.
     pub step: Option<f64>,
@@ -214,44 +216,47 @@ pub struct Coupling {
     pub plant: Fmu,
     pub controller: Fmu,
     setup: Setup,
+    /// The parameters of the mode and the connections, before the user's.
+    plant_params: Vec<(String, String)>,
+    controller_params: Vec<(String, String)>,
     meas_out: Vec<u32>,
     meas_in: Vec<u32>,
     cmd_out: Vec<u32>,
     cmd_in: Vec<u32>,
-    /// Whether the plant's currents feed the controller's `i_meas`.
-    currents: bool,
     y: Vec<f64>,
     u: Vec<f64>,
 }
 
 impl Coupling {
-    /// Loads and initializes both FMUs, and connects q_meas and qd_meas from the plant to the
-    /// controller and the command (V in motor mode, tau in torque mode) back.
+    /// Loads and initializes both FMUs, and makes the connections of arm-interface/coupling.toml
+    /// in the setup's mode: the measurements from the plant to the controller, the command
+    /// back.
     pub fn open(plant: &Path, controller: &Path, setup: Setup) -> Result<Self, String> {
         let (plant, controller) = (
             Fmu::open(plant, "plant")?,
             Fmu::open(controller, "controller")?,
         );
-        let meas: Vec<String> = names("q_meas").chain(names("qd_meas")).collect();
-        let (mut meas_out, mut meas_in) = (meas.clone(), meas);
-        // The motors' currents, when the plant has them, feed the current limit.
-        let currents = setup.motor_mode && plant.has("i[1]") && controller.has("i_meas[1]");
-        if currents {
-            meas_out.extend(names("i"));
-            meas_in.extend(names("i_meas"));
-        }
-        let command = if setup.motor_mode { "V" } else { "tau" };
+        let has = |fmu: &str, name: &str| match fmu {
+            "plant" => plant.has(name),
+            _ => controller.has(name),
+        };
+        let wiring = table::wiring(&setup.mode, has, &setup.controller_params)?;
+        let (y, u) = (
+            vec![0.0; wiring.to_controller.0.len()],
+            vec![0.0; wiring.to_plant.0.len()],
+        );
         let mut coupling = Coupling {
-            meas_out: plant.vrs(meas_out)?,
-            meas_in: controller.vrs(meas_in)?,
-            cmd_out: controller.vrs(names(command))?,
-            cmd_in: plant.vrs(names(command))?,
+            meas_out: plant.vrs(wiring.to_controller.0)?,
+            meas_in: controller.vrs(wiring.to_controller.1)?,
+            cmd_out: controller.vrs(wiring.to_plant.0)?,
+            cmd_in: plant.vrs(wiring.to_plant.1)?,
             plant,
             controller,
             setup,
-            currents,
-            y: vec![0.0; if currents { 9 } else { 6 }],
-            u: vec![0.0; 3],
+            plant_params: wiring.plant_params,
+            controller_params: wiring.controller_params,
+            y,
+            u,
         };
         coupling.initialize()?;
         Ok(coupling)
@@ -265,29 +270,33 @@ impl Coupling {
     }
 
     fn initialize(&mut self) -> Result<(), String> {
-        let mode = if self.setup.motor_mode { "0" } else { "1" };
-        for (fmu, params, mode_param) in [
-            (&mut self.plant, &self.setup.plant_params, "actuator_mode"),
+        let told = self
+            .setup
+            .step
+            .filter(|_| self.controller.has("sample_time"))
+            .map(|h| ("sample_time".to_string(), h.to_string()));
+        for (fmu, table, told, user) in [
+            (
+                &mut self.plant,
+                &self.plant_params,
+                None,
+                &self.setup.plant_params,
+            ),
             (
                 &mut self.controller,
+                &self.controller_params,
+                told,
                 &self.setup.controller_params,
-                "output_mode",
             ),
         ] {
             // A third-party plant need not have the mode parameter.
-            let mut all: Vec<(String, String)> = Vec::new();
-            if fmu.has(mode_param) {
-                all.push((mode_param.into(), mode.into()));
-            }
-            if let (Some(h), true) = (self.setup.step, mode_param == "output_mode") {
-                if fmu.has("sample_time") {
-                    all.push(("sample_time".into(), h.to_string()));
-                }
-            }
-            if mode_param == "output_mode" && self.currents {
-                all.push(("current_measured".into(), "true".into()));
-            }
-            all.extend(params.iter().cloned());
+            let mut all: Vec<(String, String)> = table
+                .iter()
+                .filter(|(name, _)| fmu.has(name))
+                .cloned()
+                .collect();
+            all.extend(told);
+            all.extend(user.iter().cloned());
             fmu.initialize(&all)?;
         }
         Ok(())

@@ -26,7 +26,7 @@ use std::time::Instant;
 struct Options {
     plant: PathBuf,
     controller: PathBuf,
-    motor_mode: bool,
+    mode: String,
     step: f64,
     stop_time: f64,
     out: PathBuf,
@@ -51,7 +51,7 @@ fn parse_args() -> Options {
     let mut o = Options {
         plant: "target/fmu/ArmPlant.fmu".into(),
         controller: "target/fmu/SdreController.fmu".into(),
-        motor_mode: true,
+        mode: "motor".into(),
         step: 1e-3,
         stop_time: 3.0,
         out: "results/native.csv".into(),
@@ -79,13 +79,7 @@ fn parse_args() -> Options {
         match flag.as_str() {
             "--plant" => o.plant = value().into(),
             "--controller" => o.controller = value().into(),
-            "--mode" => {
-                o.motor_mode = match value().as_str() {
-                    "motor" => true,
-                    "torque" => false,
-                    m => usage(&format!("--mode {m}: use motor or torque")),
-                }
-            }
+            "--mode" => o.mode = value(),
             "--step" => o.step = number(value()),
             "--stop-time" => o.stop_time = number(value()),
             "--out" => o.out = value().into(),
@@ -113,7 +107,7 @@ fn parse_args() -> Options {
 
 fn run(o: &Options) -> Result<(), String> {
     let setup = Setup {
-        motor_mode: o.motor_mode,
+        mode: o.mode.clone(),
         step: Some(o.step),
         plant_params: o.plant_params.clone(),
         controller_params: o.controller_params.clone(),
