@@ -6,4 +6,5 @@ set -euo pipefail
 cd "$(dirname "$0")"
 scripts/setup-python.sh
 cargo run --quiet -p fmu-pack
+.venv/bin/python -m armsim ssp
 .venv/bin/python -m armsim run scenarios/default.toml "$@"

@@ -12,6 +12,7 @@ echo "== Rust tests" >&2
 cargo test --workspace --quiet
 echo "== packaging the FMUs" >&2
 cargo run --quiet -p fmu-pack
+.venv/bin/python -m armsim ssp
 cargo build --release --quiet -p fmu-master
 echo "== benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)" >&2
 mkdir -p target/bench

@@ -5,6 +5,8 @@ python -m armsim check scenarios/*.toml                    check scenario files 
 python -m armsim sweep scenarios/<name>.toml [--runs N] [--workers W | --scheduler ADDRESS]
                                                            Monte-Carlo uncertainty sweep on Dask
 python -m armsim compare [--out docs]                      run every scenario, write docs/thesis-comparison.md
+python -m armsim ssp [scenarios/<name>.toml] [--name N]    the scenario's SSP file (default: the
+                                                           default scenario's, target/fmu/ArmLoop.ssp)
 """
 
 from __future__ import annotations
@@ -78,6 +80,15 @@ def _compare(args) -> int:
     return main(args)
 
 
+def _ssp(args) -> int:
+    from armsim.ssp import write
+
+    s = load(args.scenario)
+    name = args.name or ("ArmLoop" if s.name == "default" else s.name)
+    print(f"wrote {_relative(write(s, args.out_dir, name))}")
+    return 0
+
+
 def _relative(p: Path) -> str:
     try:
         return str(p.resolve().relative_to(Path.cwd()))
@@ -144,6 +155,13 @@ def main(argv=None) -> int:
     )
     add_backend(p)
     p.set_defaults(func=_compare)
+    p = sub.add_parser("ssp", help="write a scenario's SSP file for any master (armsim/ssp.py)")
+    p.add_argument("scenario", type=Path, nargs="?", default=ROOT / "scenarios" / "default.toml")
+    p.add_argument(
+        "--name", help="the system's and the files' name (default ArmLoop for the default scenario)"
+    )
+    p.add_argument("--out-dir", type=Path, default=ROOT / "target" / "fmu")
+    p.set_defaults(func=_ssp)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

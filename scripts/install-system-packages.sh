@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Installs the Debian packages the test suite needs when they are missing: valgrind (memory
-# checks) and libclang-dev (bindgen in the native master's rust-fmi importer).
+# checks), libclang-dev (bindgen in the native master's rust-fmi importer) and libtbb12 (the
+# Ecos engine's library, tests/test_engines.py).
 set -euo pipefail
 need=()
 command -v valgrind >/dev/null 2>&1 || need+=(valgrind)
 ldconfig -p | grep -q "libclang\.so\|libclang-[0-9.]*\.so" || need+=(libclang-dev)
+ldconfig -p | grep -q "libtbb\.so\.12" || need+=(libtbb12)
 [ ${#need[@]} -eq 0 ] && exit 0
 echo "installing Debian packages: ${need[*]} …" >&2
 if [ "$(id -u)" -eq 0 ]; then

@@ -24,6 +24,11 @@ CONTROLLER = FMU_DIR / "SdreController.fmu"
 SSP = FMU_DIR / "ArmLoop.ssp"
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
+# fmpy's native logger proxy forwards every FMU's messages that use its default callbacks to the
+# logger registered last, one for the whole process: a Slave's logger must outlive the Slave, or
+# the next FMU that logs through the proxy calls freed memory (seen: a segmentation fault in an
+# fmu-manipulation-toolbox container run after a Slave was freed).
+_LOGGERS: list = []
 
 
 def vec(name: str, n: int = 3) -> list[str]:
@@ -65,6 +70,7 @@ class Slave:
         self.variables = {v.name: v for v in self.md.modelVariables}
         self.messages: list[tuple[int, str, str]] = []
         self._logger = fmi2CallbackLoggerTYPE(self._log)
+        _LOGGERS.append(self._logger)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._logger
         self.callbacks.allocateMemory = defaultCallbacks.allocateMemory

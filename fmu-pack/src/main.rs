@@ -1,10 +1,9 @@
-//! `cargo run -p fmu-pack`: builds the FMUs' shared objects in release mode, packages each one
-//! into `target/fmu/<modelIdentifier>.fmu`, and writes the pair's SSP, `target/fmu/ArmLoop.ssp`.
+//! `cargo run -p fmu-pack`: builds the FMUs' shared objects in release mode and packages each one
+//! into `target/fmu/<modelIdentifier>.fmu`. (The pair's SSP, `target/fmu/ArmLoop.ssp`, is written
+//! from the default scenario by `python -m armsim ssp`, which reads the scenario files.)
 //!
 //! A plain `cargo run -p fmu-plant` is not enough: cargo then builds the library only as the
 //! rlib its packaging binary links, not as the cdylib that goes into the FMU.
-
-mod ssp;
 
 use std::path::PathBuf;
 use std::process::{exit, Command};
@@ -42,12 +41,5 @@ fn main() {
     run(&mut build);
     for c in FMU_CRATES {
         run(&mut Command::new(target.join("release").join(c)));
-    }
-    match ssp::write(&target.join("fmu")) {
-        Ok(path) => println!("wrote {}", path.display()),
-        Err(e) => {
-            eprintln!("error: {e}");
-            exit(1);
-        }
     }
 }
