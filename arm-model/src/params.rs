@@ -48,39 +48,127 @@ pub struct MotorParams {
     pub tau_peak: f64,
 }
 
-/// Uniform rod of the thesis's Table 3: m = 0.275 kg, l = 0.157 m, I = m l²/12.
-const LINK_MASS: f64 = 0.275;
-const LINK_LENGTH: f64 = 0.157;
-
-impl Default for ArmParams {
-    fn default() -> Self {
-        ArmParams {
-            m: [LINK_MASS; 3],
-            l: [LINK_LENGTH; 3],
-            cm: [0.5; 3],
-            inertia: [5.6487e-4; 3],
-            mu: [0.15; 3],
-            g: 9.81,
+/// The physical parameters, listed once (docs/model.md §4): for each, its field in [`ArmParams`]
+/// or [`MotorParams`] and the field's type (per link, or one value), the handle and the FMI
+/// variable name that arm-interface gives it (the name in error messages too), its unit,
+/// default, rule, source and description. The macro hands the list, after the tokens in braces,
+/// to the callback macro named first: this module makes the defaults and the validation from it,
+/// arm-interface the FMUs' variables and their reading.
+#[macro_export]
+macro_rules! physical_parameters {
+    ($($callback:tt)::+ { $($args:tt)* }) => {
+        $($callback)::+ ! {
+            { $($args)* }
+            arm {
+                m: [f64; 3] => M "m", Some("kg"), 0.275, Positive, "thesis Table 3",
+                    "Mass of link {k}";
+                l: [f64; 3] => L "l", Some("m"), 0.157, Positive,
+                    "thesis Table 3 (printed cm; metres meant)", "Length of link {k}";
+                cm: [f64; 3] => CM "cm", None, 0.5, Fraction, "not printed; uniform link",
+                    "Centre of mass of link {k} as a fraction of its length, in (0, 1]";
+                inertia: [f64; 3] => I "I", Some("kg.m2"), 5.6487e-4, Positive,
+                    "m l^2/12, uniform rod (not printed)", "Centroidal moment of inertia of link {k}";
+                mu: [f64; 3] => MU "mu", Some("N.m.s/rad"), 0.15, NonNegative, "thesis Table 3",
+                    "Dissipation constant of joint {k} (Rayleigh function on the absolute link speeds)";
+                g: f64 => G "g", Some("m/s2"), 9.81, NonNegative, "standard gravity",
+                    "Gravitational acceleration (along -y)";
+            }
+            motor {
+                b_v: f64 => B_V "b_v", Some("N.m.s"), 7.6e-7, NonNegative,
+                    "thesis Table 1 (Pittman GM9413-3)", "Rotor viscous friction";
+                j_m: f64 => J_M "J_m", Some("kg.m2"), 2.8e-6, Positive, "thesis Table 1", "Rotor inertia";
+                k_m: f64 => K_M "K_m", Some("N.m/A"), 3.95e-2, Positive, "thesis Table 1",
+                    "Motor torque constant";
+                k_g: f64 => K_G "K_g", Some("V.s/rad"), 3.95e-2, Positive, "thesis Table 1",
+                    "Motor back-EMF constant";
+                r_a: f64 => R_A "R_a", Some("Ohm"), 8.33, Positive, "thesis Table 1", "Armature resistance";
+                l_a: f64 => L_A "L_a", Some("H"), 6.17e-3, Positive, "thesis Table 1", "Armature inductance";
+                n_gear: f64 => N_GEAR "N_gear", None, 40.0, Positive,
+                    "docs/model.md 3: tau_p/(K_m i_ap) = 40.4, rounded", "Gear ratio N";
+                v_max: f64 => V_MAX "V_max", Some("V"), 12.0, Positive, "thesis Table 1",
+                    "Supply voltage limit";
+                i_peak: f64 => I_PEAK "i_peak", Some("A"), 1.44, Positive, "thesis Table 1",
+                    "Peak armature current (data sheet; for reference)";
+                tau_peak: f64 => TAU_PEAK "tau_peak", Some("N.m"), 2.3, Positive, "thesis Table 1",
+                    "Peak output torque (data sheet; for reference)";
+            }
         }
+    };
+}
+
+/// A parameter field: one value, or one per link.
+pub trait Field: Sized {
+    /// Values in the field (the FMI variable's length).
+    const LEN: usize;
+    /// The field with every value `x`.
+    fn filled(x: f64) -> Self;
+    /// Checks every value against `rule`, naming it `name` or `name[k]`.
+    fn check(&self, name: &str, rule: Rule) -> Result<(), ParamError>;
+}
+
+impl Field for f64 {
+    const LEN: usize = 1;
+    fn filled(x: f64) -> Self {
+        x
+    }
+    fn check(&self, name: &str, rule: Rule) -> Result<(), ParamError> {
+        check(name, *self, rule)
     }
 }
 
-impl Default for MotorParams {
-    fn default() -> Self {
-        MotorParams {
-            b_v: 7.6e-7,
-            j_m: 2.8e-6,
-            k_m: 3.95e-2,
-            k_g: 3.95e-2,
-            r_a: 8.33,
-            l_a: 6.17e-3,
-            n_gear: 40.0,
-            v_max: 12.0,
-            i_peak: 1.44,
-            tau_peak: 2.3,
+impl Field for [f64; 3] {
+    const LEN: usize = 3;
+    fn filled(x: f64) -> Self {
+        [x; 3]
+    }
+    fn check(&self, name: &str, rule: Rule) -> Result<(), ParamError> {
+        for (k, &v) in self.iter().enumerate() {
+            check(&format!("{name}[{}]", k + 1), v, rule)?;
         }
+        Ok(())
     }
 }
+
+/// The defaults and the validation of [`ArmParams`] and [`MotorParams`], from the list.
+macro_rules! defaults_and_validation {
+    (
+        {}
+        arm { $( $af:ident : $aty:ty => $ah:ident $an:literal, $au:expr, $ad:expr, $ar:ident,
+                 $asrc:literal, $adesc:literal; )* }
+        motor { $( $mf:ident : $mty:ty => $mh:ident $mn:literal, $mu:expr, $md:expr, $mr:ident,
+                   $msrc:literal, $mdesc:literal; )* }
+    ) => {
+        impl Default for ArmParams {
+            fn default() -> Self {
+                ArmParams { $( $af: Field::filled($ad), )* }
+            }
+        }
+
+        impl Default for MotorParams {
+            fn default() -> Self {
+                MotorParams { $( $mf: Field::filled($md), )* }
+            }
+        }
+
+        impl ArmParams {
+            /// Refuses a non-physical link parameter, naming the first offender.
+            pub fn validate(&self) -> Result<(), ParamError> {
+                $( self.$af.check($an, Rule::$ar)?; )*
+                Ok(())
+            }
+        }
+
+        impl MotorParams {
+            /// Refuses a non-physical motor constant, naming the first offender.
+            pub fn validate(&self) -> Result<(), ParamError> {
+                $( self.$mf.check($mn, Rule::$mr)?; )*
+                Ok(())
+            }
+        }
+    };
+}
+
+physical_parameters!(defaults_and_validation {});
 
 /// A parameter that is not physical, named as in docs/interface.md.
 #[derive(Clone, Debug, PartialEq)]
@@ -112,6 +200,18 @@ pub enum Rule {
     Finite,
 }
 
+impl Rule {
+    /// The closed bounds (min, max) an FMI variable can declare for the rule (its open ends are
+    /// checked by [`check`]).
+    pub const fn bounds(self) -> (Option<f64>, Option<f64>) {
+        match self {
+            Rule::Positive | Rule::NonNegative => (Some(0.0), None),
+            Rule::Fraction => (Some(0.0), Some(1.0)),
+            Rule::Finite => (None, None),
+        }
+    }
+}
+
 /// Checks `value` against `rule`, naming it `name` in the error.
 pub fn check(name: &str, value: f64, rule: Rule) -> Result<(), ParamError> {
     let (ok, text) = match rule {
@@ -131,40 +231,7 @@ pub fn check(name: &str, value: f64, rule: Rule) -> Result<(), ParamError> {
     }
 }
 
-fn check_vec(name: &str, values: &[f64; 3], rule: Rule) -> Result<(), ParamError> {
-    for (k, &v) in values.iter().enumerate() {
-        check(&format!("{name}[{}]", k + 1), v, rule)?;
-    }
-    Ok(())
-}
-
-impl ArmParams {
-    /// Refuses a non-physical link parameter, naming the first offender.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check_vec("m", &self.m, Rule::Positive)?;
-        check_vec("l", &self.l, Rule::Positive)?;
-        check_vec("cm", &self.cm, Rule::Fraction)?;
-        check_vec("I", &self.inertia, Rule::Positive)?;
-        check_vec("mu", &self.mu, Rule::NonNegative)?;
-        check("g", self.g, Rule::NonNegative)
-    }
-}
-
 impl MotorParams {
-    /// Refuses a non-physical motor constant, naming the first offender.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        check("b_v", self.b_v, Rule::NonNegative)?;
-        check("J_m", self.j_m, Rule::Positive)?;
-        check("K_m", self.k_m, Rule::Positive)?;
-        check("K_g", self.k_g, Rule::Positive)?;
-        check("R_a", self.r_a, Rule::Positive)?;
-        check("L_a", self.l_a, Rule::Positive)?;
-        check("N_gear", self.n_gear, Rule::Positive)?;
-        check("V_max", self.v_max, Rule::Positive)?;
-        check("i_peak", self.i_peak, Rule::Positive)?;
-        check("tau_peak", self.tau_peak, Rule::Positive)
-    }
-
     /// Inertia N² J_m the rotor adds to its joint (docs/model.md §3).
     pub fn reflected_inertia(&self) -> f64 {
         self.n_gear * self.n_gear * self.j_m

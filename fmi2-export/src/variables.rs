@@ -205,10 +205,10 @@ pub enum Phase {
 /// }
 /// ```
 /// Every field of [`VarDef`] except `var` can be given; the rest come from the base named
-/// after `as` (a `const VarDef`), or from [`VarDef::DEFAULT`].
+/// after `as` (the path of a `const VarDef`), or from [`VarDef::DEFAULT`].
 #[macro_export]
 macro_rules! variables {
-    ($( $(#[$meta:meta])* $id:ident : $kind:ident [$len:expr] $(as $base:ident)? { $($field:ident : $value:expr),* $(,)? } )*) => {
+    ($( $(#[$meta:meta])* $id:ident : $kind:ident [$len:expr] $(as $base:path)? { $($field:ident : $value:expr),* $(,)? } )*) => {
         #[allow(non_camel_case_types, clippy::upper_case_acronyms, dead_code)]
         #[repr(usize)]
         enum VarIndex { $($id,)* }
@@ -231,7 +231,7 @@ macro_rules! variable_base {
     () => {
         $crate::VarDef::DEFAULT
     };
-    ($base:ident) => {
+    ($base:path) => {
         $base
     };
 }
