@@ -11,18 +11,15 @@ command reaches the plant computed from the measurements of the point before.
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import tempfile
 import time as wallclock
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
 from armsim.coupling import mode_parameters, wiring
+from armsim.fmu import Fmu, vec
 from armsim.progress import ProgressLine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,80 +28,6 @@ CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
 NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
 CONTROLLER_PREFIX = "ctrl."
-
-
-def vec(name: str, n: int = 3) -> list[str]:
-    return [f"{name}[{k}]" for k in range(1, n + 1)]
-
-
-class Instance:
-    """An instantiated FMU with name-based access."""
-
-    def __init__(self, path: Path, name: str):
-        if not Path(path).exists():
-            raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
-        self.md = read_model_description(str(path))
-        self.dir = extract(str(path))
-        self.vars = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(
-            guid=self.md.guid,
-            unzipDirectory=self.dir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=name,
-        )
-        self.fmu.instantiate()
-        self.initialized = False
-
-    def vrs(self, names):
-        missing = [n for n in names if n not in self.vars]
-        if missing:
-            raise KeyError(f"{self.md.modelName} has no variable(s) {missing}")
-        return [self.vars[n].valueReference for n in names]
-
-    def set(self, values: dict):
-        for name, value in values.items():
-            if name not in self.vars:
-                raise KeyError(f"{self.md.modelName} has no variable {name!r}")
-            getattr(self.fmu, f"set{self.vars[name].type}")(self.vrs([name]), [value])
-
-    def initialize(self, params: dict, start_time: float = 0.0):
-        self.fmu.setupExperiment(startTime=start_time)
-        self.set(params)
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.initialized = True
-
-    def outputs(self) -> list[str]:
-        return [v.name for v in self.md.modelVariables if v.causality == "output"]
-
-    def recorder(self, names: list[str]) -> Callable[[], list]:
-        """A function that reads `names` (any mix of Real, Integer and Boolean) in that order."""
-        groups = {}
-        for pos, name in enumerate(names):
-            kind = self.vars[name].type
-            getter = getattr(self.fmu, f"get{'Integer' if kind == 'Enumeration' else kind}")
-            groups.setdefault(kind, (getter, [], []))
-            groups[kind][1].append(self.vars[name].valueReference)
-            groups[kind][2].append(pos)
-
-        def read() -> list:
-            row = [0.0] * len(names)
-            for getter, refs, positions in groups.values():
-                for pos, value in zip(positions, getter(refs), strict=True):
-                    row[pos] = value
-            return row
-
-        return read
-
-    def free(self):
-        """Terminates (when initialized and still able to) and frees; never masks an earlier error."""
-        if self.initialized:
-            try:
-                self.fmu.terminate()
-            except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
-                pass
-        self.fmu.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
 
 
 class Progress:
@@ -134,9 +57,9 @@ def _table(times, names, rows, prefix=""):
     return out
 
 
-def _offered(instance: Instance, params: dict) -> dict:
+def _offered(instance: Fmu, params: dict) -> dict:
     """The mode parameters `instance` has (a third-party plant need not have them)."""
-    return {name: value for name, value in params.items() if name in instance.vars}
+    return {name: value for name, value in params.items() if name in instance.variables}
 
 
 def closed_loop(
@@ -175,24 +98,24 @@ def closed_loop(
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
     modes = mode_parameters(mode)
-    plant = Instance(plant_fmu, "plant")
+    plant = Fmu(plant_fmu, "plant", echo=True)
     try:
-        ctrl = Instance(controller_fmu, "controller")
+        ctrl = Fmu(controller_fmu, "controller", echo=True)
     except BaseException:
         plant.free()
         raise
     try:
         plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
         # The connections of arm-interface/coupling.toml (docs/interface.md §2).
-        wires = wiring(mode, coupling, plant.vars, ctrl.vars, controller_params)
+        wires = wiring(mode, coupling, plant.variables, ctrl.variables, controller_params)
         # The controller's sampled design assumes `sample_time` until the first step: tell it ours.
-        told = {"sample_time": step} if "sample_time" in ctrl.vars else {}
+        told = {"sample_time": step} if "sample_time" in ctrl.variables else {}
         told.update(wires.controller_sets)
         ctrl.initialize({**modes["controller"], **told, **(controller_params or {})})
-        meas_out = plant.vrs([out for out, _ in wires.to_controller])
-        meas_in = ctrl.vrs([in_ for _, in_ in wires.to_controller])
-        cmd_out = ctrl.vrs([out for out, _ in wires.to_plant])
-        cmd_in = plant.vrs([in_ for _, in_ in wires.to_plant])
+        meas_out = plant.vr([out for out, _ in wires.to_controller])
+        meas_in = ctrl.vr([in_ for _, in_ in wires.to_controller])
+        cmd_out = ctrl.vr([out for out, _ in wires.to_plant])
+        cmd_in = plant.vr([in_ for _, in_ in wires.to_plant])
         plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
         read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
         q_at = [plant_names.index(name) for name in vec("q")]
@@ -298,7 +221,7 @@ def open_loop(
 ) -> dict[str, np.ndarray]:
     """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
     V = 0). Returns every plant output at every communication point, as `closed_loop` does."""
-    plant = Instance(plant_fmu, "plant")
+    plant = Fmu(plant_fmu, "plant", echo=True)
     try:
         plant.initialize({**_offered(plant, mode_parameters(mode)["plant"]), **(plant_params or {})})
         names = plant.outputs()

@@ -25,8 +25,9 @@ import pytest
 from support import CONTROLLER, PLANT, SSP, require, vec
 from test_closed_loop import FULL_STATE
 
-from armsim.cosim import Instance, closed_loop
+from armsim.cosim import closed_loop
 from armsim.coupling import mode_parameters, wiring
+from armsim.fmu import Fmu
 from armsim.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -311,26 +312,26 @@ def stepwise(params: dict, order: tuple[str, str], buffered: bool) -> tuple[np.n
     sequential container), or from values passed only after both stepped, which start at 0
     (`buffered`: fmpy's simulate_ssp). Returns (q, q_ref) at every point."""
     wires = wiring("motor", "jacobi", controller_params=params)
-    plant, ctrl = Instance(PLANT, "plant"), Instance(CONTROLLER, "controller")
+    plant, ctrl = Fmu(PLANT, "plant"), Fmu(CONTROLLER, "controller")
     try:
         plant.initialize(mode_parameters("motor")["plant"])
         ctrl.initialize(controller_values(params))
         links = {  # target: (its instance, its inputs, the source's instance, the source's outputs)
             "plant": (
                 plant,
-                plant.vrs([i for _, i in wires.to_plant]),
+                plant.vr([i for _, i in wires.to_plant]),
                 ctrl,
-                ctrl.vrs([o for o, _ in wires.to_plant]),
+                ctrl.vr([o for o, _ in wires.to_plant]),
             ),
             "controller": (
                 ctrl,
-                ctrl.vrs([i for _, i in wires.to_controller]),
+                ctrl.vr([i for _, i in wires.to_controller]),
                 plant,
-                plant.vrs([o for o, _ in wires.to_controller]),
+                plant.vr([o for o, _ in wires.to_controller]),
             ),
         }
         passed = {name: [0.0] * len(links[name][1]) for name in order}
-        q_vr, ref_vr = plant.vrs(vec("q")), ctrl.vrs(vec("q_ref"))
+        q_vr, ref_vr = plant.vr(vec("q")), ctrl.vr(vec("q_ref"))
         q, q_ref = [], []
         for k in range(N + 1):
             q.append(plant.fmu.getReal(q_vr))
