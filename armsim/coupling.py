@@ -4,6 +4,7 @@ table docs/interface.md §2 describes, which arm-master reads too)."""
 from __future__ import annotations
 
 import functools
+import pkgutil
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,9 +46,21 @@ def _end(where: str) -> tuple[str, str]:
     return fmu, name
 
 
+def _text() -> str:
+    """The table's text: from the checkout, or, on a sweep's remote worker, from the armsim
+    package it was sent (armsim.sweep puts the table in it)."""
+    try:
+        return TABLE.read_text()
+    except OSError:  # not found, or armsim runs from a zip: NotADirectoryError
+        data = pkgutil.get_data("armsim", TABLE.name)
+        if data is None:
+            raise
+        return data.decode()
+
+
 @functools.cache
 def table() -> Table:
-    data = tomllib.loads(TABLE.read_text())
+    data = tomllib.loads(_text())
     connections = []
     for c in data["connection"]:
         (source, output), (target, input_) = _end(c["from"]), _end(c["to"])

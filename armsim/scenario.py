@@ -13,12 +13,14 @@ import ast
 import math
 import operator
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 
 from fmpy import read_model_description
 
 from armsim.cosim import CONTROLLER, PLANT
+from armsim.coupling import COUPLINGS
+from armsim.coupling import table as coupling_table
 
 FORMAT = 1
 
@@ -88,6 +90,17 @@ class Field:
     max: float | None = None
 
 
+# The Python type of each kind's value.
+PYTHON_TYPES = {
+    "str": str,
+    "number": float,
+    "int": int,
+    "bool": bool,
+    "vec3": tuple,
+    "choice": str,
+    "list": tuple,
+}
+
 TOP = {
     "format": Field("int", required=True, doc="scenario format version, 1"),
     "title": Field("str", required=True, doc="one line: what the experiment is"),
@@ -95,7 +108,13 @@ TOP = {
 }
 SIMULATION = {
     "loop": Field("choice", "closed", choices=("closed", "open"), doc="closed: controller drives plant"),
-    "mode": Field("choice", "motor", choices=("motor", "torque"), doc="motor: V drives DC motors"),
+    "mode": Field("choice", "motor", choices=tuple(coupling_table().modes), doc="motor: V drives DC motors"),
+    "coupling": Field(
+        "choice",
+        "sequential",
+        choices=COUPLINGS,
+        doc="the master's order: sequential or jacobi (all values at once)",
+    ),
     "step": Field("number", 1e-3, doc="communication step [s]", min=1e-9),
     "stop_time": Field("number", 3.0, doc="simulated time [s]", min=1e-9),
 }
@@ -193,16 +212,9 @@ RESERVED = {
 }
 
 
-@dataclass(frozen=True)
-class Sweep:
-    runs: int
-    first_seed: int
-    uncertainty: float
-    uncertainty_mode: str
-    noise_q_std: float
-    noise_qd_std: float
-    divergence: float
-    time_limit: float
+# The [sweep] table's values, one field per SWEEP entry.
+Sweep = make_dataclass("Sweep", [(name, PYTHON_TYPES[f.kind]) for name, f in SWEEP.items()], frozen=True)
+Sweep.__module__ = __name__  # importable by name, as pickle (and so Dask) needs; Python 3.11 sets none
 
 
 @dataclass(frozen=True)
@@ -212,6 +224,7 @@ class Scenario:
     description: str
     loop: str
     mode: str
+    coupling: str
     step: float
     stop_time: float
     reference: dict
@@ -466,6 +479,7 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
         description=top["description"],
         loop=sim["loop"],
         mode=sim["mode"],
+        coupling=sim["coupling"],
         step=sim["step"],
         stop_time=sim["stop_time"],
         reference=reference,

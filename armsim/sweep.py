@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
+from armsim.coupling import TABLE as COUPLING_TABLE
 from armsim.progress import ProgressLine
 from armsim.run import ACTUAL, perturbed, resolve_backend
 from armsim.scenario import Scenario, load
@@ -132,12 +133,14 @@ def run_one(
 
 
 def _upload_package(client):
-    """armsim as a zip for the workers (remote workers import it from there)."""
+    """armsim as a zip for the workers (remote workers import it from there), with the coupling
+    table it reads."""
     with tempfile.TemporaryDirectory(prefix="armsim-pkg-") as tmp:
         path = Path(tmp) / "armsim.zip"
         with zipfile.ZipFile(path, "w") as z:
             for f in (ROOT / "armsim").glob("*.py"):
                 z.write(f, f"armsim/{f.name}")
+            z.write(COUPLING_TABLE, f"armsim/{COUPLING_TABLE.name}")
         client.upload_file(str(path))
 
 

@@ -16,7 +16,7 @@ from support import CONTROLLER, PLANT, description
 
 from armsim import scenario as sc
 from armsim.cosim import NATIVE_MASTER
-from armsim.run import merit, nominal_constants, simulate
+from armsim.run import merit, nominal_constants, resolve_backend, simulate
 from armsim.sweep import run_one
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -403,3 +403,11 @@ def test_compare_writes_the_page_with_both_columns(tmp_path):
     assert (tmp_path / "figures" / "sweep-default" / "envelope.png").exists()
     p = armsim("compare", "--only", "nonesuch", "--out", tmp_path)
     assert p.returncode == 2 and "no scenario named nonesuch" in p.stderr
+
+
+def test_a_jacobi_scenario_runs_in_the_fmpy_master_only():
+    s = sc.load(ROOT / "scenarios" / "default-jacobi.toml")
+    assert s.coupling == "jacobi" and s.controller["command_delay"] == 1
+    assert resolve_backend("auto", s) == "fmpy"
+    with pytest.raises(ValueError, match="docs/interface.md's order only"):
+        resolve_backend("native", s)
