@@ -350,7 +350,6 @@ def main():
         ("&nbsp;&nbsp;of which the observer gain update", observer_update),
         ("sum of the two FMUs' steps", plant_step + ctrl_step),
         ("measured: the in-process loop, per step", budget),
-        ("what 500× real time allows per step", 1e-3 / 500),
     ]
     lines += [
         "",
@@ -358,7 +357,7 @@ def main():
         "",
         "Criterion medians of this run. With both SDRE gains updated at every step (the default,",
         f"`gain_update_every` = 1), the two updates take {fmt(controller_update + observer_update)}"
-        f" together; 500× real time allows {fmt(1e-3 / 500)} for the whole step.",
+        " together.",
         "",
         "| part | time | share of the loop's step |",
         "|---|---|---|",
