@@ -195,10 +195,12 @@ pub unsafe fn instantiate<M: Model>(
         inst.logger.log(
             Status::Ok,
             &format!(
-                "instantiated {} ({}), resources: {:?}",
+                "instantiated {} ({}), resources: {}",
                 M::INFO.model_identifier,
                 M::INFO.guid,
                 inst.resource_dir
+                    .as_ref()
+                    .map_or("none".into(), |d| d.display().to_string())
             ),
         );
         Box::into_raw(inst) as fmi2Component
