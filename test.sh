@@ -10,8 +10,8 @@ cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== Rust tests" >&2
 cargo test --workspace --quiet
-echo "== packaging the FMUs" >&2
-cargo run --quiet -p fmu-pack
+echo "== packaging the FMUs (linux64 and win64)" >&2
+ARM_FMU_WIN64=require cargo run --quiet -p fmu-pack
 .venv/bin/python -m armsim ssp
 cargo build --release --quiet -p fmu-master
 echo "== benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)" >&2

@@ -6,16 +6,26 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 
-/// Writes `<out_dir>/<modelIdentifier>.fmu` with modelDescription.xml,
-/// binaries/linux64/<modelIdentifier>.so and documentation/index.html.
-pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathBuf, String> {
-    let id = M::INFO.model_identifier;
-    let binary = fs::read(shared_object).map_err(|e| {
+fn read(path: &Path) -> Result<Vec<u8>, String> {
+    fs::read(path).map_err(|e| {
         format!(
-            "cannot read {}: {e} (build it with cargo build --release)",
-            shared_object.display()
+            "cannot read {}: {e} (build it with cargo run -p fmu-pack)",
+            path.display()
         )
-    })?;
+    })
+}
+
+/// Writes `<out_dir>/<modelIdentifier>.fmu` with modelDescription.xml,
+/// binaries/linux64/<modelIdentifier>.so, with `win64` binaries/win64/<modelIdentifier>.dll,
+/// and documentation/index.html. The model description is the same for both platforms.
+pub fn write_fmu<M: Model>(
+    shared_object: &Path,
+    win64: Option<&Path>,
+    out_dir: &Path,
+) -> Result<PathBuf, String> {
+    let id = M::INFO.model_identifier;
+    let binary = read(shared_object)?;
+    let dll = win64.map(read).transpose()?;
     let xml = crate::xml::model_description::<M>()?;
     let html = crate::doc::index_html::<M>();
     fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
@@ -24,11 +34,14 @@ pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathB
         fs::File::create(&path).map_err(|e| format!("cannot create {}: {e}", path.display()))?;
     let mut zip = zip::ZipWriter::new(file);
     let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
-    let entries: [(String, &[u8], u32); 3] = [
+    let mut entries: Vec<(String, &[u8], u32)> = vec![
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
         (format!("binaries/linux64/{id}.so"), &binary, 0o755),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),
     ];
+    if let Some(dll) = &dll {
+        entries.push((format!("binaries/win64/{id}.dll"), dll, 0o755));
+    }
     for (name, data, mode) in entries {
         zip.start_file(name.as_str(), options.unix_permissions(mode))
             .and_then(|_| zip.write_all(data).map_err(Into::into))
@@ -41,8 +54,9 @@ pub fn write_fmu<M: Model>(shared_object: &Path, out_dir: &Path) -> Result<PathB
 
 /// Entry point of an FMU crate's packaging binary: the cdylib `lib_file` is looked up beside
 /// the running executable (the same target profile directory) and the FMU is written to
-/// `<target>/fmu/`.
+/// `<target>/fmu/`. The first argument, if any, is the model's Windows DLL (fmu-pack builds it).
 pub fn main<M: Model>(lib_file: &str) {
+    let win64 = std::env::args_os().nth(1).map(PathBuf::from);
     let result = std::env::current_exe()
         .map_err(|e| e.to_string())
         .and_then(|exe| {
@@ -51,7 +65,11 @@ pub fn main<M: Model>(lib_file: &str) {
                 .parent()
                 .ok_or("no target directory")?
                 .to_path_buf();
-            write_fmu::<M>(&profile_dir.join(lib_file), &target_dir.join("fmu"))
+            write_fmu::<M>(
+                &profile_dir.join(lib_file),
+                win64.as_deref(),
+                &target_dir.join("fmu"),
+            )
         });
     match result {
         Ok(path) => println!("wrote {}", path.display()),
