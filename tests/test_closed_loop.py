@@ -6,29 +6,12 @@ import numpy as np
 import pytest
 
 from armsim.cosim import closed_loop, joint_matrix, vec
+from armsim.run import estimation_error, settling_time, tracking_error
 
 PI6 = math.pi / 6
 FULL_STATE = {"use_observer": False, **{f"measured[{k}]": True for k in range(1, 7)}}
 X_HAT0 = [0.1, 0.05, 0.1, 0.05, 0.1, 0.05]
 THESIS_X_HAT0 = {f"x_hat0[{k + 1}]": v for k, v in enumerate(X_HAT0)}
-
-
-def tracking_error(r):
-    return np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
-
-
-def estimation_error(r):
-    q_err = np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
-    qd_err = np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
-    return np.maximum(q_err, qd_err)
-
-
-def settling_time(t, err, bound):
-    """First time after which err stays below bound (inf if it never does)."""
-    above = np.nonzero(err >= bound)[0]
-    if len(above) == 0:
-        return t[0]
-    return t[above[-1] + 1] if above[-1] + 1 < len(t) else math.inf
 
 
 @pytest.mark.parametrize("table5_set", [1, 2, 3, 4])

@@ -12,9 +12,10 @@ default scenario's (thesis Table 5 set 4)."""
 import numpy as np
 import pytest
 from support import CONTROLLER, Slave, vec
-from test_closed_loop import FULL_STATE, THESIS_X_HAT0, tracking_error
+from test_closed_loop import FULL_STATE, THESIS_X_HAT0
 
 from armsim.cosim import closed_loop
+from armsim.run import tracking_error
 
 
 def run(params, coupling, step=1e-3, mode="motor"):

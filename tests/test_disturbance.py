@@ -4,9 +4,10 @@ subtracted, so the loop settles without offset under model error."""
 
 import numpy as np
 import pytest
-from test_closed_loop import FULL_STATE, THESIS_X_HAT0, estimation_error, settling_time, tracking_error
+from test_closed_loop import FULL_STATE, THESIS_X_HAT0
 
 from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
+from armsim.run import estimation_error, settling_time, tracking_error
 
 GOAL = np.pi / 6
 LOAD = [0.1, -0.05, 0.02]  # N.m on the three joints

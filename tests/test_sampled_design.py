@@ -11,9 +11,10 @@ import math
 import numpy as np
 import pytest
 from support import CONTROLLER, PLANT, Slave, vec
-from test_closed_loop import FULL_STATE, THESIS_X_HAT0, estimation_error, settling_time, tracking_error
+from test_closed_loop import FULL_STATE, THESIS_X_HAT0
 
 from armsim.cosim import closed_loop, joint_matrix
+from armsim.run import estimation_error, settling_time, tracking_error
 
 CONTINUOUS = {"design": 1}
 
