@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.coupling import mode_parameters, wiring
+from armsim.coupling import COUPLINGS, mode_parameters, wiring
 from armsim.fmu import Fmu, vec
 from armsim.progress import ProgressLine
 
@@ -90,10 +90,10 @@ def closed_loop(
 
     `coupling`: "sequential" (docs/interface.md's order) or "jacobi" (module documentation; the
     controller's recorded outputs are then those after the point's measurements were set, the
-    plant's `V_applied` or `tau_motor` what it was given; fmpy only)."""
-    limits = {"abort_error": abort_error, "time_limit": time_limit}
-    if master is not None and coupling != "sequential":
-        raise ValueError("the native master runs the sequential coupling only: leave out `master`")
+    plant's `V_applied` or `tau_motor` what it was given)."""
+    if coupling not in COUPLINGS:
+        raise ValueError(f"coupling = {coupling!r}: choose one of {', '.join(COUPLINGS)}")
+    limits = {"abort_error": abort_error, "time_limit": time_limit, "coupling": coupling}
     if master is not None:
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
@@ -181,6 +181,7 @@ def _native_loop(
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
         out = Path(tmp) / "run.f64"
         cmd = [str(master), "--plant", str(plant_fmu), "--controller", str(controller_fmu), "--mode", mode]
+        cmd += ["--coupling", limits["coupling"]]
         cmd += ["--binary"]
         cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
         cmd += ["--progress"] if progress else []

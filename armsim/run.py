@@ -33,14 +33,11 @@ class SimulationError(RuntimeError):
 
 
 def resolve_backend(backend: str, s: Scenario) -> str:
-    """auto: the native master when it is built and can run the scenario (a closed loop in
-    docs/interface.md's order), else fmpy."""
-    native_runs = s.loop == "closed" and s.coupling == "sequential"
+    """auto: the native master when it is built and the loop is closed, else fmpy."""
     if backend == "auto":
-        return "native" if native_runs and NATIVE_MASTER.exists() else "fmpy"
-    if backend == "native" and not native_runs:
-        what = "closed loops only" if s.loop == "open" else "docs/interface.md's order only"
-        raise ValueError(f"{s.name}: the native master runs {what}; use --backend fmpy")
+        return "native" if s.loop == "closed" and NATIVE_MASTER.exists() else "fmpy"
+    if backend == "native" and s.loop == "open":
+        raise ValueError(f"{s.name}: the native master runs closed loops only; use --backend fmpy")
     return backend
 
 

@@ -96,7 +96,7 @@ def test_every_motor_mode_scenario_stays_within_the_peak_current(path):
     s = load(path)
     if s.loop != "closed":
         pytest.skip("open loop")
-    r = simulate(s, backend="auto")  # the native master where it runs the scenario's coupling
+    r = simulate(s, backend="native")
     print(f"{path.stem}: peak |i| {peak_current(r):.4f} A")
     assert peak_current(r) <= BOUND
 

@@ -16,7 +16,7 @@ from support import CONTROLLER, PLANT, description
 
 from armsim import scenario as sc
 from armsim.cosim import NATIVE_MASTER
-from armsim.run import merit, nominal_constants, resolve_backend, simulate
+from armsim.run import merit, nominal_constants, simulate
 from armsim.sweep import run_one
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -253,7 +253,7 @@ def test_figures_of_merit_against_the_recorded_signals():
     assert m_one.final_tracking_error < 1e-6 and m_one.set_point_settling_time < 1.0
 
 
-@pytest.mark.parametrize("name", ["default", "table7-control6"])
+@pytest.mark.parametrize("name", ["default", "table7-control6", "default-jacobi"])
 def test_the_native_master_records_the_same_run_bit_for_bit(name):
     s = replace(sc.load(ROOT / "scenarios" / f"{name}.toml"), stop_time=0.5)
     native, python = simulate(s, backend="native"), simulate(s, backend="fmpy")
@@ -403,11 +403,3 @@ def test_compare_writes_the_page_with_both_columns(tmp_path):
     assert (tmp_path / "figures" / "sweep-default" / "envelope.png").exists()
     p = armsim("compare", "--only", "nonesuch", "--out", tmp_path)
     assert p.returncode == 2 and "no scenario named nonesuch" in p.stderr
-
-
-def test_a_jacobi_scenario_runs_in_the_fmpy_master_only():
-    s = sc.load(ROOT / "scenarios" / "default-jacobi.toml")
-    assert s.coupling == "jacobi" and s.controller["command_delay"] == 1
-    assert resolve_backend("auto", s) == "fmpy"
-    with pytest.raises(ValueError, match="docs/interface.md's order only"):
-        resolve_backend("native", s)

@@ -199,11 +199,33 @@ pub fn names(base: &str) -> impl Iterator<Item = String> + '_ {
     (1..=3).map(move |k| format!("{base}[{k}]"))
 }
 
-/// How the pair is set up: the mode of arm-interface/coupling.toml ("motor" or "torque") and
-/// parameters by name.
+/// How a communication point's values are passed (docs/interface.md §2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Exchange {
+    /// docs/interface.md's order: the measurements to the controller, then its command back.
+    #[default]
+    Sequential,
+    /// Every output read before any input is set, as libcosim and Ecos do: the command the
+    /// plant gets was made before the point's measurements were set.
+    Jacobi,
+}
+
+impl Exchange {
+    /// The coupling's name in arm-interface/coupling.toml.
+    pub fn name(self) -> &'static str {
+        match self {
+            Exchange::Sequential => "sequential",
+            Exchange::Jacobi => "jacobi",
+        }
+    }
+}
+
+/// How the pair is set up: the mode of arm-interface/coupling.toml ("motor" or "torque"), the
+/// exchange, and parameters by name.
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
     pub mode: String,
+    pub exchange: Exchange,
     /// The communication step, told to a controller that has `sample_time` (the step its
     /// sampled design assumes before the first fmi2DoStep) unless `controller_params` set it.
     pub step: Option<f64>,
@@ -240,7 +262,8 @@ impl Coupling {
             "plant" => plant.has(name),
             _ => controller.has(name),
         };
-        let wiring = table::wiring(&setup.mode, has, &setup.controller_params)?;
+        let coupling = setup.exchange.name();
+        let wiring = table::wiring(&setup.mode, coupling, has, &setup.controller_params)?;
         let (y, u) = (
             vec![0.0; wiring.to_controller.0.len()],
             vec![0.0; wiring.to_plant.0.len()],
@@ -303,26 +326,38 @@ impl Coupling {
     }
 
     /// Steps 1–3 of docs/interface.md's coupling at a communication point: y_k from the plant to
-    /// the controller, the command computed from it back to the plant.
+    /// the controller, the command computed from it back to the plant. In the Jacobi exchange
+    /// the command is read before y_k is set.
     pub fn exchange(&mut self) -> Result<(), String> {
         let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
+        let jacobi = self.setup.exchange == Exchange::Jacobi;
         self.plant
             .instance
             .get_real(&self.meas_out, &mut self.y)
             .map_err(|e| fail("plant get", &e))?;
+        if jacobi {
+            self.read_command()?;
+        }
         self.controller
             .instance
             .set_real(&self.meas_in, &self.y)
             .map_err(|e| fail("controller set", &e))?;
-        self.controller
-            .instance
-            .get_real(&self.cmd_out, &mut self.u)
-            .map_err(|e| fail("controller get", &e))?;
+        if !jacobi {
+            self.read_command()?;
+        }
         self.plant
             .instance
             .set_real(&self.cmd_in, &self.u)
             .map_err(|e| fail("plant set", &e))?;
         Ok(())
+    }
+
+    fn read_command(&mut self) -> Result<(), String> {
+        self.controller
+            .instance
+            .get_real(&self.cmd_out, &mut self.u)
+            .map(|_| ())
+            .map_err(|e| format!("controller get: {e}"))
     }
 
     /// fmi2DoStep(t, h) on the plant, then on the controller.

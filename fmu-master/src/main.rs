@@ -17,7 +17,7 @@
 //! digits.
 
 use fmi::fmi2::instance::Common;
-use fmu_master::{names, Coupling, Recorder, Setup};
+use fmu_master::{names, Coupling, Exchange, Recorder, Setup};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::exit;
@@ -27,6 +27,7 @@ struct Options {
     plant: PathBuf,
     controller: PathBuf,
     mode: String,
+    exchange: Exchange,
     step: f64,
     stop_time: f64,
     out: PathBuf,
@@ -41,7 +42,7 @@ struct Options {
 fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
-        "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H] \
+        "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--coupling sequential|jacobi] [--step H] \
          [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
@@ -52,6 +53,7 @@ fn parse_args() -> Options {
         plant: "target/fmu/ArmPlant.fmu".into(),
         controller: "target/fmu/SdreController.fmu".into(),
         mode: "motor".into(),
+        exchange: Exchange::Sequential,
         step: 1e-3,
         stop_time: 3.0,
         out: "results/native.csv".into(),
@@ -80,6 +82,13 @@ fn parse_args() -> Options {
             "--plant" => o.plant = value().into(),
             "--controller" => o.controller = value().into(),
             "--mode" => o.mode = value(),
+            "--coupling" => {
+                o.exchange = match value().as_str() {
+                    "sequential" => Exchange::Sequential,
+                    "jacobi" => Exchange::Jacobi,
+                    c => usage(&format!("--coupling {c}: use sequential or jacobi")),
+                }
+            }
             "--step" => o.step = number(value()),
             "--stop-time" => o.stop_time = number(value()),
             "--out" => o.out = value().into(),
@@ -108,6 +117,7 @@ fn parse_args() -> Options {
 fn run(o: &Options) -> Result<(), String> {
     let setup = Setup {
         mode: o.mode.clone(),
+        exchange: o.exchange,
         step: Some(o.step),
         plant_params: o.plant_params.clone(),
         controller_params: o.controller_params.clone(),

@@ -8,9 +8,6 @@ use std::collections::BTreeMap;
 /// The table, compiled in: the master runs the coupling it was built with.
 const TABLE: &str = include_str!("../../arm-interface/coupling.toml");
 
-/// This master's calling order (the table's "sequential": docs/interface.md §2).
-const COUPLING: &str = "sequential";
-
 #[derive(Deserialize)]
 struct Table {
     modes: BTreeMap<String, ModeParameters>,
@@ -62,11 +59,12 @@ pub struct Wiring {
     pub controller_params: Vec<(String, String)>,
 }
 
-/// The wiring of `mode` in this master's order. `has(fmu, name)` tells whether the FMU
-/// ("plant" or "controller") has a variable; `controller_params` are the user's, which an
-/// optional connection's `unless` is checked against.
+/// The wiring of `mode` in the `coupling` (the table's "sequential" or "jacobi"). `has(fmu,
+/// name)` tells whether the FMU ("plant" or "controller") has a variable; `controller_params` are
+/// the user's, which an optional connection's `unless` is checked against.
 pub fn wiring(
     mode: &str,
+    coupling: &str,
     has: impl Fn(&str, &str) -> bool,
     controller_params: &[(String, String)],
 ) -> Result<Wiring, String> {
@@ -85,7 +83,7 @@ pub fn wiring(
         let in_coupling = c
             .couplings
             .as_ref()
-            .is_none_or(|cs| cs.iter().any(|x| x == COUPLING));
+            .is_none_or(|cs| cs.iter().any(|x| x == coupling));
         if !c.modes.iter().any(|m| m == mode) || !in_coupling {
             continue;
         }
@@ -125,37 +123,33 @@ mod tests {
 
     #[test]
     fn motor_mode_wires_the_currents_where_both_fmus_have_them() {
-        let w = wiring("motor", |_, _| true, &[]).unwrap();
+        let all = |_: &str, _: &str| true;
+        let w = wiring("motor", "sequential", all, &[]).unwrap();
         let meas = [names("q_meas"), names("qd_meas")].concat();
         assert_eq!(w.to_controller.0, [meas.clone(), names("i")].concat());
         assert_eq!(w.to_controller.1, [meas.clone(), names("i_meas")].concat());
         assert_eq!(w.to_plant, (names("V"), names("V")));
-        assert!(w
-            .controller_params
-            .contains(&("current_measured".into(), "true".into())));
+        let measured = ("current_measured".into(), "true".into());
+        assert!(w.controller_params.contains(&measured));
         assert_eq!(w.plant_params, [("actuator_mode".into(), "0".into())]);
-        // A plant without currents, or a delayed command: no current.
-        let without = wiring(
-            "motor",
-            |fmu, name| !(fmu == "plant" && name == "i[1]"),
-            &[],
-        )
-        .unwrap();
+        // A plant without currents, a delayed command, or a Jacobi master: no current.
+        let no_currents = |fmu: &str, name: &str| !(fmu == "plant" && name == "i[1]");
+        let without = wiring("motor", "sequential", no_currents, &[]).unwrap();
         assert_eq!(without.to_controller.0, meas);
-        let delayed = wiring(
-            "motor",
-            |_, _| true,
-            &[("command_delay".into(), "1".into())],
-        );
-        assert_eq!(delayed.unwrap().to_controller.1, meas);
+        let delay = [("command_delay".into(), "1".into())];
+        let delayed = wiring("motor", "sequential", all, &delay).unwrap();
+        assert_eq!(delayed.to_controller.1, meas);
+        let jacobi = wiring("motor", "jacobi", all, &[]).unwrap();
+        assert_eq!(jacobi.to_controller.0, meas);
+        assert!(!jacobi.controller_params.contains(&measured));
     }
 
     #[test]
     fn torque_mode_sends_tau_and_an_unknown_mode_is_refused() {
-        let w = wiring("torque", |_, _| true, &[]).unwrap();
+        let w = wiring("torque", "sequential", |_, _| true, &[]).unwrap();
         assert_eq!(w.to_plant, (names("tau"), names("tau")));
         assert_eq!(w.controller_params, [("output_mode".into(), "1".into())]);
-        let e = wiring("current", |_, _| true, &[]).unwrap_err();
+        let e = wiring("current", "sequential", |_, _| true, &[]).unwrap_err();
         assert_eq!(e, "mode current: use one of motor, torque");
     }
 }
