@@ -4,6 +4,9 @@
 # Options go to `armsim run`: ./run.sh --stop-time 5 --step 5e-4
 set -euo pipefail
 cd "$(dirname "$0")"
+# Debian's rustc-web (the Windows cross build, README Platforms) puts a second cargo without
+# rustfmt and clippy in /usr/bin: the workspace builds with rustup's where there is one.
+if [ -x "$HOME/.cargo/bin/cargo" ]; then PATH="$HOME/.cargo/bin:$PATH"; fi
 scripts/setup-python.sh
 cargo run --quiet -p fmu-pack
 .venv/bin/python -m armsim ssp

@@ -3,6 +3,9 @@
 # the fmpy tests of the packaged FMUs.
 set -euo pipefail
 cd "$(dirname "$0")"
+# Debian's rustc-web (the Windows cross build, README Platforms) puts a second cargo without
+# rustfmt and clippy in /usr/bin: the workspace builds with rustup's where there is one.
+if [ -x "$HOME/.cargo/bin/cargo" ]; then PATH="$HOME/.cargo/bin:$PATH"; fi
 scripts/setup-python.sh
 scripts/install-system-packages.sh
 echo "== cargo fmt / clippy" >&2

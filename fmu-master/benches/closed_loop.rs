@@ -7,7 +7,7 @@
 //! `cargo bench -p fmu-master`
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use fmu_master::{Coupling, Setup};
+use fmu_master::{Coupling, Exchange, Setup};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -24,19 +24,28 @@ fn fmu_dir() -> PathBuf {
 
 fn bench(c: &mut Criterion) {
     let dir = fmu_dir();
-    // The defaults (the sampled design), and the continuous design, the default before it.
-    for (name, controller_params) in [
+    // The defaults (the sampled design), the continuous design (the default before it), and a
+    // Jacobi master with the command a step ahead (docs/model.md §13).
+    for (name, exchange, controller_params) in [
         (
             "3 s closed loop in process (both FMUs, 3000 steps of 1 ms)",
+            Exchange::Sequential,
             vec![],
         ),
         (
             "3 s closed loop in process, continuous design",
+            Exchange::Sequential,
             vec![("design".to_string(), "1".to_string())],
+        ),
+        (
+            "3 s closed loop in process, Jacobi with command_delay = 1",
+            Exchange::Jacobi,
+            vec![("command_delay".to_string(), "1".to_string())],
         ),
     ] {
         let setup = Setup {
             mode: "motor".into(),
+            exchange,
             step: Some(STEP),
             controller_params,
             ..Setup::default()

@@ -97,11 +97,45 @@ fn kind(v: &ScalarVariable) -> &'static str {
     }
 }
 
+/// The platform folder of the binaries this master loads (FMI 2.0 §2.3).
+const PLATFORM: &str = "binaries/linux64/";
+
+/// Unpacks the FMU at `path` into a temporary folder, all but the other platforms' binaries
+/// (fmi::import extracts every file, and the Windows DLLs tripled the time a run spends
+/// unzipping), and imports it from there.
+fn import(path: &Path) -> Result<Fmi2Import, String> {
+    let fail = |e: &dyn std::fmt::Display| format!("cannot load {}: {e}", path.display());
+    let file = std::fs::File::open(path).map_err(|e| fail(&e))?;
+    let mut archive = zip::ZipArchive::new(file).map_err(|e| fail(&e))?;
+    let dir = tempfile::Builder::new()
+        .prefix("arm-master")
+        .tempdir()
+        .map_err(|e| fail(&e))?;
+    for k in 0..archive.len() {
+        let mut entry = archive.by_index(k).map_err(|e| fail(&e))?;
+        let name = entry.name().map_err(|e| fail(&e))?.into_owned();
+        let Some(relative) = entry.enclosed_name() else {
+            return Err(fail(&format!("the entry {name} leaves the archive")));
+        };
+        if entry.is_dir() || (name.starts_with("binaries/") && !name.starts_with(PLATFORM)) {
+            continue;
+        }
+        let target = dir.path().join(relative);
+        if let Some(parent) = target.parent() {
+            std::fs::create_dir_all(parent).map_err(|e| fail(&e))?;
+        }
+        let mut out = std::fs::File::create(&target).map_err(|e| fail(&e))?;
+        std::io::copy(&mut entry, &mut out).map_err(|e| fail(&e))?;
+    }
+    let xml =
+        std::fs::read_to_string(dir.path().join("modelDescription.xml")).map_err(|e| fail(&e))?;
+    Fmi2Import::new(dir, &xml).map_err(|e| fail(&e))
+}
+
 impl Fmu {
     /// Loads the FMU at `path` and instantiates it for Co-Simulation as `name`.
     pub fn open(path: &Path, name: &str) -> Result<Fmu, String> {
-        let import: Fmi2Import = fmi::import::from_path(path)
-            .map_err(|e| format!("cannot load {}: {e}", path.display()))?;
+        let import = import(path)?;
         let all = &import.model_description().model_variables.variables;
         let variables = all
             .iter()
