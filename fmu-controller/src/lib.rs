@@ -280,15 +280,22 @@ impl SdreControllerFmu {
         });
         let d_hat = self.disturbance_now.map(|d| d.d_hat);
         v.set_array(D_HAT, d_hat.unwrap_or_default().into());
+        let references = self.reference(v);
+        let r = references.0;
         (self.tau, self.volts) = match self.pending {
             Some(command) => command,
             None => {
                 let current = self.current_measured.then(|| vec3(v, I_MEAS));
                 let gain = self.current.controller.gain;
-                self.command(v, &x, gain.as_ref(), d_hat.as_ref(), current.as_ref())
+                self.command(
+                    &x,
+                    references,
+                    gain.as_ref(),
+                    d_hat.as_ref(),
+                    current.as_ref(),
+                )
             }
         };
-        let (r, _) = self.reference(v);
         let (q, qd) = split(&x);
         v.set_array(V, self.volts.into());
         v.set_array(TAU, self.tau.into());
@@ -304,18 +311,18 @@ impl SdreControllerFmu {
         v.set_boolean(OBSERVABLE, !self.uses_observer() || g.observer.observable);
     }
 
-    /// The command for the state `x` at the point `self.time`: the law's torques with the gain
-    /// and the disturbance estimate given and, driving motors, their voltages within the current
-    /// limit (learned from the measured currents `current` when given).
+    /// The command for the state `x` and the point's `(reference, feed-forward reference)`
+    /// (see [`Self::reference`]): the law's torques with the gain and the disturbance estimate
+    /// given and, driving motors, their voltages within the current limit (learned from the
+    /// measured currents `current` when given).
     fn command(
         &mut self,
-        v: &Values,
         x: &Vector6,
+        (r, feedforward): (Reference, Reference),
         gain: Option<&Gain>,
         d_hat: Option<&Vector3<f64>>,
         current: Option<&Vector3<f64>>,
     ) -> (Vector3<f64>, Vector3<f64>) {
-        let (r, feedforward) = self.reference(v);
         let tau = self.controller.torque(x, &r, &feedforward, gain, d_hat);
         let qd = split(x).1;
         let volts = match &self.motors {
@@ -562,7 +569,9 @@ impl Model for SdreControllerFmu {
             // The next point's command, from the state predicted for it (docs/model.md §13).
             let gain = self.committed.controller.gain;
             let d_hat = self.disturbance.map(|d| d.d_hat);
-            self.pending = Some(self.command(v, &x_next, gain.as_ref(), d_hat.as_ref(), None));
+            let references = self.reference(v);
+            self.pending =
+                Some(self.command(&x_next, references, gain.as_ref(), d_hat.as_ref(), None));
             self.current_limit = self.current_limit_now.take();
         }
         self.last_angles = Some(split(&self.y).0);
