@@ -5,10 +5,10 @@
 //! reads them back as `arm_model` parameters.
 
 pub use arm_model;
-pub use fmi2_export;
+pub use fmi_layer;
 
 use arm_model::params::{ArmParams, MotorParams, PlantParams, Rule};
-use fmi2_export::{Causality, DefaultExperiment, Initial, Start, Values, Var, VarDef, Variability};
+use fmi_layer::{Causality, DefaultExperiment, Initial, Start, Values, Var, VarDef, Variability};
 
 /// Both FMUs' default experiment: the thesis's 3 s runs at the 1 ms communication step.
 pub const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
@@ -114,7 +114,7 @@ macro_rules! physical_interface {
 
 arm_model::physical_parameters!(physical_interface {});
 
-/// Declares an FMU's variable table (see `fmi2_export::variables!`) with the physical
+/// Declares an FMU's variable table (see `fmi_layer::variables!`) with the physical
 /// parameters appended, and `PHYSICAL`, their handles.
 #[macro_export]
 macro_rules! arm_variables {
@@ -134,7 +134,7 @@ macro_rules! __arm_variables {
         motor { $( $mf:ident : $mty:ty => $mh:ident $mn:literal, $mu:expr, $md:expr, $mr:ident,
                    $msrc:literal, $mdesc:literal; )* }
     ) => {
-        $crate::fmi2_export::variables! {
+        $crate::fmi_layer::variables! {
             $($entries)*
             $( $ah: Real[<$aty as $crate::arm_model::params::Field>::LEN] as $crate::$ah {} )*
             $( $mh: Real[<$mty as $crate::arm_model::params::Field>::LEN] as $crate::$mh {} )*

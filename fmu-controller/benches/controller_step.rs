@@ -10,9 +10,9 @@ use arm_model::arm::ArmDynamics;
 use arm_model::params::PlantParams;
 use arm_model::Vector3;
 use criterion::{criterion_group, criterion_main, Criterion};
-use fmi2_export::instance::{Instance, Interface};
-use fmi2_export::logger::Logger;
-use fmi2_export::Kind;
+use fmi_layer::instance::{Instance, Interface};
+use fmi_layer::logger::Logger;
+use fmi_layer::Kind;
 use fmu_controller::variables::{DESIGN, QD_MEAS, Q_MEAS, V};
 use fmu_controller::SdreControllerFmu;
 use sdre_control::controller::{Design, GainState, SdreController};
@@ -106,7 +106,7 @@ fn step(c: &mut Criterion, design: i32, label: &str) {
         Interface::CoSimulation,
     );
     inst.setup_experiment(None, 0.0, None).unwrap();
-    inst.set(Kind::Integer, &[DESIGN.vr], &[f64::from(design)])
+    inst.set_values(Kind::Integer, &[DESIGN.vr], &[f64::from(design)])
         .unwrap();
     inst.enter_initialization().unwrap();
     inst.exit_initialization().unwrap();
@@ -127,8 +127,9 @@ fn step(c: &mut Criterion, design: i32, label: &str) {
             b.iter(|| {
                 // A smooth motion, as along a trajectory (the warm starts see nearby states).
                 let (s, w) = (0.25 * (1.0 - (2.0 * t).cos()), 0.5 * (2.0 * t).sin());
-                inst.set(Kind::Real, &meas, &[s, s, s, w, w, w]).unwrap();
-                inst.get(Kind::Real, &cmd, &mut u, |v| v).unwrap();
+                inst.set_values(Kind::Real, &meas, &[s, s, s, w, w, w])
+                    .unwrap();
+                inst.get_values(Kind::Real, &cmd, &mut u).unwrap();
                 inst.do_step(t, 1e-3).unwrap();
                 t += 1e-3;
             })

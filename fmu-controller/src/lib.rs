@@ -1,7 +1,7 @@
 //! SdreController: the SDRE tracking controller with the SDRE observer and the quintic
 //! reference (docs/model.md §6–8) as an FMI 2.0 Co-Simulation FMU. The control laws live in
 //! `sdre-control`, the nominal model in `arm-model` (the plant's own code), the FMI layer in
-//! `fmi2-export`; this file wires parameters, inputs and outputs to them.
+//! `fmi-layer`; this file wires parameters, inputs and outputs to them.
 //!
 //! At each communication point t_k (docs/interface.md, Coupling) the master sets the measurements
 //! y_k and reads the command, computed from y_k (or from the estimate x̂(t_k)) and the reference
@@ -28,7 +28,7 @@ use arm_model::arm::ArmDynamics;
 use arm_model::kinematics::inverse_kinematics;
 use arm_model::params::{check, MotorParams, Rule};
 use arm_model::Vector3;
-use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
+use fmi_layer::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::{voltage, Design, GainState, SdreController};
 use sdre_control::current_limit::CurrentLimit;
 use sdre_control::disturbance::DisturbanceEstimate;
@@ -124,7 +124,7 @@ pub struct SdreControllerFmu {
     y: Vector6,
 }
 
-fn vec3(v: &Values, var: fmi2_export::Var) -> Vector3<f64> {
+fn vec3(v: &Values, var: fmi_layer::Var) -> Vector3<f64> {
     Vector3::from(v.array::<3>(var))
 }
 
@@ -411,7 +411,8 @@ impl Model for SdreControllerFmu {
         model_identifier: IDENTIFIER,
         // Derived from the variable table and the state version: a serialized state names the
         // GUID it was made by, and another GUID is refused.
-        guid: fmi2_export::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        guid: fmi_layer::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        instantiation_token: fmi_layer::instantiation_token!(IDENTIFIER, TABLE, STATE_VERSION),
         state_version: STATE_VERSION,
         description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (docs/model.md 6-8)",
         version: env!("CARGO_PKG_VERSION"),
@@ -420,6 +421,9 @@ impl Model for SdreControllerFmu {
         documentation: include_str!("documentation.html"),
         variables: TABLE,
     };
+
+    /// The FMI 3.0 edition's sample clock ticks every sample_time (docs/interface.md, FMI 3.0).
+    const SAMPLE_PERIOD: Option<fmi_layer::Var> = Some(SAMPLE_TIME);
 
     fn initialize(v: &mut Values, experiment: &Experiment) -> Result<Self, String> {
         let params = arm_interface::plant_params(v, &PHYSICAL);
@@ -583,6 +587,7 @@ impl Model for SdreControllerFmu {
     }
 }
 
-fmi2_export::export_fmi2!(SdreControllerFmu);
+fmi_layer::export_fmi2!(SdreControllerFmu);
+fmi_layer::export_fmi3!(SdreControllerFmu);
 
-fmi2_export::pin_interface!(SdreControllerFmu);
+fmi_layer::pin_interface!(SdreControllerFmu);

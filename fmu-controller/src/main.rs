@@ -1,4 +1,4 @@
 //! Packages target/fmu/SdreController.fmu from the shared object built beside this executable.
 fn main() {
-    fmi2_export::package::main::<fmu_controller::SdreControllerFmu>("libfmu_controller.so");
+    fmi_layer::package::main::<fmu_controller::SdreControllerFmu>("libfmu_controller.so");
 }

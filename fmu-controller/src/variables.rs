@@ -3,7 +3,7 @@
 //! names and defaults as ArmPlant's.
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
-use fmi2_export::{Dep, Start, Variability::Discrete};
+use fmi_layer::{Dep, Start, Variability::Discrete};
 
 /// The commands depend on every input (measurements and the external reference).
 const COMMAND_DEPS: &[Dep] = &[

@@ -3,8 +3,8 @@
 //! gain), fmi2DoStep (the observer's integration) — allocates nothing: a counting global
 //! allocator must see zero allocations over 500 steps in each output mode and design.
 
-use fmi2_export::api;
-use fmi2_export::testing::{count_step_allocations, initialized_instance, CountingAllocator};
+use fmi_layer::fmi2::api;
+use fmi_layer::testing::{count_step_allocations, initialized_instance, CountingAllocator};
 use fmu_controller::variables::{DESIGN, OUTPUT_MODE, QD_MEAS, Q_HAT, Q_MEAS, TAU, V};
 use fmu_controller::SdreControllerFmu as Ctrl;
 

@@ -8,9 +8,9 @@ use arm_model::params::PlantParams;
 use arm_model::plant::{initial_state, Actuation, Plant};
 use arm_model::Vector3;
 use criterion::{criterion_group, criterion_main, Criterion};
-use fmi2_export::instance::{Instance, Interface};
-use fmi2_export::logger::Logger;
-use fmi2_export::Kind;
+use fmi_layer::instance::{Instance, Interface};
+use fmi_layer::logger::Logger;
+use fmi_layer::Kind;
 use fmu_plant::variables::{ACTUATOR_MODE, Q0, TAU, V};
 use fmu_plant::ArmPlant;
 use std::hint::black_box;
@@ -22,9 +22,9 @@ fn stepping_instance(mode: i32) -> Instance<ArmPlant> {
         Interface::CoSimulation,
     );
     inst.setup_experiment(None, 0.0, None).unwrap();
-    inst.set(Kind::Integer, &[ACTUATOR_MODE.vr], &[mode as f64])
+    inst.set_values(Kind::Integer, &[ACTUATOR_MODE.vr], &[mode as f64])
         .unwrap();
-    inst.set(Kind::Real, &[Q0.vr, Q0.vr + 2], &[0.4, 0.5])
+    inst.set_values(Kind::Real, &[Q0.vr, Q0.vr + 2], &[0.4, 0.5])
         .unwrap();
     inst.enter_initialization().unwrap();
     inst.exit_initialization().unwrap();
@@ -48,7 +48,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 // A slowly varying command keeps the arm moving.
                 let u = amplitude * (t * 3.0f64).sin();
-                inst.set(
+                inst.set_values(
                     Kind::Real,
                     &[input, input + 1, input + 2],
                     &[u, -u, 0.5 * u],

@@ -1,5 +1,5 @@
 //! ArmPlant: the three-joint arm on three DC gearmotors (docs/model.md §1–5) as an FMI 2.0
-//! Co-Simulation FMU. The physics lives in `arm-model`; the FMI layer in `fmi2-export`; this
+//! Co-Simulation FMU. The physics lives in `arm-model`; the FMI layer in `fmi-layer`; this
 //! file is the model: how parameters become a plant, how a step is integrated, and what the
 //! outputs are.
 
@@ -11,7 +11,7 @@ use arm_model::params::PlantParams;
 use arm_model::plant::{self, Actuation, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
 use arm_model::Vector3;
-use fmi2_export::{Experiment, Model, ModelInfo, StepFailure, Values};
+use fmi_layer::{Experiment, Model, ModelInfo, StepFailure, Values};
 use serde::{Deserialize, Serialize};
 use variables::*;
 
@@ -99,7 +99,8 @@ impl Model for ArmPlant {
         model_identifier: IDENTIFIER,
         // Derived from the variable table and the state version: a serialized state names the
         // GUID it was made by, and another GUID is refused.
-        guid: fmi2_export::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        guid: fmi_layer::guid!(IDENTIFIER, TABLE, STATE_VERSION),
+        instantiation_token: fmi_layer::instantiation_token!(IDENTIFIER, TABLE, STATE_VERSION),
         state_version: STATE_VERSION,
         description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, docs/model.md 1-5)",
         version: env!("CARGO_PKG_VERSION"),
@@ -213,6 +214,7 @@ impl Model for ArmPlant {
     }
 }
 
-fmi2_export::export_fmi2!(ArmPlant);
+fmi_layer::export_fmi2!(ArmPlant);
+fmi_layer::export_fmi3!(ArmPlant);
 
-fmi2_export::pin_interface!(ArmPlant);
+fmi_layer::pin_interface!(ArmPlant);

@@ -1,4 +1,4 @@
 //! Packages target/fmu/ArmPlant.fmu from the shared object built beside this executable.
 fn main() {
-    fmi2_export::package::main::<fmu_plant::ArmPlant>("libfmu_plant.so");
+    fmi_layer::package::main::<fmu_plant::ArmPlant>("libfmu_plant.so");
 }

@@ -3,7 +3,7 @@
 //! SdreController's nominal model.
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
-use fmi2_export::{Causality, Dep, Start, VarDef, Variability};
+use fmi_layer::{Causality, Dep, Start, VarDef, Variability};
 
 /// A computed variable that is not an output: the state derivatives of Model Exchange.
 const LOCAL: VarDef = VarDef {

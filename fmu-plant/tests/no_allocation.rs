@@ -2,8 +2,8 @@
 //! FMI layer's C functions allocates nothing: a counting global allocator must see zero
 //! allocations over 500 steps in each actuator mode.
 
-use fmi2_export::api;
-use fmi2_export::testing::{count_step_allocations, initialized_instance, CountingAllocator};
+use fmi_layer::fmi2::api;
+use fmi_layer::testing::{count_step_allocations, initialized_instance, CountingAllocator};
 use fmu_plant::variables::{ACTUATOR_MODE, Q, QD_MEAS, Q_MEAS, TAU, V};
 use fmu_plant::ArmPlant;
 

@@ -1,9 +1,10 @@
 //! Helpers for the FMU crates' own tests.
 
-use crate::ffi::fmi2Component;
+use crate::fmi2::api;
+use crate::fmi2::ffi::fmi2Component;
 use crate::instance::{Instance, Interface};
 use crate::logger::Logger;
-use crate::{api, Model, Var};
+use crate::{Model, Var};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -114,13 +115,31 @@ macro_rules! pin_interface {
                 assert_eq!(
                     info.guid.as_bytes(),
                     &derived[..],
-                    "INFO.guid must be fmi2_export::guid!(model_identifier, TABLE, state_version)"
+                    "INFO.guid must be fmi_layer::guid!(model_identifier, TABLE, state_version)"
                 );
             }
 
             #[test]
+            fn instantiation_token_is_derived_and_differs_from_the_guid() {
+                let info = &<$model as $crate::Model>::INFO;
+                let derived = $crate::variables::instantiation_token_bytes(
+                    info.model_identifier,
+                    info.variables,
+                    info.state_version,
+                );
+                assert_eq!(
+                    info.instantiation_token.as_bytes(),
+                    &derived[..],
+                    "INFO.instantiation_token must be \
+                     fmi_layer::instantiation_token!(model_identifier, TABLE, state_version)"
+                );
+                assert_ne!(info.instantiation_token, info.guid);
+            }
+
+            #[test]
             fn model_description_is_generated_without_problems() {
-                $crate::xml::model_description::<$model>().unwrap();
+                $crate::fmi2::xml::model_description::<$model>().unwrap();
+                $crate::fmi3::xml::model_description::<$model>().unwrap();
             }
         }
     };

@@ -1,6 +1,6 @@
 //! What a model provides to the generic layer: a description and four operations.
 
-use crate::variables::{Values, VarDef};
+use crate::variables::{Values, Var, VarDef};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
@@ -10,9 +10,12 @@ pub struct ModelInfo {
     /// Also the name of the shared object in `binaries/linux64/`.
     pub model_identifier: &'static str,
     /// The instantiation token, checked by fmi2Instantiate; the XML is written from it too.
-    /// Derived with `fmi2_export::guid!(model_identifier, variables, state_version)`, which
+    /// Derived with `fmi_layer::guid!(model_identifier, variables, state_version)`, which
     /// the `pin_interface!` tests check.
     pub guid: &'static str,
+    /// The FMI 3.0 edition's instantiation token, derived with
+    /// `fmi_layer::instantiation_token!(model_identifier, variables, state_version)`.
+    pub instantiation_token: &'static str,
     /// The version of the layout of the model's FMU state: raise it whenever the serialized
     /// state changes (a field added, removed or retyped), so that the GUID changes with it.
     pub state_version: u32,
@@ -93,6 +96,15 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
 
     /// Model Exchange: the state derivatives at the current states and inputs.
     fn derivatives(&self, _values: &Values, _dx: &mut [f64]) {}
+
+    /// A sampled model: the parameter that holds its sample period. The FMI 3.0 edition then has
+    /// an input Clock `sample_clock` (periodic, `intervalVariability="fixed"`, interval = this
+    /// parameter, shift 0) and a Scheduled Execution interface. Under that clock (Scheduled
+    /// Execution, or Co-Simulation with eventModeUsed) one activation at a tick t_k is
+    /// `update_outputs` then `do_step(t_k, period)`, and the outputs are held until the next
+    /// tick; without it (Co-Simulation without Event Mode, and FMI 2.0) each fmi3DoStep is a
+    /// sample, as it always was.
+    const SAMPLE_PERIOD: Option<Var> = None;
 
     /// Model Exchange: the number of event indicators (0: the model has no state events).
     const EVENT_INDICATORS: usize = 0;

@@ -1,6 +1,7 @@
-//! One FMU instance and the FMI 2.0 Co-Simulation state machine, in safe Rust.
+//! One FMU instance and the state machines of FMI 2.0 and FMI 3.0, in safe Rust.
 //!
-//! The C entry points in [`crate::api`] turn raw pointers into slices and call these methods.
+//! The C entry points of both editions ([`crate::fmi2::api`], [`crate::fmi3::api`]) turn raw
+//! pointers into slices and call these methods.
 //! Two kinds of failure are kept apart, so that bad input loses nothing:
 //! - a *refused call* (illegal in the current state, bad arguments, NaN input, non-physical
 //!   parameters at fmi2ExitInitializationMode) returns fmi2Error with a message and leaves the
@@ -8,13 +9,14 @@
 //! - a *failed computation* (the model cannot complete a step) moves the instance to
 //!   StepFailed (fmi2Discard: the state is valid at the last successful time) or Error.
 //!
-//! States StepInProgress and StepCanceled never occur: fmi2DoStep is synchronous.
+//! States StepInProgress and StepCanceled never occur: fmi2DoStep is synchronous. FMI 3.0's
+//! Step Mode is [`Mode::StepComplete`].
 
 use crate::logger::Logger;
 use crate::model::{Experiment, Model, StepFailure};
 use crate::refuse;
 use crate::status::{Failure, FmiResult, Status};
-use crate::variables::{Causality, Kind, Layout, Phase, Values};
+use crate::variables::{Addressing, Causality, Kind, Layout, Phase, Target, Values};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -31,13 +33,25 @@ pub enum Mode {
     Fatal = 64,
     EventMode = 128,
     ContinuousTimeMode = 256,
+    /// FMI 3.0 Scheduled Execution between activations of model partitions.
+    ClockActivationMode = 512,
 }
 
-/// The interface an instance was created for (fmi2Instantiate's fmuType).
+/// The interface an instance was created for (fmi2Instantiate's fmuType, or which of the FMI 3.0
+/// fmi3InstantiateXXX functions made it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Interface {
     ModelExchange,
     CoSimulation,
+    ScheduledExecution,
+}
+
+/// The edition of the standard whose C API made an instance: it decides how value references
+/// address the table and which instantiation token FMU states carry.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Edition {
+    Fmi2,
+    Fmi3,
 }
 
 /// Which states each call is allowed in (the tables of FMI 2.0 §3.2.3 and §4.2.4).
@@ -89,6 +103,10 @@ pub struct Core<M: Model> {
     pub model: Option<M>,
     /// Inputs or parameters changed since the outputs were last computed.
     pub dirty: bool,
+    /// FMI 3.0: the sample clock is active (set in Event Mode, until fmi3UpdateDiscreteStates).
+    pub clock_active: bool,
+    /// FMI 3.0: the time of the sample clock's last activation.
+    pub last_tick: Option<f64>,
 }
 
 pub(crate) const INSTANCE_MAGIC: u64 = 0x4652_4d32_494e_5354; // "FRM2INST"
@@ -102,6 +120,10 @@ pub struct Instance<M: Model> {
     pub core: Core<M>,
     pub resource_dir: Option<PathBuf>,
     pub interface: Interface,
+    pub edition: Edition,
+    /// FMI 3.0 Co-Simulation: the master handles events (fmi3InstantiateCoSimulation's
+    /// eventModeUsed), so Initialization Mode is left for Event Mode.
+    pub event_mode_used: bool,
 }
 
 /// Relative tolerance of the check that fmi2DoStep's currentCommunicationPoint is our time.
@@ -122,9 +144,28 @@ impl<M: Model> Instance<M> {
                 values,
                 model: None,
                 dirty: true,
+                clock_active: false,
+                last_tick: None,
             },
             resource_dir,
             interface,
+            edition: Edition::Fmi2,
+            event_mode_used: false,
+        }
+    }
+
+    /// The instantiation token of the edition: checked at instantiation, carried by FMU states.
+    pub fn token(&self) -> &'static str {
+        match self.edition {
+            Edition::Fmi2 => M::INFO.guid,
+            Edition::Fmi3 => M::INFO.instantiation_token,
+        }
+    }
+
+    fn addressing(&self) -> Addressing {
+        match self.edition {
+            Edition::Fmi2 => Addressing::Scalars,
+            Edition::Fmi3 => Addressing::Arrays,
         }
     }
 
@@ -192,9 +233,26 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// Whether the sample clock runs this instance: Scheduled Execution, or Co-Simulation with
+    /// Event Mode, of a sampled model ([`Model::SAMPLE_PERIOD`]).
+    fn clocked(&self) -> bool {
+        M::SAMPLE_PERIOD.is_some()
+            && match self.interface {
+                Interface::ScheduledExecution => true,
+                Interface::CoSimulation => self.event_mode_used,
+                Interface::ModelExchange => false,
+            }
+    }
+
     /// Brings the outputs up to date with the parameters and inputs set since the last update.
+    /// A clocked instance computes them only at a tick (Initialization Mode, the active clock in
+    /// Event Mode, or an activation); in between they hold the last tick's values.
     fn refresh_outputs(&mut self) -> FmiResult<()> {
         if !self.core.dirty {
+            return Ok(());
+        }
+        let at_tick = self.core.mode == Mode::InitializationMode || self.core.clock_active;
+        if self.clocked() && !at_tick {
             return Ok(());
         }
         match self.core.mode {
@@ -220,8 +278,10 @@ impl<M: Model> Instance<M> {
         self.core.dirty = true;
         self.refresh_outputs()?;
         self.core.mode = match self.interface {
+            Interface::CoSimulation if self.event_mode_used => Mode::EventMode,
             Interface::CoSimulation => Mode::StepComplete,
             Interface::ModelExchange => Mode::EventMode,
+            Interface::ScheduledExecution => Mode::ClockActivationMode,
         };
         self.core.time = self.core.experiment.start_time;
         self.logger.log(
@@ -244,24 +304,41 @@ impl<M: Model> Instance<M> {
             values: self.layout.start_values(),
             model: None,
             dirty: true,
+            clock_active: false,
+            last_tick: None,
         };
         Ok(Status::Ok)
     }
 
-    /// fmi2GetReal/Integer/Boolean: all references are checked before anything is written.
-    pub fn get<T>(
+    /// fmi2GetReal/Integer/Boolean and fmi3GetFloat64/Int32/Boolean: every reference, and that
+    /// they hold `n_values` values, is checked before anything is written; `write(i, x)` stores
+    /// the i-th value.
+    pub fn get(
         &mut self,
         kind: Kind,
         vrs: &[u32],
-        out: &mut [T],
-        convert: impl Fn(f64) -> T,
+        n_values: usize,
+        mut write: impl FnMut(usize, f64),
     ) -> FmiResult {
         // Two passes over the references (check, then copy) so that nothing is allocated: this
         // runs at every communication point.
+        let addressing = self.addressing();
         let mut wants_output = false;
+        let mut total = 0;
         for &vr in vrs {
-            let (def, _) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
-            wants_output |= def.causality == Causality::Output;
+            let target = self
+                .layout
+                .resolve(vr, kind, addressing)
+                .map_err(Failure::error)?;
+            if let Target::Elements(def, elements) = &target {
+                wants_output |= def.causality == Causality::Output;
+                total += elements.len();
+            } else {
+                total += 1;
+            }
+        }
+        if total != n_values {
+            refuse!("nValues = {n_values}, but the value references hold {total} values");
         }
         // Outputs are computed on demand; reading parameters or inputs never needs that (so
         // they stay readable while another parameter is invalid).
@@ -271,57 +348,122 @@ impl<M: Model> Instance<M> {
                 | Mode::StepComplete
                 | Mode::EventMode
                 | Mode::ContinuousTimeMode
+                | Mode::ClockActivationMode
         );
         if wants_output && computing {
             self.refresh_outputs()?;
         }
-        for (o, &vr) in out.iter_mut().zip(vrs) {
-            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
-            *o = convert(self.core.values.number(def, k));
+        let mut at = 0;
+        for &vr in vrs {
+            match self
+                .layout
+                .resolve(vr, kind, addressing)
+                .map_err(Failure::error)?
+            {
+                Target::Time => {
+                    write(at, self.core.time);
+                    at += 1;
+                }
+                Target::Elements(def, elements) => {
+                    for k in elements {
+                        write(at, self.core.values.number(def, k));
+                        at += 1;
+                    }
+                }
+            }
         }
         Ok(Status::Ok)
     }
 
-    /// fmi2SetReal/Integer/Boolean with values as numbers: every reference, its causality
-    /// and variability and every value are checked first, so a refused call changes nothing.
-    pub fn set(&mut self, kind: Kind, vrs: &[u32], input: &[f64]) -> FmiResult {
+    /// fmi2SetReal/Integer/Boolean and fmi3SetFloat64/Int32/Boolean, with `value(i)` the i-th of
+    /// `n_values` values as a number: every reference, its causality and variability and every
+    /// value are checked first, so a refused call changes nothing.
+    pub fn set(
+        &mut self,
+        kind: Kind,
+        vrs: &[u32],
+        n_values: usize,
+        value: impl Fn(usize) -> f64,
+    ) -> FmiResult {
         let phase = match self.core.mode {
             Mode::Instantiated => Phase::Instantiated,
             Mode::InitializationMode => Phase::Initialization,
             _ => Phase::Stepping,
         };
-        for (&vr, &x) in vrs.iter().zip(input) {
-            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
-            if !def.settable(phase) {
+        let addressing = self.addressing();
+        let mut at = 0;
+        for &vr in vrs {
+            let Target::Elements(def, elements) = self
+                .layout
+                .resolve(vr, kind, addressing)
+                .map_err(Failure::error)?
+            else {
                 refuse!(
-                    "{} ({:?}, {:?}) cannot be set in state {:?}",
-                    def.element_name(k),
-                    def.causality,
-                    def.variability,
-                    self.core.mode
+                    "value reference {vr} is the independent variable time, which cannot be set"
                 );
-            }
-            if def.causality == Causality::Input && !x.is_finite() {
-                refuse!(
-                    "input {} = {x} is not finite; the value was not set",
-                    def.element_name(k)
-                );
+            };
+            for k in elements {
+                if at >= n_values {
+                    refuse!("nValues = {n_values} is fewer than the value references hold");
+                }
+                let x = value(at);
+                at += 1;
+                if !def.settable(phase) {
+                    refuse!(
+                        "{} ({:?}, {:?}) cannot be set in state {:?}",
+                        def.element_name(k),
+                        def.causality,
+                        def.variability,
+                        self.core.mode
+                    );
+                }
+                if def.causality == Causality::Input && !x.is_finite() {
+                    refuse!(
+                        "input {} = {x} is not finite; the value was not set",
+                        def.element_name(k)
+                    );
+                }
             }
         }
-        for (&vr, &x) in vrs.iter().zip(input) {
-            let (def, k) = self.layout.lookup(vr, kind).map_err(Failure::error)?;
-            let i = def.var.slot + k;
-            let values = &mut self.core.values;
-            match kind {
-                Kind::Real => values.real[i] = x,
-                Kind::Integer => values.integer[i] = x as i32,
-                Kind::Boolean => values.boolean[i] = x != 0.0,
+        if at != n_values {
+            refuse!("nValues = {n_values}, but the value references hold {at} values");
+        }
+        let mut at = 0;
+        for &vr in vrs {
+            let Target::Elements(def, elements) = self
+                .layout
+                .resolve(vr, kind, addressing)
+                .map_err(Failure::error)?
+            else {
+                continue;
+            };
+            for k in elements {
+                let i = def.var.slot + k;
+                let x = value(at);
+                at += 1;
+                let values = &mut self.core.values;
+                match kind {
+                    Kind::Real => values.real[i] = x,
+                    Kind::Integer => values.integer[i] = x as i32,
+                    Kind::Boolean => values.boolean[i] = x != 0.0,
+                }
             }
         }
         if !vrs.is_empty() {
             self.core.dirty = true;
         }
         Ok(Status::Ok)
+    }
+
+    /// [`Self::set`] from a slice of numbers (for Rust callers: tests and benchmarks).
+    pub fn set_values(&mut self, kind: Kind, vrs: &[u32], values: &[f64]) -> FmiResult {
+        self.set(kind, vrs, values.len(), |i| values[i])
+    }
+
+    /// [`Self::get`] into a slice of numbers (for Rust callers: tests and benchmarks).
+    pub fn get_values(&mut self, kind: Kind, vrs: &[u32], out: &mut [f64]) -> FmiResult {
+        let n = out.len();
+        self.get(kind, vrs, n, |i, x| out[i] = x)
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> FmiResult {
@@ -337,6 +479,9 @@ impl<M: Model> Instance<M> {
         if (t - now).abs() > TIME_MATCH * now.abs().max(1.0) {
             refuse!("currentCommunicationPoint = {t} does not match the FMU's time {now}");
         }
+        if self.clocked() {
+            return self.advance_between_ticks(t, h);
+        }
         // Inputs set since the last read take effect now (direct feedthrough outputs included).
         if M::STEP_NEEDS_FRESH_OUTPUTS {
             self.refresh_outputs()?;
@@ -344,15 +489,129 @@ impl<M: Model> Instance<M> {
         let Some(model) = self.core.model.as_mut() else {
             refuse!("no model: the instance was not initialized");
         };
-        match model.do_step(&mut self.core.values, t, h) {
+        let result = model.do_step(&mut self.core.values, t, h);
+        if result.is_ok() {
+            self.core.time = t + h;
+            // Outputs at t + h are brought up to date on the next read, with the inputs the
+            // master sets in between (so a model computes them once per step).
+            self.core.dirty = true;
+        }
+        self.step_result(result)
+    }
+
+    /// The sample clock's value reference (FMI 3.0): the one after the table's variables.
+    pub fn sample_clock_vr() -> u32 {
+        M::INFO.variables.len() as u32 + 1
+    }
+
+    /// The sample period, if `vr` is the sample clock.
+    pub fn clock_interval(&self, vr: u32) -> FmiResult<f64> {
+        match M::SAMPLE_PERIOD {
+            Some(period) if vr == Self::sample_clock_vr() => Ok(self.core.values.real(period)),
+            _ => refuse!("value reference {vr} is not a Clock"),
+        }
+    }
+
+    /// fmi3GetClock: the sample clock is an input clock; reading it tells whether it is active.
+    pub fn clock_active(&self, vr: u32) -> FmiResult<bool> {
+        self.clock_interval(vr)?;
+        Ok(self.core.clock_active)
+    }
+
+    /// When the sample clock ticks next: at the start time, then one period after each tick.
+    fn next_tick(&self, period: f64) -> f64 {
+        self.core
+            .last_tick
+            .map_or(self.core.experiment.start_time, |t| t + period)
+    }
+
+    fn at_time(a: f64, b: f64) -> bool {
+        (a - b).abs() <= TIME_MATCH * a.abs().max(1.0)
+    }
+
+    /// fmi3SetClock in Event Mode (Co-Simulation with eventModeUsed): the master activates the
+    /// sample clock at its tick.
+    pub fn set_clock(&mut self, vr: u32, active: bool) -> FmiResult {
+        let period = self.clock_interval(vr)?;
+        if !self.clocked() {
+            refuse!("the sample clock is only used in Co-Simulation with eventModeUsed = true");
+        }
+        if !active {
+            refuse!("the sample clock cannot be deactivated (canBeDeactivated = false)");
+        }
+        let tick = self.next_tick(period);
+        if !Self::at_time(self.core.time, tick) {
+            refuse!(
+                "the sample clock ticks at t = {tick}, not at t = {} (interval {period} s from the start time)",
+                self.core.time
+            );
+        }
+        self.core.clock_active = true;
+        // The outputs are the tick's, computed from the inputs set at it.
+        self.core.dirty = true;
+        Ok(Status::Ok)
+    }
+
+    /// One sample at the tick `t`: the outputs from the inputs set for it, then the model's step
+    /// to the next tick. The outputs are held until then.
+    fn sample(&mut self, t: f64, period: f64) -> FmiResult {
+        self.core.time = t;
+        self.core.clock_active = true;
+        let refreshed = self.refresh_outputs();
+        self.core.clock_active = false;
+        refreshed?;
+        let Some(model) = self.core.model.as_mut() else {
+            refuse!("no model: the instance was not initialized");
+        };
+        let result = model.do_step(&mut self.core.values, t, period);
+        self.core.last_tick = Some(t);
+        self.core.dirty = true;
+        self.step_result(result)
+    }
+
+    /// fmi3UpdateDiscreteStates: with the sample clock active, the tick's sample.
+    pub fn update_discrete_states(&mut self) -> FmiResult {
+        if !self.core.clock_active {
+            return Ok(Status::Ok);
+        }
+        let period = self.clock_interval(Self::sample_clock_vr())?;
+        self.sample(self.core.time, period)
+    }
+
+    /// fmi3ActivateModelPartition (Scheduled Execution) of the sample clock at `t`.
+    pub fn activate(&mut self, t: f64) -> FmiResult {
+        let period = self.clock_interval(Self::sample_clock_vr())?;
+        let tick = self.next_tick(period);
+        if !t.is_finite() || !Self::at_time(t, tick) {
+            refuse!(
+                "activationTime = {t}, but the sample clock ticks next at t = {tick} (interval {period} s from the start time)"
+            );
+        }
+        self.sample(t, period)
+    }
+
+    /// fmi3DoStep of a clocked Co-Simulation instance: time advances, the outputs hold the
+    /// last tick's values; a step must not pass the next tick unless it was activated.
+    fn advance_between_ticks(&mut self, t: f64, h: f64) -> FmiResult {
+        let period = self.clock_interval(Self::sample_clock_vr())?;
+        let tick = self.next_tick(period);
+        if t + h > tick && !Self::at_time(t + h, tick) {
+            refuse!(
+                "the step from t = {t} to {} passes the sample clock's tick at t = {tick}: stop there, enter Event Mode and set the clock",
+                t + h
+            );
+        }
+        self.core.time = t + h;
+        Ok(Status::Ok)
+    }
+
+    /// The instance after a model's step: the message of an event, or the failure's state.
+    fn step_result(&mut self, result: Result<(), StepFailure>) -> FmiResult {
+        match result {
             Ok(()) => {
-                if let Some(message) = model.take_event() {
+                if let Some(message) = self.core.model.as_mut().and_then(|m| m.take_event()) {
                     self.logger.log(Status::Ok, &message);
                 }
-                self.core.time = t + h;
-                // Outputs at t + h are brought up to date on the next read, with the inputs
-                // the master sets in between (so a model computes them once per step).
-                self.core.dirty = true;
                 Ok(Status::Ok)
             }
             Err(StepFailure::Discard { reached, message }) => {

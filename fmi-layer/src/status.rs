@@ -1,6 +1,6 @@
 //! Status codes and the error type that carries a message to the logger.
 
-use crate::ffi::fmi2Status;
+use std::ffi::c_int;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Status {
@@ -12,8 +12,8 @@ pub enum Status {
 }
 
 impl Status {
-    pub fn code(self) -> fmi2Status {
-        self as fmi2Status
+    pub fn code(self) -> c_int {
+        self as c_int
     }
 }
 

@@ -2,11 +2,11 @@
 //! panic inside the FMU). A small model that fails on request drives the generic layer's C
 //! functions into both and checks each function there against FMI 2.0 §4.2.4.
 
-use fmi2_export::api;
-use fmi2_export::ffi::*;
-use fmi2_export::instance::{Instance, Interface};
-use fmi2_export::logger::Logger;
-use fmi2_export::{
+use fmi_layer::fmi2::api;
+use fmi_layer::fmi2::ffi::*;
+use fmi_layer::instance::{Instance, Interface};
+use fmi_layer::logger::Logger;
+use fmi_layer::{
     Causality, DefaultExperiment, Experiment, Initial, Model, ModelInfo, Start, StepFailure,
     Values, Variability,
 };
@@ -15,7 +15,7 @@ use std::ptr;
 
 mod vars {
     use super::*;
-    fmi2_export::variables! {
+    fmi_layer::variables! {
         U: Real[1] { name: "u", description: "1 fails the next step with fmi2Error, 2 panics", causality: Causality::Input, variability: Variability::Continuous, start: Start::Real(0.0) }
         Y: Real[1] { name: "y", description: "The input, echoed", causality: Causality::Output, variability: Variability::Continuous, initial: Some(Initial::Calculated) }
     }
@@ -29,6 +29,7 @@ impl Model for Failing {
         model_name: "Failing",
         model_identifier: "Failing",
         guid: "{failing}",
+        instantiation_token: "{failing-fmi3}",
         state_version: 1,
         description: "test model",
         version: "0",

@@ -1,25 +1,25 @@
 //! The derived GUIDs: the shape of a version-4 GUID, and a change of the variable table, the
 //! model identifier or the state version gives another one.
 
-use fmi2_export::variables::guid_bytes;
-use fmi2_export::{Causality, Start, Variability};
+use fmi_layer::variables::guid_bytes;
+use fmi_layer::{Causality, Start, Variability};
 
 mod one {
     use super::*;
-    fmi2_export::variables! {
+    fmi_layer::variables! {
         U: Real[1] { name: "u", description: "an input", causality: Causality::Input, variability: Variability::Continuous, start: Start::Real(0.0) }
     }
 }
 
 mod two {
     use super::*;
-    fmi2_export::variables! {
+    fmi_layer::variables! {
         U: Real[1] { name: "u", description: "an input", causality: Causality::Input, variability: Variability::Continuous, start: Start::Real(0.0) }
         V: Real[3] { name: "v", description: "another", causality: Causality::Input, variability: Variability::Continuous, start: Start::Real(0.0) }
     }
 }
 
-const GUID: &str = fmi2_export::guid!("Model", one::TABLE, 1);
+const GUID: &str = fmi_layer::guid!("Model", one::TABLE, 1);
 
 #[test]
 fn a_derived_guid_has_the_shape_of_a_version_4_guid() {

@@ -33,10 +33,11 @@ fn fnv1a(bytes: &[u8]) -> u64 {
     })
 }
 
-pub fn encode<M: Model>(core: &Core<M>) -> Result<Vec<u8>, String> {
+/// The serialized form of `core`, for the FMU whose instantiation token (FMI 2.0 GUID) is `token`.
+pub fn encode<M: Model>(core: &Core<M>, token: &str) -> Result<Vec<u8>, String> {
     let payload =
         postcard::to_stdvec(core).map_err(|e| format!("cannot encode the FMU state: {e}"))?;
-    let guid = M::INFO.guid.as_bytes();
+    let guid = token.as_bytes();
     let mut out = Vec::with_capacity(payload.len() + guid.len() + 40);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
@@ -71,7 +72,8 @@ impl<'a> Reader<'a> {
     }
 }
 
-pub fn decode<M: Model>(bytes: &[u8]) -> Result<Core<M>, String> {
+/// The state `bytes` encode, if they were made by the FMU whose token is `token`.
+pub fn decode<M: Model>(bytes: &[u8], token: &str) -> Result<Core<M>, String> {
     let mut r = Reader(bytes);
     if r.take(8)? != MAGIC {
         return Err("the data is not a serialized FMU state of this layer".into());
@@ -84,12 +86,11 @@ pub fn decode<M: Model>(bytes: &[u8]) -> Result<Core<M>, String> {
     }
     let guid_len = r.u32()? as usize;
     let guid = r.take(guid_len)?;
-    if guid != M::INFO.guid.as_bytes() {
+    if guid != token.as_bytes() {
         return Err(format!(
-            "the serialized FMU state belongs to another FMU (GUID {}), not {} ({})",
+            "the serialized FMU state belongs to another FMU (token {}), not {} ({token})",
             String::from_utf8_lossy(guid),
             M::INFO.model_identifier,
-            M::INFO.guid
         ));
     }
     let payload_len = usize::try_from(r.u64()?).map_err(|_| "payload length overflows")?;

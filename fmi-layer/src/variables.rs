@@ -5,6 +5,10 @@
 //! and variability, modelDescription.xml and the documentation. A vector `q` of length 3 becomes
 //! the scalar variables `q[1]`, `q[2]`, `q[3]` (FMI structured naming), with consecutive value
 //! references. Value references are global: vr = position of the scalar in the table.
+//!
+//! FMI 3.0 has arrays, so there a vector is one variable `q` with a Dimension and one value
+//! reference: vr 0 is the independent variable `time`, and entry i of the table is vr i + 1
+//! ([`array_vr`]).
 
 use serde::{Deserialize, Serialize};
 
@@ -13,6 +17,17 @@ pub enum Kind {
     Real,
     Integer,
     Boolean,
+}
+
+impl Kind {
+    /// The FMI 3.0 type: Real is Float64, Integer is Int32.
+    pub fn fmi3_name(self) -> &'static str {
+        match self {
+            Kind::Real => "Float64",
+            Kind::Integer => "Int32",
+            Kind::Boolean => "Boolean",
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -199,7 +214,7 @@ pub enum Phase {
 /// Declares a variable table `TABLE` and one [`Var`] constant per entry, in the current module.
 ///
 /// ```ignore
-/// fmi2_export::variables! {
+/// fmi_layer::variables! {
 ///     V: Real[3] { name: "V", causality: Causality::Input, start: Start::Real(0.0) }
 ///     Q: Real[3] as OUTPUT { name: "q", unit: Some("rad") }
 /// }
@@ -275,8 +290,28 @@ pub const fn fingerprint(table: &[VarDef]) -> u64 {
 /// `{xxxxxxxx-xxxx-4xxx-8xxx-xxxxxxxxxxxx}`, the shape of an RFC 4122 version-4 GUID. Use it
 /// through [`crate::guid!`], which makes the `&'static str`.
 pub const fn guid_bytes(identifier: &str, table: &[VarDef], state_version: u32) -> [u8; 38] {
+    derived_token(identifier, table, state_version, b"")
+}
+
+/// The FMI 3.0 instantiation token of a model: derived as its GUID is, with the edition mixed
+/// in, so that the two editions' FMU states and descriptions are never taken for each other.
+/// Use it through [`crate::instantiation_token!`].
+pub const fn instantiation_token_bytes(
+    identifier: &str,
+    table: &[VarDef],
+    state_version: u32,
+) -> [u8; 38] {
+    derived_token(identifier, table, state_version, b"fmi3")
+}
+
+const fn derived_token(
+    identifier: &str,
+    table: &[VarDef],
+    state_version: u32,
+    edition: &[u8],
+) -> [u8; 38] {
     let table_print = fingerprint(table);
-    let first = fnv1a(table_print, identifier.as_bytes());
+    let first = fnv1a(fnv1a(table_print, identifier.as_bytes()), edition);
     let second = fnv1a(
         fnv1a(first, &state_version.to_le_bytes()),
         &table_print.to_le_bytes(),
@@ -310,7 +345,7 @@ pub const fn guid_bytes(identifier: &str, table: &[VarDef], state_version: u32) 
 }
 
 /// The GUID of a model as a `&'static str`, from [`guid_bytes`]: for `ModelInfo::guid`,
-/// `fmi2_export::guid!("ArmPlant", TABLE, STATE_VERSION)`.
+/// `fmi_layer::guid!("ArmPlant", TABLE, STATE_VERSION)`.
 #[macro_export]
 macro_rules! guid {
     ($identifier:expr, $table:expr, $state_version:expr) => {{
@@ -320,6 +355,46 @@ macro_rules! guid {
             Err(_) => panic!("a derived GUID is ASCII"),
         }
     }};
+}
+
+/// How value references address the table (see the module's documentation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Addressing {
+    /// FMI 2.0: one reference per scalar element.
+    Scalars,
+    /// FMI 3.0: one reference per variable, arrays included; 0 is `time`.
+    Arrays,
+}
+
+/// The FMI 3.0 value reference of `time`.
+pub const TIME_VR: u32 = 0;
+
+/// The FMI 3.0 value reference of a table entry.
+pub const fn array_vr(var: Var) -> u32 {
+    var.index as u32 + 1
+}
+
+/// The FMI 3.0 instantiation token of a model as a `&'static str`, from
+/// [`instantiation_token_bytes`]: for `ModelInfo::instantiation_token`.
+#[macro_export]
+macro_rules! instantiation_token {
+    ($identifier:expr, $table:expr, $state_version:expr) => {{
+        const BYTES: [u8; 38] =
+            $crate::variables::instantiation_token_bytes($identifier, $table, $state_version);
+        match ::core::str::from_utf8(&BYTES) {
+            Ok(token) => token,
+            Err(_) => panic!("a derived token is ASCII"),
+        }
+    }};
+}
+
+/// What a value reference resolves to.
+#[derive(Clone, Debug)]
+pub enum Target {
+    /// The independent variable (FMI 3.0's `time`).
+    Time,
+    /// Elements of a table entry.
+    Elements(&'static VarDef, std::ops::Range<usize>),
 }
 
 /// What a value reference points to.
@@ -373,6 +448,53 @@ impl Layout {
             ));
         }
         Ok((def, slot.element))
+    }
+
+    /// What `vr` addresses, if it is a variable of `kind`.
+    pub fn resolve(&self, vr: u32, kind: Kind, addressing: Addressing) -> Result<Target, String> {
+        match addressing {
+            Addressing::Scalars => {
+                let (def, k) = self.lookup(vr, kind)?;
+                Ok(Target::Elements(def, k..k + 1))
+            }
+            Addressing::Arrays if vr == TIME_VR => match kind {
+                Kind::Real => Ok(Target::Time),
+                _ => Err(format!(
+                    "value reference {vr} (time) is a Float64 variable, not {}",
+                    kind.fmi3_name()
+                )),
+            },
+            Addressing::Arrays => {
+                let def = self
+                    .table
+                    .get(vr as usize - 1)
+                    .ok_or_else(|| format!("unknown value reference {vr}"))?;
+                if def.var.kind != kind {
+                    return Err(format!(
+                        "value reference {vr} ({}) is a {} variable, not {}",
+                        def.name,
+                        def.var.kind.fmi3_name(),
+                        kind.fmi3_name()
+                    ));
+                }
+                Ok(Target::Elements(def, 0..def.var.len))
+            }
+        }
+    }
+
+    /// The name and FMI 3.0 type of what `vr` addresses, if anything (for messages).
+    pub fn describe(
+        &self,
+        vr: u32,
+        addressing: Addressing,
+    ) -> Option<(&'static str, &'static str)> {
+        [Kind::Real, Kind::Integer, Kind::Boolean]
+            .into_iter()
+            .find_map(|kind| match self.resolve(vr, kind, addressing) {
+                Ok(Target::Time) => Some(("time", "Float64")),
+                Ok(Target::Elements(def, _)) => Some((def.name, kind.fmi3_name())),
+                Err(_) => None,
+            })
     }
 
     pub fn start_values(&self) -> Values {

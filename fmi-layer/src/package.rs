@@ -1,5 +1,7 @@
-//! Packaging: the `.fmu` archive (FMI 2.0 §2.3) from the built shared object.
+//! Packaging: the `.fmu` archives (FMI 2.0 §2.3, FMI 3.0 §2.5) from the built shared object, which
+//! exports both editions' C functions.
 
+use crate::instance::Edition;
 use crate::model::Model;
 use std::fs;
 use std::io::Write;
@@ -15,10 +17,12 @@ fn read(path: &Path) -> Result<Vec<u8>, String> {
     })
 }
 
-/// Writes `<out_dir>/<modelIdentifier>.fmu` with modelDescription.xml,
-/// binaries/linux64/<modelIdentifier>.so, with `win64` binaries/win64/<modelIdentifier>.dll,
-/// and documentation/index.html. The model description is the same for both platforms.
+/// Writes `<out_dir>/<modelIdentifier>.fmu` of `edition` with modelDescription.xml, the binary
+/// (FMI 2.0: binaries/linux64/<modelIdentifier>.so, with `win64` binaries/win64/….dll; FMI 3.0:
+/// binaries/x86_64-linux/….so and binaries/x86_64-windows/….dll) and documentation/index.html.
+/// The model description is the same for both platforms.
 pub fn write_fmu<M: Model>(
+    edition: Edition,
     shared_object: &Path,
     win64: Option<&Path>,
     out_dir: &Path,
@@ -26,8 +30,19 @@ pub fn write_fmu<M: Model>(
     let id = M::INFO.model_identifier;
     let binary = read(shared_object)?;
     let dll = win64.map(read).transpose()?;
-    let xml = crate::xml::model_description::<M>()?;
-    let html = crate::doc::index_html::<M>();
+    let (xml, linux, windows) = match edition {
+        Edition::Fmi2 => (
+            crate::fmi2::xml::model_description::<M>()?,
+            "linux64",
+            "win64",
+        ),
+        Edition::Fmi3 => (
+            crate::fmi3::xml::model_description::<M>()?,
+            "x86_64-linux",
+            "x86_64-windows",
+        ),
+    };
+    let html = crate::doc::index_html::<M>(edition);
     fs::create_dir_all(out_dir).map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
     let path = out_dir.join(format!("{id}.fmu"));
     let file =
@@ -36,11 +51,11 @@ pub fn write_fmu<M: Model>(
     let options = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
     let mut entries: Vec<(String, &[u8], u32)> = vec![
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
-        (format!("binaries/linux64/{id}.so"), &binary, 0o755),
+        (format!("binaries/{linux}/{id}.so"), &binary, 0o755),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),
     ];
     if let Some(dll) = &dll {
-        entries.push((format!("binaries/win64/{id}.dll"), dll, 0o755));
+        entries.push((format!("binaries/{windows}/{id}.dll"), dll, 0o755));
     }
     for (name, data, mode) in entries {
         zip.start_file(name.as_str(), options.unix_permissions(mode))
@@ -54,7 +69,8 @@ pub fn write_fmu<M: Model>(
 
 /// Entry point of an FMU crate's packaging binary: the cdylib `lib_file` is looked up beside
 /// the running executable (the same target profile directory) and the FMU is written to
-/// `<target>/fmu/`. The first argument, if any, is the model's Windows DLL (fmu-pack builds it).
+/// `<target>/fmu/` (FMI 2.0) and `<target>/fmu/fmi3/` (FMI 3.0). The first argument, if any, is
+/// the model's Windows DLL (fmu-pack builds it).
 pub fn main<M: Model>(lib_file: &str) {
     let win64 = std::env::args_os().nth(1).map(PathBuf::from);
     let result = std::env::current_exe()
@@ -65,14 +81,15 @@ pub fn main<M: Model>(lib_file: &str) {
                 .parent()
                 .ok_or("no target directory")?
                 .to_path_buf();
-            write_fmu::<M>(
-                &profile_dir.join(lib_file),
-                win64.as_deref(),
-                &target_dir.join("fmu"),
-            )
+            let fmu_dir = target_dir.join("fmu");
+            let lib = profile_dir.join(lib_file);
+            let fmi2 = write_fmu::<M>(Edition::Fmi2, &lib, win64.as_deref(), &fmu_dir)?;
+            let fmi3 =
+                write_fmu::<M>(Edition::Fmi3, &lib, win64.as_deref(), &fmu_dir.join("fmi3"))?;
+            Ok((fmi2, fmi3))
         });
     match result {
-        Ok(path) => println!("wrote {}", path.display()),
+        Ok((fmi2, fmi3)) => println!("wrote {} and {}", fmi2.display(), fmi3.display()),
         Err(e) => {
             eprintln!("error: packaging {} failed: {e}", M::INFO.model_identifier);
             std::process::exit(1);

@@ -1,16 +1,16 @@
 //! The macro that exports the FMI 2.0 C API for one model type.
 
 /// Emits every function of the FMI 2.0 common, Co-Simulation and Model Exchange interfaces as
-/// `#[no_mangle] extern "C"`, delegating to [`crate::api`]. Invoke once, in the FMU's cdylib.
+/// `#[no_mangle] extern "C"`, delegating to [`crate::fmi2::api`]. Invoke once, in the FMU's cdylib.
 #[macro_export]
 macro_rules! export_fmi2 {
     ($model:ty) => {
-        mod fmi2_exports {
+        mod fmi_layers {
             #![allow(non_snake_case, clippy::missing_safety_doc)]
             use super::*;
             use std::ffi::c_char;
-            use $crate::api;
-            use $crate::ffi::*;
+            use $crate::fmi2::api;
+            use $crate::fmi2::ffi::*;
             type M = $model;
 
             #[no_mangle]

@@ -1,6 +1,8 @@
-//! Messages to the importer's logger, with the log categories of FMI 2.0 §2.1.5.
+//! Messages to the importer's logger, with the log categories of FMI 2.0 §2.1.5 (the same
+//! categories in FMI 3.0, §2.3.5).
 
-use crate::ffi::{fmi2CallbackLogger, fmi2ComponentEnvironment};
+use crate::fmi2::ffi::{fmi2CallbackLogger, fmi2ComponentEnvironment};
+use crate::fmi3::ffi::{fmi3InstanceEnvironment, fmi3LogMessageCallback};
 use crate::status::Status;
 use std::ffi::CString;
 
@@ -16,11 +18,16 @@ pub const CATEGORIES: &[(&str, &str)] = &[
     ("logStatusFatal", "Messages that come with fmi2Fatal"),
 ];
 
+/// The master's logging function, in the form of the edition the instance was made by.
+enum Sink {
+    Fmi2(fmi2CallbackLogger, fmi2ComponentEnvironment),
+    Fmi3(fmi3LogMessageCallback, fmi3InstanceEnvironment),
+}
+
 /// Errors and fatal errors always reach the logger, so a master can tell why a call failed;
 /// other messages only when debug logging is on and their category is enabled.
 pub struct Logger {
-    callback: fmi2CallbackLogger,
-    environment: fmi2ComponentEnvironment,
+    sink: Sink,
     instance_name: CString,
     debug: bool,
     enabled: [bool; CATEGORIES.len()],
@@ -37,23 +44,35 @@ fn category_of(status: Status) -> usize {
 }
 
 impl Logger {
+    /// A logger that calls an FMI 2.0 master's `fmi2CallbackLogger` (None: no logging).
     pub fn new(
         callback: fmi2CallbackLogger,
         environment: fmi2ComponentEnvironment,
         instance_name: &str,
         debug: bool,
     ) -> Self {
+        Self::with_sink(Sink::Fmi2(callback, environment), instance_name, debug)
+    }
+
+    /// A logger that calls an FMI 3.0 master's `fmi3LogMessageCallback` (None: no logging).
+    pub fn fmi3(
+        callback: fmi3LogMessageCallback,
+        environment: fmi3InstanceEnvironment,
+        instance_name: &str,
+        debug: bool,
+    ) -> Self {
+        Self::with_sink(Sink::Fmi3(callback, environment), instance_name, debug)
+    }
+
+    fn with_sink(sink: Sink, instance_name: &str, debug: bool) -> Self {
         Logger {
-            callback,
-            environment,
+            sink,
             instance_name: CString::new(instance_name).unwrap_or_default(),
             debug,
             enabled: [true; CATEGORIES.len()],
         }
     }
 
-    /// fmi2SetDebugLogging: no categories means all of them. Unknown names are refused and
-    /// nothing changes.
     pub fn configure(&mut self, on: bool, categories: &[String]) -> Result<(), String> {
         let mut enabled = if categories.is_empty() {
             [true; CATEGORIES.len()]
@@ -83,27 +102,31 @@ impl Logger {
     }
 
     pub fn log(&self, status: Status, message: &str) {
-        let Some(callback) = self.callback else {
-            return;
-        };
         let cat = category_of(status);
         if status < Status::Error && !(self.debug && self.enabled[cat]) {
             return;
         }
-        // The logger treats the message as a printf format: escape '%' and drop NULs.
-        let escaped = message.replace('%', "%%").replace('\0', "");
-        let msg = CString::new(escaped).unwrap_or_default();
         let category = CString::new(CATEGORIES[cat].0).unwrap_or_default();
-        // SAFETY: the callback and environment came from fmi2Instantiate; all strings are valid
-        // NUL-terminated C strings that outlive the call, and no varargs are passed.
-        unsafe {
-            callback(
-                self.environment,
-                self.instance_name.as_ptr(),
-                status.code(),
-                category.as_ptr(),
-                msg.as_ptr(),
-            )
+        match self.sink {
+            Sink::Fmi2(Some(callback), environment) => {
+                // fmi2CallbackLogger formats its message like printf.
+                let escaped = message.replace('%', "%%").replace('\0', "");
+                let msg = CString::new(escaped).unwrap_or_default();
+                unsafe {
+                    callback(
+                        environment,
+                        self.instance_name.as_ptr(),
+                        status.code(),
+                        category.as_ptr(),
+                        msg.as_ptr(),
+                    )
+                }
+            }
+            Sink::Fmi3(Some(callback), environment) => {
+                let msg = CString::new(message.replace('\0', "")).unwrap_or_default();
+                unsafe { callback(environment, status.code(), category.as_ptr(), msg.as_ptr()) }
+            }
+            Sink::Fmi2(None, _) | Sink::Fmi3(None, _) => {}
         }
     }
 }

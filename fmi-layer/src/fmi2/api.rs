@@ -11,17 +11,17 @@
 //! detected.
 #![allow(clippy::missing_safety_doc, non_upper_case_globals)]
 
-use crate::ffi::*;
-use crate::fmu_state::{decode, encode, Snapshot, SNAPSHOT_MAGIC};
-use crate::instance::{masks, Instance, Interface, Mode, INSTANCE_MAGIC};
+use crate::capi::{self, c_str, call, slice, slice_mut};
+use crate::fmi2::ffi::*;
+use crate::instance::{masks, Instance, Interface, Mode};
 use crate::logger::Logger;
 use crate::model::Model;
 use crate::refuse;
 use crate::resource::resource_dir;
-use crate::status::{Failure, FmiResult, Status};
+use crate::status::{Failure, Status};
 use crate::variables::Kind;
 use std::ffi::{c_char, CStr};
-use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::panic::catch_unwind;
 use std::ptr;
 
 static VERSION: &CStr = c"2.0";
@@ -33,97 +33,6 @@ pub fn get_version() -> *const c_char {
 
 pub fn get_types_platform() -> *const c_char {
     TYPES_PLATFORM.as_ptr()
-}
-
-unsafe fn instance<'a, M: Model>(c: fmi2Component) -> Option<&'a mut Instance<M>> {
-    if c.is_null() || *(c as *const u64) != INSTANCE_MAGIC {
-        return None;
-    }
-    Some(&mut *(c as *mut Instance<M>))
-}
-
-fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
-/// Runs `body` on the instance if `function` is allowed in its state; logs any failure.
-unsafe fn call<M: Model>(
-    c: fmi2Component,
-    function: &str,
-    mask: u32,
-    body: impl FnOnce(&mut Instance<M>) -> FmiResult,
-) -> fmi2Status {
-    let Some(inst) = instance::<M>(c) else {
-        return Status::Error.code();
-    };
-    let mode = inst.mode();
-    if mode as u32 & mask == 0 {
-        let status = if mode == Mode::Fatal {
-            Status::Fatal
-        } else {
-            Status::Error
-        };
-        inst.logger.log(
-            status,
-            &format!("{function}: illegal call in state {mode:?}"),
-        );
-        return status.code();
-    }
-    let inst_ptr: *mut Instance<M> = inst;
-    match catch_unwind(AssertUnwindSafe(|| body(&mut *inst_ptr))) {
-        Ok(Ok(status)) => status.code(),
-        Ok(Err(Failure { status, message })) => {
-            (*inst_ptr)
-                .logger
-                .log(status, &format!("{function}: {message}"));
-            status.code()
-        }
-        Err(payload) => {
-            let inst = &mut *inst_ptr;
-            inst.core.mode = Mode::Fatal;
-            inst.logger.log(
-                Status::Fatal,
-                &format!(
-                    "{function}: internal error (panic: {}); the instance can only be freed",
-                    panic_message(&*payload)
-                ),
-            );
-            Status::Fatal.code()
-        }
-    }
-}
-
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {
-    if n == 0 {
-        Ok(&[])
-    } else if p.is_null() {
-        refuse!("{what} is NULL but its length is {n}")
-    } else {
-        Ok(std::slice::from_raw_parts(p, n))
-    }
-}
-
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> FmiResult<&'a mut [T]> {
-    if n == 0 {
-        Ok(&mut [])
-    } else if p.is_null() {
-        refuse!("{what} is NULL but its length is {n}")
-    } else {
-        Ok(std::slice::from_raw_parts_mut(p, n))
-    }
-}
-
-unsafe fn c_str<'a>(p: fmi2String, what: &str) -> Result<&'a str, String> {
-    if p.is_null() {
-        return Err(format!("{what} is NULL"));
-    }
-    CStr::from_ptr(p)
-        .to_str()
-        .map_err(|_| format!("{what} is not valid UTF-8"))
 }
 
 pub unsafe fn instantiate<M: Model>(
@@ -209,13 +118,7 @@ pub unsafe fn instantiate<M: Model>(
 }
 
 pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
-    if instance::<M>(c).is_some() {
-        let _ = catch_unwind(|| {
-            let mut inst = Box::from_raw(c as *mut Instance<M>);
-            inst.magic = 0;
-            drop(inst);
-        });
-    }
+    capi::free_instance::<M>(c)
 }
 
 pub unsafe fn set_debug_logging<M: Model>(
@@ -224,17 +127,7 @@ pub unsafe fn set_debug_logging<M: Model>(
     n: usize,
     categories: *const fmi2String,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SetDebugLogging", masks::ALL_BUT_FATAL, |inst| {
-        let cats = slice(categories, n, "categories")?
-            .iter()
-            .map(|&p| c_str(p, "a category").map(str::to_string))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(Failure::error)?;
-        inst.logger
-            .configure(logging_on != 0, &cats)
-            .map_err(Failure::error)?;
-        Ok(Status::Ok)
-    })
+    capi::set_debug_logging::<M>(c, "fmi2SetDebugLogging", logging_on != 0, n, categories)
 }
 
 pub unsafe fn setup_experiment<M: Model>(
@@ -281,12 +174,8 @@ pub unsafe fn get_real<M: Model>(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetReal", masks::GET, |inst| {
-        inst.get(
-            Kind::Real,
-            slice(vr, n, "vr[]")?,
-            slice_mut(value, n, "value[]")?,
-            |x| x,
-        )
+        let out = slice_mut(value, n, "value[]")?;
+        inst.get(Kind::Real, slice(vr, n, "vr[]")?, n, |i, x| out[i] = x)
     })
 }
 
@@ -297,12 +186,10 @@ pub unsafe fn get_integer<M: Model>(
     value: *mut fmi2Integer,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetInteger", masks::GET, |inst| {
-        inst.get(
-            Kind::Integer,
-            slice(vr, n, "vr[]")?,
-            slice_mut(value, n, "value[]")?,
-            |x| x as fmi2Integer,
-        )
+        let out = slice_mut(value, n, "value[]")?;
+        inst.get(Kind::Integer, slice(vr, n, "vr[]")?, n, |i, x| {
+            out[i] = x as fmi2Integer
+        })
     })
 }
 
@@ -313,12 +200,10 @@ pub unsafe fn get_boolean<M: Model>(
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetBoolean", masks::GET, |inst| {
-        inst.get(
-            Kind::Boolean,
-            slice(vr, n, "vr[]")?,
-            slice_mut(value, n, "value[]")?,
-            |x| x as fmi2Boolean,
-        )
+        let out = slice_mut(value, n, "value[]")?;
+        inst.get(Kind::Boolean, slice(vr, n, "vr[]")?, n, |i, x| {
+            out[i] = x as fmi2Boolean
+        })
     })
 }
 
@@ -349,11 +234,8 @@ pub unsafe fn set_real<M: Model>(
     value: *const fmi2Real,
 ) -> fmi2Status {
     call::<M>(c, "fmi2SetReal", masks::SET, |inst| {
-        inst.set(
-            Kind::Real,
-            slice(vr, n, "vr[]")?,
-            slice(value, n, "value[]")?,
-        )
+        let v = slice(value, n, "value[]")?;
+        inst.set(Kind::Real, slice(vr, n, "vr[]")?, n, |i| v[i])
     })
 }
 
@@ -364,11 +246,8 @@ pub unsafe fn set_integer<M: Model>(
     value: *const fmi2Integer,
 ) -> fmi2Status {
     call::<M>(c, "fmi2SetInteger", masks::SET, |inst| {
-        let v: Vec<f64> = slice(value, n, "value[]")?
-            .iter()
-            .map(|&x| x as f64)
-            .collect();
-        inst.set(Kind::Integer, slice(vr, n, "vr[]")?, &v)
+        let v = slice(value, n, "value[]")?;
+        inst.set(Kind::Integer, slice(vr, n, "vr[]")?, n, |i| v[i] as f64)
     })
 }
 
@@ -379,11 +258,10 @@ pub unsafe fn set_boolean<M: Model>(
     value: *const fmi2Boolean,
 ) -> fmi2Status {
     call::<M>(c, "fmi2SetBoolean", masks::SET, |inst| {
-        let v: Vec<f64> = slice(value, n, "value[]")?
-            .iter()
-            .map(|&x| (x != 0) as u8 as f64)
-            .collect();
-        inst.set(Kind::Boolean, slice(vr, n, "vr[]")?, &v)
+        let v = slice(value, n, "value[]")?;
+        inst.set(Kind::Boolean, slice(vr, n, "vr[]")?, n, |i| {
+            (v[i] != 0) as u8 as f64
+        })
     })
 }
 
@@ -405,59 +283,16 @@ pub unsafe fn set_string<M: Model>(
     })
 }
 
-unsafe fn snapshot<'a, M: Model>(state: fmi2FMUstate) -> FmiResult<&'a mut Snapshot<M>> {
-    if state.is_null() {
-        refuse!("FMUstate is NULL");
-    }
-    if *(state as *const u64) != SNAPSHOT_MAGIC {
-        refuse!("FMUstate was not made by this FMU (or was freed)");
-    }
-    Ok(&mut *(state as *mut Snapshot<M>))
-}
-
-/// Stores `core` in `*state`, reusing a state this FMU made before.
-unsafe fn store<M: Model>(state: *mut fmi2FMUstate, core: crate::instance::Core<M>) -> FmiResult {
-    if state.is_null() {
-        refuse!("FMUstate* is NULL");
-    }
-    if (*state).is_null() {
-        *state = Box::into_raw(Box::new(Snapshot {
-            magic: SNAPSHOT_MAGIC,
-            core,
-        })) as fmi2FMUstate;
-    } else {
-        snapshot::<M>(*state)?.core = core;
-    }
-    Ok(Status::Ok)
-}
-
 pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    call::<M>(c, "fmi2GetFMUstate", masks::ALL_BUT_FATAL, |inst| {
-        store(state, inst.core.clone())
-    })
+    capi::get_fmu_state::<M>(c, "fmi2GetFMUstate", state)
 }
 
 pub unsafe fn set_fmu_state<M: Model>(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
-    call::<M>(c, "fmi2SetFMUstate", masks::ALL_BUT_FATAL, |inst| {
-        let snap = snapshot::<M>(state)?;
-        inst.restore(&snap.core)
-    })
+    capi::set_fmu_state::<M>(c, "fmi2SetFMUstate", state)
 }
 
 pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    call::<M>(c, "fmi2FreeFMUstate", masks::ALL_BUT_FATAL, |_| {
-        if state.is_null() {
-            refuse!("FMUstate* is NULL");
-        }
-        if (*state).is_null() {
-            return Ok(Status::Ok);
-        }
-        let snap = snapshot::<M>(*state)?;
-        snap.magic = 0;
-        drop(Box::from_raw(snap as *mut Snapshot<M>));
-        *state = ptr::null_mut();
-        Ok(Status::Ok)
-    })
+    capi::free_fmu_state::<M>(c, "fmi2FreeFMUstate", state)
 }
 
 pub unsafe fn serialized_fmu_state_size<M: Model>(
@@ -465,20 +300,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     state: fmi2FMUstate,
     size: *mut usize,
 ) -> fmi2Status {
-    call::<M>(
-        c,
-        "fmi2SerializedFMUstateSize",
-        masks::ALL_BUT_FATAL,
-        |_| {
-            if size.is_null() {
-                refuse!("size is NULL");
-            }
-            *size = encode(&snapshot::<M>(state)?.core)
-                .map_err(Failure::error)?
-                .len();
-            Ok(Status::Ok)
-        },
-    )
+    capi::serialized_fmu_state_size::<M>(c, "fmi2SerializedFMUstateSize", state, size)
 }
 
 pub unsafe fn serialize_fmu_state<M: Model>(
@@ -487,18 +309,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
     bytes: *mut fmi2Byte,
     size: usize,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SerializeFMUstate", masks::ALL_BUT_FATAL, |_| {
-        let data = encode(&snapshot::<M>(state)?.core).map_err(Failure::error)?;
-        if size < data.len() {
-            refuse!(
-                "the buffer holds {size} bytes but the state needs {}",
-                data.len()
-            );
-        }
-        let out = slice_mut(bytes as *mut u8, data.len(), "serializedState")?;
-        out.copy_from_slice(&data);
-        Ok(Status::Ok)
-    })
+    capi::serialize_fmu_state::<M>(c, "fmi2SerializeFMUstate", state, bytes as *mut u8, size)
 }
 
 pub unsafe fn deserialize_fmu_state<M: Model>(
@@ -507,14 +318,13 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     size: usize,
     state: *mut fmi2FMUstate,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2DeSerializeFMUstate", masks::ALL_BUT_FATAL, |inst| {
-        let data = slice(bytes as *const u8, size, "serializedState")?;
-        let core = decode::<M>(data).map_err(Failure::error)?;
-        if !inst.layout.fits(&core.values) {
-            refuse!("the serialized FMU state does not fit this FMU's variables");
-        }
-        store(state, core)
-    })
+    capi::deserialize_fmu_state::<M>(
+        c,
+        "fmi2DeSerializeFMUstate",
+        bytes as *const u8,
+        size,
+        state,
+    )
 }
 
 pub unsafe fn get_directional_derivative<M: Model>(c: fmi2Component) -> fmi2Status {

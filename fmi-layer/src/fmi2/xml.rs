@@ -22,7 +22,7 @@ pub fn fmt_real(x: f64) -> String {
     }
 }
 
-fn lower<T: std::fmt::Debug>(x: T) -> String {
+pub(crate) fn lower<T: std::fmt::Debug>(x: T) -> String {
     let s = format!("{x:?}");
     let mut c = s.chars();
     c.next()
@@ -61,7 +61,7 @@ fn dependency_indices(def: &VarDef, k: usize, deps: &[Dep]) -> Result<Option<Str
 }
 
 /// Outputs and state derivatives: the unknowns of ModelStructure.
-fn is_unknown(d: &VarDef) -> bool {
+pub(crate) fn is_unknown(d: &VarDef) -> bool {
     d.causality == Causality::Output || d.derivative_of.is_some()
 }
 
@@ -75,7 +75,7 @@ pub fn state_count(table: &[VarDef]) -> usize {
 }
 
 /// The FMI 2.0 combination rules this layer relies on.
-fn check_table(table: &[VarDef]) -> Result<(), String> {
+pub(crate) fn check_table(table: &[VarDef]) -> Result<(), String> {
     let mut problems = Vec::new();
     for (i, d) in table.iter().enumerate() {
         if d.var.index != i {
@@ -277,7 +277,7 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
     w.write_event(Event::Decl(BytesDecl::new("1.0", Some("UTF-8"), None)))
         .map_err(io_err)?;
-    let generation_tool = format!("fmi2-export {}", env!("CARGO_PKG_VERSION"));
+    let generation_tool = format!("fmi-layer {}", env!("CARGO_PKG_VERSION"));
     let event_indicators = M::EVENT_INDICATORS.to_string();
     let root = w
         .create_element("fmiModelDescription")
@@ -322,44 +322,8 @@ pub fn model_description<M: Model>() -> Result<String, String> {
             }
             el.write_empty()?;
         }
-        w.create_element("UnitDefinitions")
-            .write_inner_content(|w| {
-                for name in &used_units {
-                    let exps = units::lookup(name).expect("checked");
-                    w.create_element("Unit")
-                        .with_attribute(("name", *name))
-                        .write_inner_content(|w| {
-                            let mut base = w.create_element("BaseUnit");
-                            let texts: Vec<(usize, String)> = exps
-                                .iter()
-                                .enumerate()
-                                .filter(|(_, e)| **e != 0)
-                                .map(|(i, e)| (i, e.to_string()))
-                                .collect();
-                            for (i, e) in &texts {
-                                base = base.with_attribute((units::BASE_NAMES[*i], e.as_str()));
-                            }
-                            base.write_empty()?;
-                            Ok::<(), io::Error>(())
-                        })?;
-                }
-                Ok::<(), io::Error>(())
-            })?;
-        w.create_element("LogCategories").write_inner_content(|w| {
-            for (name, description) in CATEGORIES {
-                w.create_element("Category")
-                    .with_attribute(("name", *name))
-                    .with_attribute(("description", *description))
-                    .write_empty()?;
-            }
-            Ok::<(), io::Error>(())
-        })?;
-        let de = &info.default_experiment;
-        w.create_element("DefaultExperiment")
-            .with_attribute(("startTime", fmt_real(de.start_time).as_str()))
-            .with_attribute(("stopTime", fmt_real(de.stop_time).as_str()))
-            .with_attribute(("stepSize", fmt_real(de.step_size).as_str()))
-            .write_empty()?;
+        write_units(w, &used_units)?;
+        write_categories_experiment(w, info, "fmi2")?;
         w.create_element("ModelVariables")
             .write_inner_content(|w| {
                 for d in table {
@@ -393,4 +357,57 @@ pub fn model_description<M: Model>() -> Result<String, String> {
     .map_err(io_err)?;
     structure_error?;
     String::from_utf8(w.into_inner()).map_err(|e| e.to_string())
+}
+
+/// UnitDefinitions, alike in both editions.
+pub(crate) fn write_units(w: &mut Writer<Vec<u8>>, used_units: &BTreeSet<&str>) -> io::Result<()> {
+    w.create_element("UnitDefinitions")
+        .write_inner_content(|w| {
+            for name in used_units {
+                let exps = units::lookup(name).expect("checked");
+                w.create_element("Unit")
+                    .with_attribute(("name", *name))
+                    .write_inner_content(|w| {
+                        let mut base = w.create_element("BaseUnit");
+                        let texts: Vec<(usize, String)> = exps
+                            .iter()
+                            .enumerate()
+                            .filter(|(_, e)| **e != 0)
+                            .map(|(i, e)| (i, e.to_string()))
+                            .collect();
+                        for (i, e) in &texts {
+                            base = base.with_attribute((units::BASE_NAMES[*i], e.as_str()));
+                        }
+                        base.write_empty()?;
+                        Ok::<(), io::Error>(())
+                    })?;
+            }
+            Ok::<(), io::Error>(())
+        })?;
+    Ok(())
+}
+
+/// LogCategories and DefaultExperiment, alike in both editions (`edition` names the status
+/// codes in the categories' descriptions).
+pub(crate) fn write_categories_experiment(
+    w: &mut Writer<Vec<u8>>,
+    info: &ModelInfo,
+    edition: &str,
+) -> io::Result<()> {
+    w.create_element("LogCategories").write_inner_content(|w| {
+        for (name, description) in CATEGORIES {
+            w.create_element("Category")
+                .with_attribute(("name", *name))
+                .with_attribute(("description", description.replace("fmi2", edition).as_str()))
+                .write_empty()?;
+        }
+        Ok::<(), io::Error>(())
+    })?;
+    let de = &info.default_experiment;
+    w.create_element("DefaultExperiment")
+        .with_attribute(("startTime", fmt_real(de.start_time).as_str()))
+        .with_attribute(("stopTime", fmt_real(de.stop_time).as_str()))
+        .with_attribute(("stepSize", fmt_real(de.step_size).as_str()))
+        .write_empty()?;
+    Ok(())
 }
