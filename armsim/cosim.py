@@ -19,12 +19,16 @@ from pathlib import Path
 import numpy as np
 
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
-from armsim.fmu import Fmu, vec
+from armsim.fmu import Fmu, Fmu3, open_fmu, vec
 from armsim.progress import ProgressLine
 
 ROOT = Path(__file__).resolve().parents[1]
 PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
 CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
+# The FMI 3.0 editions (the same binaries with FMI 3.0 descriptions: fmi-layer's fmi3 front end).
+PLANT3 = ROOT / "target" / "fmu" / "fmi3" / "ArmPlant.fmu"
+CONTROLLER3 = ROOT / "target" / "fmu" / "fmi3" / "SdreController.fmu"
+EDITIONS = {2: (PLANT, CONTROLLER), 3: (PLANT3, CONTROLLER3)}
 NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
 CONTROLLER_PREFIX = "ctrl."
@@ -98,9 +102,9 @@ def closed_loop(
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
     modes = mode_parameters(mode)
-    plant = Fmu(plant_fmu, "plant", echo=True)
+    plant = open_fmu(plant_fmu, "plant", echo=True)
     try:
-        ctrl = Fmu(controller_fmu, "controller", echo=True)
+        ctrl = open_fmu(controller_fmu, "controller", echo=True)
     except BaseException:
         plant.free()
         raise
@@ -112,10 +116,10 @@ def closed_loop(
         told = {"sample_time": step} if "sample_time" in ctrl.variables else {}
         told.update(wires.controller_sets)
         ctrl.initialize({**modes["controller"], **told, **(controller_params or {})})
-        meas_out = plant.vr([out for out, _ in wires.to_controller])
-        meas_in = ctrl.vr([in_ for _, in_ in wires.to_controller])
-        cmd_out = ctrl.vr([out for out, _ in wires.to_plant])
-        cmd_in = plant.vr([in_ for _, in_ in wires.to_plant])
+        read_meas = plant.reader([out for out, _ in wires.to_controller])
+        write_meas = ctrl.writer([in_ for _, in_ in wires.to_controller])
+        read_cmd = ctrl.reader([out for out, _ in wires.to_plant])
+        write_cmd = plant.writer([in_ for _, in_ in wires.to_plant])
         plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
         read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
         q_at = [plant_names.index(name) for name in vec("q")]
@@ -128,12 +132,12 @@ def closed_loop(
         for k in range(n + 1):
             t = times[k]
             if coupling == "jacobi":
-                y, u = plant.fmu.getReal(meas_out), ctrl.fmu.getReal(cmd_out)
-                ctrl.fmu.setReal(meas_in, y)
-                plant.fmu.setReal(cmd_in, u)
+                y, u = read_meas(), read_cmd()
+                write_meas(y)
+                write_cmd(u)
             else:
-                ctrl.fmu.setReal(meas_in, plant.fmu.getReal(meas_out))
-                plant.fmu.setReal(cmd_in, ctrl.fmu.getReal(cmd_out))
+                write_meas(read_meas())
+                write_cmd(read_cmd())
             rows_p.append(read_plant())
             rows_c.append(read_ctrl())
             if abort_error is not None:
@@ -149,6 +153,95 @@ def closed_loop(
             ctrl.fmu.doStep(t, step)
             bar.update(k, t)
         bar.done()
+    finally:
+        plant.free()
+        ctrl.free()
+    out = _table(times, plant_names, rows_p)
+    out.update(_table(times, ctrl_names, rows_c, CONTROLLER_PREFIX))
+    return out
+
+
+CLOCKED_INTERFACES = ("ScheduledExecution", "CoSimulation")
+
+
+def clocked_loop(
+    plant_params: dict | None = None,
+    controller_params: dict | None = None,
+    *,
+    mode: str = "motor",
+    step: float = 1e-3,
+    sample_time: float | None = None,
+    stop_time: float = 3.0,
+    plant_fmu: Path = PLANT3,
+    controller_fmu: Path = CONTROLLER3,
+    interface: str = "ScheduledExecution",
+) -> dict[str, np.ndarray]:
+    """The loop with the FMI 3.0 controller run by its sample clock (docs/interface.md, FMI 3.0):
+    the plant steps every `step`, the controller samples every `sample_time` (by default `step`;
+    a whole multiple of it) and holds its command in between, a multi-rate loop. At a tick t_k the
+    plant's measurements are set on the controller, the controller's partition is activated, and
+    its command is set on the plant; docs/interface.md's sequential order otherwise.
+
+    `interface`: "ScheduledExecution" (fmi3ActivateModelPartition at each tick) or "CoSimulation"
+    (eventModeUsed: at each tick fmi3EnterEventMode, fmi3SetClock, the inputs, the command,
+    fmi3UpdateDiscreteStates, fmi3EnterStepMode; its fmi3DoStep only advances its time).
+    Returns the record of `closed_loop`, at every plant step."""
+    if interface not in CLOCKED_INTERFACES:
+        raise ValueError(f"interface = {interface!r}: choose one of {', '.join(CLOCKED_INTERFACES)}")
+    sample_time = step if sample_time is None else sample_time
+    ratio = int(round(sample_time / step))
+    if ratio < 1 or abs(ratio * step - sample_time) > 1e-12 * sample_time:
+        raise ValueError(f"sample_time = {sample_time} must be a whole multiple of step = {step}")
+    modes = mode_parameters(mode)
+    plant = open_fmu(plant_fmu, "plant", echo=True)
+    try:
+        events = interface == "CoSimulation"
+        ctrl = Fmu3(controller_fmu, "controller", echo=True, interface=interface, event_mode_used=events)
+    except BaseException:
+        plant.free()
+        raise
+    try:
+        plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
+        wires = wiring(mode, "sequential", plant.variables, ctrl.variables, controller_params)
+        told = {"sample_time": sample_time, **wires.controller_sets}
+        (clock, clock_vr), *_ = ctrl.clocks().items()
+        period = []
+        ctrl.initialize(
+            {**modes["controller"], **told, **(controller_params or {})},
+            before_exit=lambda c: period.append(c.interval(clock)[0]),
+        )
+        if period != [sample_time]:
+            raise RuntimeError(f"the controller's {clock} ticks every {period} s, not {sample_time} s")
+        read_meas = plant.reader([out for out, _ in wires.to_controller])
+        write_meas = ctrl.writer([in_ for _, in_ in wires.to_controller])
+        read_cmd = ctrl.reader([out for out, _ in wires.to_plant])
+        write_cmd = plant.writer([in_ for _, in_ in wires.to_plant])
+        plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
+        read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
+        n = int(round(stop_time / step))
+        times = np.arange(n + 1) * step
+        rows_p, rows_c = [], []
+        for k in range(n + 1):
+            t = times[k]
+            if k % ratio == 0:
+                if events and k > 0:
+                    ctrl.fmu.enterEventMode()
+                write_meas(read_meas())
+                if events:
+                    ctrl.fmu.setClock([clock_vr], [True])
+                    write_cmd(read_cmd())
+                    ctrl.fmu.updateDiscreteStates()
+                    ctrl.fmu.enterStepMode()
+                else:
+                    ctrl.fmu.activateModelPartition(clock_vr, t)
+                    write_cmd(read_cmd())
+            rows_p.append(read_plant())
+            rows_c.append(read_ctrl())
+            if k == n:
+                break
+            plant.fmu.doStep(t, step)
+            if events:
+                ctrl.fmu.doStep(t, step)
     finally:
         plant.free()
         ctrl.free()
@@ -222,7 +315,7 @@ def open_loop(
 ) -> dict[str, np.ndarray]:
     """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
     V = 0). Returns every plant output at every communication point, as `closed_loop` does."""
-    plant = Fmu(plant_fmu, "plant", echo=True)
+    plant = open_fmu(plant_fmu, "plant", echo=True)
     try:
         plant.initialize({**_offered(plant, mode_parameters(mode)["plant"]), **(plant_params or {})})
         names = plant.outputs()

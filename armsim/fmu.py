@@ -1,7 +1,9 @@
-"""One instance of an FMI 2.0 Co-Simulation FMU addressed by variable names (fmpy underneath):
-the wrapper armsim's master and the tests share (tests/support.py's `Slave` adds the tests' own
-defaults). The ctypes tests (tests/test_capi_*.py) call the C API directly instead, as the
-independent check of what fmpy does."""
+"""One instance of a Co-Simulation FMU addressed by variable names (fmpy underneath): the wrapper
+armsim's master and the tests share (tests/support.py's `Slave` adds the tests' own defaults).
+`open_fmu` opens either edition: `Fmu` an FMI 2.0 FMU, `Fmu3` an FMI 3.0 one, whose vectors are
+arrays but which is addressed by the same element names (`q[2]`), so a master and its record
+are the same for both. The ctypes tests (tests/test_capi_*.py) call the C API directly
+instead, as the independent check of what fmpy does."""
 
 from __future__ import annotations
 
@@ -13,6 +15,13 @@ from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+from fmpy.fmi3 import (
+    FMU3ScheduledExecution,
+    FMU3Slave,
+    fmi3Float64,
+    fmi3IntervalQualifier,
+    fmi3ValueReference,
+)
 from fmpy.logging import addLoggerProxy
 
 FMI_OK, FMI_WARNING, FMI_DISCARD, FMI_ERROR, FMI_FATAL = range(5)
@@ -29,8 +38,35 @@ def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
+def edition(path: Path) -> int:
+    """The FMI edition of an FMU file: 2 or 3."""
+    return int(read_model_description(str(path)).fmiVersion.split(".")[0])
+
+
+def open_fmu(path: Path, name: str = "instance", **options) -> Fmu:
+    """An instance of the FMU at `path`, of the class of its edition (`Fmu` or `Fmu3`)."""
+    return (Fmu3 if edition(path) == 3 else Fmu)(path, name, **options)
+
+
+def start_values(path: Path) -> dict[str, str]:
+    """The start values of an FMU's variables by element name (`m[2]`), as the text of
+    modelDescription.xml, for either edition (an FMI 3.0 array's start is a list)."""
+    out = {}
+    for v in read_model_description(str(path)).modelVariables:
+        if v.start is None:
+            continue
+        if not v.dimensions:
+            out[v.name] = v.start
+            continue
+        texts = str(v.start).split()
+        size = int(v.dimensions[0].start)
+        texts = texts * size if len(texts) == 1 else texts
+        out.update(zip(vec(v.name, size), texts, strict=True))
+    return out
+
+
 class Fmu:
-    """An instantiated FMU. Every message it logs is kept in `messages` as (status, category,
+    """An instantiated FMI 2.0 FMU. Every message it logs is kept in `messages` as (status, category,
     text), formatted by fmpy's native proxy exactly as a C master would; with `echo` the warnings
     and errors are printed to stderr as well. `unzip_dir`: an extraction to use (kept at
     `free`); without it the FMU is extracted for this instance and the copy removed at `free`."""
@@ -125,6 +161,16 @@ class Fmu:
         self.fmu.doStep(self.time, h)
         self.time += h
 
+    def reader(self, names: list[str]) -> Callable[[], list[float]]:
+        """A function that reads the Real variables `names` in one call: the master's hot path."""
+        refs, get = self.vr(names), self.fmu.getReal
+        return lambda: get(refs)
+
+    def writer(self, names: list[str]) -> Callable[[list[float]], None]:
+        """A function that sets the Real variables `names` in one call."""
+        refs, put = self.vr(names), self.fmu.setReal
+        return lambda values: put(refs, values)
+
     def outputs(self) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == "output"]
 
@@ -161,3 +207,177 @@ class Fmu:
     def _remove_dir(self):
         if self._owns_dir:
             shutil.rmtree(self.dir, ignore_errors=True)
+
+
+class Fmu3(Fmu):
+    """An instantiated FMI 3.0 FMU. `variables` holds the arrays by their names and each element
+    by `name[k]` (mapped to its array); getting or setting elements reads or writes their whole
+    arrays. `interface`: "CoSimulation" (by default without Event Mode: each fmi3DoStep a
+    communication step, as in FMI 2.0; `event_mode_used` for a clock-aware master) or
+    "ScheduledExecution"."""
+
+    TYPES = {"Float64": "Float64", "Int32": "Int32", "Boolean": "Boolean"}
+
+    def __init__(
+        self,
+        path: Path,
+        name: str = "instance",
+        *,
+        logging_on: bool = False,
+        guid: str | None = None,
+        unzip_dir: str | None = None,
+        echo: bool = False,
+        interface: str = "CoSimulation",
+        event_mode_used: bool = False,
+    ):
+        if not Path(path).exists():
+            raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
+        self.md = read_model_description(str(path))
+        # Element name -> (array variable, index in it, array size); scalars have index None.
+        self.elements: dict[str, tuple] = {}
+        self.variables = {}
+        for v in self.md.modelVariables:
+            size = int(v.dimensions[0].start) if v.dimensions else 1
+            self.variables[v.name] = v
+            self.elements[v.name] = (v, None, size)
+            for k, element in enumerate(vec(v.name, size) if v.dimensions else []):
+                self.variables[element] = v
+                self.elements[element] = (v, k, size)
+        self.dir = unzip_dir or extract(str(path))
+        self._owns_dir = unzip_dir is None
+        self.messages: list[tuple[int, str, str]] = []
+        self._echo = echo
+        self._name = name
+        kind = {"CoSimulation": FMU3Slave, "ScheduledExecution": FMU3ScheduledExecution}[interface]
+        self.fmu = kind(
+            guid=guid or self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        options = {"eventModeUsed": True} if event_mode_used else {}
+        try:
+            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3, **options)
+        except BaseException:
+            self._remove_dir()
+            raise
+        self.initialized = False
+        self.time = 0.0
+
+    def _log3(self, _env, status, category, message):
+        entry = (status, (category or b"").decode(), message.decode())
+        self.messages.append(entry)
+        if self._echo and status >= FMI_WARNING:
+            print(f"[{self._name}] {STATUS[status]}: {entry[2]}", file=sys.stderr)
+
+    def vr(self, names) -> list[int]:
+        missing = [n for n in names if n not in self.elements]
+        if missing:
+            raise KeyError(f"{self.md.modelName} has no variable(s) {missing}")
+        return [self.elements[n][0].valueReference for n in names]
+
+    def _plan(self, names: list[str]):
+        """The arrays that hold `names` (each once, in order of first use), their value count,
+        and where each name's value is in the flattened values (None when it is all of them)."""
+        self.vr(names)
+        arrays, offsets, n = [], {}, 0
+        for name in names:
+            v, _, size = self.elements[name]
+            if v.valueReference not in offsets:
+                offsets[v.valueReference] = n
+                arrays.append(v)
+                n += size
+        picks = [offsets[self.elements[m][0].valueReference] + (self.elements[m][1] or 0) for m in names]
+        return [v.valueReference for v in arrays], n, (None if picks == list(range(n)) else picks)
+
+    def _typed(self, names: list[str], verb: str):
+        kinds = {self.elements[n][0].type for n in names}
+        if len(kinds) != 1:
+            raise ValueError(f"{verb}() takes variables of one type")
+        return getattr(self.fmu, f"{verb}{self.TYPES[kinds.pop()]}")
+
+    def get(self, names: list[str]) -> list:
+        refs, n, picks = self._plan(names)
+        values = self._typed(names, "get")(refs, n)
+        return list(values) if picks is None else [values[i] for i in picks]
+
+    def set(self, values: dict):
+        """Sets variables by name (elements or whole arrays), one call per array; elements of an
+        array not given keep their values."""
+        self.vr(list(values))
+        for v in {self.elements[n][0].name: self.elements[n][0] for n in values}.values():
+            size = self.elements[v.name][2]
+            current = self.get([v.name]) if v.dimensions else [None]
+            if v.name in values:
+                given = values[v.name]
+                current = list(given) if isinstance(given, list | tuple) else [given] * size
+            for k, element in enumerate(vec(v.name, size) if v.dimensions else []):
+                if element in values:
+                    current[k] = values[element]
+            getattr(self.fmu, f"set{self.TYPES[v.type]}")([v.valueReference], current)
+
+    def reader(self, names: list[str]) -> Callable[[], list[float]]:
+        refs, n, picks = self._plan(names)
+        get = self._typed(names, "get")
+        if picks is None:
+            return lambda: get(refs, n)
+
+        def read() -> list:
+            values = get(refs, n)
+            return [values[i] for i in picks]
+
+        return read
+
+    def writer(self, names: list[str]) -> Callable[[list[float]], None]:
+        refs, _, picks = self._plan(names)
+        if picks is not None:
+            raise ValueError(f"writer() needs whole arrays in order, not {names}")
+        put = self._typed(names, "set")
+        return lambda values: put(refs, values)
+
+    def recorder(self, names: list[str]) -> Callable[[], list]:
+        """A function that reads `names` (elements of any types) in that order."""
+        by_type: dict[str, list[str]] = {}
+        for name in names:
+            by_type.setdefault(self.elements[name][0].type, []).append(name)
+        readers = [(self.reader(group), [names.index(m) for m in group]) for group in by_type.values()]
+
+        def read() -> list:
+            row = [0.0] * len(names)
+            for read_group, positions in readers:
+                for pos, value in zip(positions, read_group(), strict=True):
+                    row[pos] = value
+            return row
+
+        return read
+
+    def clocks(self) -> dict[str, int]:
+        """The FMU's Clock variables: name -> value reference."""
+        return {v.name: v.valueReference for v in self.md.modelVariables if v.type == "Clock"}
+
+    def interval(self, clock: str) -> tuple[float, int]:
+        """fmi3GetIntervalDecimal of one clock: (interval, qualifier)."""
+        intervals, qualifiers = (fmi3Float64 * 1)(), (fmi3IntervalQualifier * 1)()
+        self.fmu.getIntervalDecimal((fmi3ValueReference * 1)(self.clocks()[clock]), intervals, qualifiers)
+        return intervals[0], qualifiers[0]
+
+    def outputs(self) -> list[str]:
+        """The outputs by element name, in the order of modelDescription.xml."""
+        out = []
+        for v in self.md.modelVariables:
+            if v.causality == "output":
+                out += vec(v.name, self.elements[v.name][2]) if v.dimensions else [v.name]
+        return out
+
+    def initialize(self, params: dict | None = None, start_time=0.0, tolerance=None, before_exit=None):
+        """Sets `params`, enters and leaves Initialization Mode (calling `before_exit(self)` in it,
+        e.g. to read a clock's interval); a clock-aware instance is then in Event Mode."""
+        if params:
+            self.set(params)
+        self.fmu.enterInitializationMode(tolerance=tolerance, startTime=start_time)
+        if before_exit is not None:
+            before_exit(self)
+        self.fmu.exitInitializationMode()
+        self.initialized = True
+        self.time = start_time
+        return self

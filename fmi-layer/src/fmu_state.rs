@@ -8,7 +8,7 @@
 //! | bytes | content |
 //! |---|---|
 //! | 8 | magic `RFMI2STA` |
-//! | 4 | format version (1) |
+//! | 4 | format version (2) |
 //! | 4 + n | length and bytes of the GUID |
 //! | 8 + m | length and bytes of the postcard payload |
 //! | 8 | FNV-1a 64 of everything before |
@@ -17,7 +17,8 @@ use crate::instance::Core;
 use crate::model::Model;
 
 const MAGIC: &[u8; 8] = b"RFMI2STA";
-const VERSION: u32 = 1;
+/// 2: the core gained the FMI 3.0 sample clock's state (clock_active, ticks).
+const VERSION: u32 = 2;
 pub(crate) const SNAPSHOT_MAGIC: u64 = 0x4652_4d32_5354_4154; // "FRM2STAT"
 
 /// What an `fmi2FMUstate` points to.

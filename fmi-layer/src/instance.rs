@@ -105,8 +105,8 @@ pub struct Core<M: Model> {
     pub dirty: bool,
     /// FMI 3.0: the sample clock is active (set in Event Mode, until fmi3UpdateDiscreteStates).
     pub clock_active: bool,
-    /// FMI 3.0: the time of the sample clock's last activation.
-    pub last_tick: Option<f64>,
+    /// FMI 3.0: how many times the sample clock has ticked (tick n is at start + n·period).
+    pub ticks: u64,
 }
 
 pub(crate) const INSTANCE_MAGIC: u64 = 0x4652_4d32_494e_5354; // "FRM2INST"
@@ -145,7 +145,7 @@ impl<M: Model> Instance<M> {
                 model: None,
                 dirty: true,
                 clock_active: false,
-                last_tick: None,
+                ticks: 0,
             },
             resource_dir,
             interface,
@@ -305,7 +305,7 @@ impl<M: Model> Instance<M> {
             model: None,
             dirty: true,
             clock_active: false,
-            last_tick: None,
+            ticks: 0,
         };
         Ok(Status::Ok)
     }
@@ -518,11 +518,10 @@ impl<M: Model> Instance<M> {
         Ok(self.core.clock_active)
     }
 
-    /// When the sample clock ticks next: at the start time, then one period after each tick.
+    /// When the sample clock ticks next: at the start time, then every period (computed from
+    /// the count, so the ticks do not drift with rounding).
     fn next_tick(&self, period: f64) -> f64 {
-        self.core
-            .last_tick
-            .map_or(self.core.experiment.start_time, |t| t + period)
+        self.core.experiment.start_time + self.core.ticks as f64 * period
     }
 
     fn at_time(a: f64, b: f64) -> bool {
@@ -564,7 +563,7 @@ impl<M: Model> Instance<M> {
             refuse!("no model: the instance was not initialized");
         };
         let result = model.do_step(&mut self.core.values, t, period);
-        self.core.last_tick = Some(t);
+        self.core.ticks += 1;
         self.core.dirty = true;
         self.step_result(result)
     }
@@ -575,7 +574,7 @@ impl<M: Model> Instance<M> {
             return Ok(Status::Ok);
         }
         let period = self.clock_interval(Self::sample_clock_vr())?;
-        self.sample(self.core.time, period)
+        self.sample(self.next_tick(period), period)
     }
 
     /// fmi3ActivateModelPartition (Scheduled Execution) of the sample clock at `t`.
@@ -601,7 +600,8 @@ impl<M: Model> Instance<M> {
                 t + h
             );
         }
-        self.core.time = t + h;
+        // A step that ends at the tick ends exactly there.
+        self.core.time = if Self::at_time(t + h, tick) { tick } else { t + h };
         Ok(Status::Ok)
     }
 
