@@ -287,7 +287,11 @@ class Fmu3(Fmu):
                 offsets[v.valueReference] = n
                 arrays.append(v)
                 n += size
-        picks = [offsets[self.elements[m][0].valueReference] + (self.elements[m][1] or 0) for m in names]
+        picks = []
+        for m in names:
+            v, k, size = self.elements[m]
+            start = offsets[v.valueReference]
+            picks += range(start, start + size) if k is None else [start + k]
         return [v.valueReference for v in arrays], n, (None if picks == list(range(n)) else picks)
 
     def _typed(self, names: list[str], verb: str):

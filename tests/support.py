@@ -18,6 +18,9 @@ FMU_DIR = ROOT / "target" / "fmu"
 PLANT = FMU_DIR / "ArmPlant.fmu"
 CONTROLLER = FMU_DIR / "SdreController.fmu"
 SSP = FMU_DIR / "ArmLoop.ssp"
+# The FMI 3.0 editions (the same binaries, FMI 3.0 descriptions).
+PLANT3 = FMU_DIR / "fmi3" / "ArmPlant.fmu"
+CONTROLLER3 = FMU_DIR / "fmi3" / "SdreController.fmu"
 
 
 def require(path: Path) -> Path:
