@@ -59,7 +59,10 @@ pub unsafe fn call<M: Model>(
         };
         inst.logger.log(
             status,
-            &format!("{function}: illegal call in state {mode:?}"),
+            &format!(
+                "{function}: illegal call in state {}",
+                mode.name(inst.edition)
+            ),
         );
         return status.code();
     }

@@ -37,6 +37,18 @@ pub enum Mode {
     ClockActivationMode = 512,
 }
 
+impl Mode {
+    /// The state's name in the edition's standard (FMI 3.0 calls StepComplete Step Mode and
+    /// StepFailed StepDiscarded), for messages.
+    pub fn name(self, edition: Edition) -> String {
+        match (edition, self) {
+            (Edition::Fmi3, Mode::StepComplete) => "StepMode".into(),
+            (Edition::Fmi3, Mode::StepFailed) => "StepDiscarded".into(),
+            _ => format!("{self:?}"),
+        }
+    }
+}
+
 /// The interface an instance was created for (fmi2Instantiate's fmuType, or which of the FMI 3.0
 /// fmi3InstantiateXXX functions made it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -570,9 +570,12 @@ pub unsafe fn get_shift_decimal<M: Model>(
 
 /// fmi3SetIntervalDecimal and fmi3SetShiftDecimal.
 pub unsafe fn set_interval_or_shift<M: Model>(c: fmi3Instance, function: &str) -> fmi3Status {
-    call::<M>(c, function, masks::INTERVAL, |_| {
-        let period = M::SAMPLE_PERIOD.map_or("", |v| M::INFO.variables[v.index].name);
-        refuse!("the sample clock is a fixed clock whose interval is the parameter {period} and whose shift is 0: set {period} instead")
+    call::<M>(c, function, masks::INTERVAL, |_| match M::SAMPLE_PERIOD {
+        Some(v) => {
+            let period = M::INFO.variables[v.index].name;
+            refuse!("the sample clock is a fixed clock whose interval is the parameter {period} and whose shift is 0: set {period} instead")
+        }
+        None => refuse!("this FMU has no clocks"),
     })
 }
 
