@@ -1,6 +1,8 @@
 """armsim: run the thesis's experiments from scenario files (see scenarios/README.md).
 
-python -m armsim run scenarios/<name>.toml [--out DIR]     one scenario: CSV, PNG, figures of merit
+python -m armsim run scenarios/<name>.toml [--out DIR] [--fmi 3]
+                                                           one scenario: CSV, PNG, figures of merit
+                                                           (--fmi 3: the FMUs' FMI 3.0 editions)
 python -m armsim check scenarios/*.toml                    check scenario files without running them
 python -m armsim sweep scenarios/<name>.toml [--runs N] [--workers W | --scheduler ADDRESS]
                                                            Monte-Carlo uncertainty sweep on Dask
@@ -16,7 +18,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from armsim.cosim import ROOT
+from armsim.cosim import EDITIONS, ROOT
 from armsim.run import BACKENDS
 from armsim.scenario import ScenarioError, check_timing, load
 
@@ -38,9 +40,12 @@ def _run(args) -> int:
         out = args.out or RESULTS / s.name
         print(f"{s.name}: {s.title}")
         backend = resolve_backend(args.backend, s)
-        print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({backend} master)")
+        plant, controller = EDITIONS[args.fmi]
+        how = f"{backend} master, FMI {args.fmi}.0"
+        print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({how})")
+        fmus = {"plant_fmu": plant, "controller_fmu": controller}
         try:
-            _, merit, written = run(s, out, progress=not args.quiet, backend=args.backend)
+            _, merit, written = run(s, out, progress=not args.quiet, backend=args.backend, **fmus)
         except SimulationError as e:
             print(f"error: {s.name}: the simulation failed: {e}", file=sys.stderr)
             return 1
@@ -124,6 +129,13 @@ def main(argv=None) -> int:
     p.add_argument("--step", type=float, help="communication step [s] instead of the scenario's")
     p.add_argument("--stop-time", type=float, help="simulated time [s] instead of the scenario's")
     p.add_argument("--quiet", action="store_true", help="no progress line")
+    p.add_argument(
+        "--fmi",
+        type=int,
+        choices=sorted(EDITIONS),
+        default=2,
+        help="the FMUs' edition: 2 (target/fmu/, the default) or 3 (target/fmu/fmi3/); the same figures",
+    )
     add_backend(p)
     p.set_defaults(func=_run)
     p = sub.add_parser("check", help="check scenario files without running them")

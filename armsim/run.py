@@ -19,6 +19,7 @@ from armsim.cosim import (
     joint_matrix,
     open_loop,
 )
+from armsim.fmu import start_values
 from armsim.scenario import Scenario
 
 # The motor constants the limits and the torque-mode equivalents need (docs/model.md §3).
@@ -94,9 +95,7 @@ def perturbed(plant_fmu: str = str(PLANT)) -> tuple[str, ...]:
 def nominal_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
     """The scenario's nominal plant constants by FMI name (the modelDescription's defaults unless
     the scenario sets them): the motor constants of the limits and the perturbed parameters."""
-    starts = {
-        v.name: float(v.start) for v in read_model_description(str(plant_fmu)).modelVariables if v.start
-    }
+    starts = {name: float(text) for name, text in start_values(plant_fmu).items()}
     drawn = perturbed(str(plant_fmu))
     names = [*MOTOR_CONSTANTS, *(n for n in starts if n.split("[")[0] in drawn)]
     return {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}

@@ -9,7 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, require, vec
 
-from armsim.cosim import clocked_loop, closed_loop
+from armsim.cosim import NATIVE_MASTER, clocked_loop, closed_loop
 from armsim.fmu import Fmu, Fmu3
 
 EDITIONS = {2: (PLANT, CONTROLLER), 3: (PLANT3, CONTROLLER3)}
@@ -238,3 +238,14 @@ def test_a_clocked_co_simulation_step_must_stop_at_the_tick():
         ctrl.fmu.updateDiscreteStates()
     finally:
         ctrl.free()
+
+
+@pytest.mark.parametrize(
+    "plant, controller", [(PLANT3, CONTROLLER3), (PLANT, CONTROLLER3)], ids=["fmi3-pair", "mixed"]
+)
+def test_the_native_master_runs_the_fmi3_edition_bit_for_bit(fmi2_loop, plant, controller):
+    """arm-master on rust-fmi's FMI 3.0 importer: a second, independent FMI 3.0 master."""
+    if not NATIVE_MASTER.exists():
+        pytest.fail(f"{NATIVE_MASTER} is missing: cargo build --release -p fmu-master (./test.sh does)")
+    r = closed_loop(plant_fmu=require(plant), controller_fmu=require(controller), master=NATIVE_MASTER)
+    assert same(fmi2_loop, r) == 0.0

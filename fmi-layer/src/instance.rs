@@ -613,7 +613,11 @@ impl<M: Model> Instance<M> {
             );
         }
         // A step that ends at the tick ends exactly there.
-        self.core.time = if Self::at_time(t + h, tick) { tick } else { t + h };
+        self.core.time = if Self::at_time(t + h, tick) {
+            tick
+        } else {
+            t + h
+        };
         Ok(Status::Ok)
     }
 

@@ -2,12 +2,14 @@
 //! coupled in docs/interface.md's calling order, on the rust-fmi importer, and writes a CSV.
 //!
 //! ```text
-//! arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
+//! arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
 //!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E]
 //!            [--binary]
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
-//! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu, motor mode, 1 ms, 3 s,
+//! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu (with `--fmi 3` the FMI 3.0
+//! editions in target/fmu/fmi3/; each FMU is loaded by the importer of its own edition, so a
+//! pair may mix them), motor mode, 1 ms, 3 s,
 //! results/native.csv, every step recorded. `--abort-error E` ends the run (exit status 0, the
 //! CSV up to that point) once max_k |q_k − q_ref,k| exceeds E or is not finite: a diverging
 //! run would otherwise take the plant's integrator a very long time. `--binary` writes the same
@@ -16,7 +18,6 @@
 //! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
 //! digits.
 
-use fmi::fmi2::instance::Common;
 use fmu_master::{names, Coupling, Exchange, Recorder, Setup};
 use std::io::Write;
 use std::path::PathBuf;
@@ -24,8 +25,9 @@ use std::process::exit;
 use std::time::Instant;
 
 struct Options {
-    plant: PathBuf,
-    controller: PathBuf,
+    plant: Option<PathBuf>,
+    controller: Option<PathBuf>,
+    fmi: u32,
     mode: String,
     exchange: Exchange,
     step: f64,
@@ -42,7 +44,7 @@ struct Options {
 fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
-        "usage: arm-master [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--coupling sequential|jacobi] [--step H] \
+        "usage: arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--coupling sequential|jacobi] [--step H] \
          [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
     );
     exit(2)
@@ -50,8 +52,9 @@ fn usage(message: &str) -> ! {
 
 fn parse_args() -> Options {
     let mut o = Options {
-        plant: "target/fmu/ArmPlant.fmu".into(),
-        controller: "target/fmu/SdreController.fmu".into(),
+        plant: None,
+        controller: None,
+        fmi: 2,
         mode: "motor".into(),
         exchange: Exchange::Sequential,
         step: 1e-3,
@@ -79,8 +82,15 @@ fn parse_args() -> Options {
             None => usage(&format!("{flag}: '{s}' is not NAME=VALUE")),
         };
         match flag.as_str() {
-            "--plant" => o.plant = value().into(),
-            "--controller" => o.controller = value().into(),
+            "--plant" => o.plant = Some(value().into()),
+            "--controller" => o.controller = Some(value().into()),
+            "--fmi" => {
+                o.fmi = match value().as_str() {
+                    "2" => 2,
+                    "3" => 3,
+                    e => usage(&format!("--fmi {e}: use 2 or 3")),
+                }
+            }
             "--mode" => o.mode = value(),
             "--coupling" => {
                 o.exchange = match value().as_str() {
@@ -122,13 +132,25 @@ fn run(o: &Options) -> Result<(), String> {
         plant_params: o.plant_params.clone(),
         controller_params: o.controller_params.clone(),
     };
-    let mut pair = Coupling::open(&o.plant, &o.controller, setup)?;
+    let dir = PathBuf::from(if o.fmi == 3 {
+        "target/fmu/fmi3"
+    } else {
+        "target/fmu"
+    });
+    let plant = o.plant.clone().unwrap_or_else(|| dir.join("ArmPlant.fmu"));
+    let controller = o
+        .controller
+        .clone()
+        .unwrap_or_else(|| dir.join("SdreController.fmu"));
+    let mut pair = Coupling::open(&plant, &controller, setup)?;
     let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
     let (rec_plant, rec_ctrl) = (pair.plant.outputs.clone(), pair.controller.outputs.clone());
     let mut plant_recorder = Recorder::new(&pair.plant, &rec_plant)?;
     let mut ctrl_recorder = Recorder::new(&pair.controller, &rec_ctrl)?;
-    let q_vr = pair.plant.vrs(names("q"))?;
-    let q_ref_vr = pair.controller.vrs(names("q_ref"))?;
+    let mut q_vr = pair.plant.select(&names("q").collect::<Vec<_>>())?;
+    let mut q_ref_vr = pair
+        .controller
+        .select(&names("q_ref").collect::<Vec<_>>())?;
     let (mut q, mut q_ref) = (vec![0.0; 3], vec![0.0; 3]);
 
     if let Some(dir) = o.out.parent() {
@@ -151,14 +173,8 @@ fn run(o: &Options) -> Result<(), String> {
         pair.exchange()?;
         let mut aborted = false;
         if let Some(bound) = o.abort_error {
-            pair.plant
-                .instance
-                .get_real(&q_vr, &mut q)
-                .map_err(|e| fail("plant get", &e))?;
-            pair.controller
-                .instance
-                .get_real(&q_ref_vr, &mut q_ref)
-                .map_err(|e| fail("controller get", &e))?;
+            pair.plant.get_reals(&mut q_vr, &mut q)?;
+            pair.controller.get_reals(&mut q_ref_vr, &mut q_ref)?;
             let error = (0..3).map(|j| (q[j] - q_ref[j]).abs()).fold(0.0, f64::max);
             if error > bound || q.iter().any(|x| !x.is_finite()) {
                 eprintln!("arm-master: stopped at t = {t}: tracking error {error:e} rad above --abort-error {bound}");
