@@ -182,12 +182,17 @@ def main():
         (f"{loop_time:g} s closed loop driven from fmpy", fmpy_loop, "pure-Python SDRE loop", py_loop)
     )
     in_process = criterion_median("3 s closed loop in process (both FMUs, 3000 steps of 1 ms)")
+    in_process_fmi3 = criterion_median("3 s closed loop in process, FMI 3.0 editions")
     in_process_continuous = criterion_median("3 s closed loop in process, continuous design")
     in_process_delayed = criterion_median("3 s closed loop in process, Jacobi with command_delay = 1")
     rows.append(("3 s closed loop in process, FMI C API (criterion)", in_process, "real time", 3.0))
     rows.append(
         ("3 s closed loop in process (sampled design, the default)", in_process,
          "the same loop, continuous design", in_process_continuous)
+    )  # fmt: skip
+    rows.append(
+        ("3 s closed loop in process, FMI 3.0 editions (arrays)", in_process_fmi3,
+         "the same loop, FMI 2.0 editions", in_process)
     )  # fmt: skip
     rows.append(
         ("3 s closed loop in process, Jacobi with command_delay = 1", in_process_delayed,

@@ -24,21 +24,31 @@ fn fmu_dir() -> PathBuf {
 
 fn bench(c: &mut Criterion) {
     let dir = fmu_dir();
-    // The defaults (the sampled design), the continuous design (the default before it), and a
-    // Jacobi master with the command a step ahead (docs/model.md §13).
-    for (name, exchange, controller_params) in [
+    // The defaults (the sampled design), the same loop on the FMI 3.0 editions, the continuous
+    // design (the default before it), and a Jacobi master with the command a step ahead
+    // (docs/model.md §13).
+    for (name, edition, exchange, controller_params) in [
         (
             "3 s closed loop in process (both FMUs, 3000 steps of 1 ms)",
+            "",
+            Exchange::Sequential,
+            vec![],
+        ),
+        (
+            "3 s closed loop in process, FMI 3.0 editions",
+            "fmi3",
             Exchange::Sequential,
             vec![],
         ),
         (
             "3 s closed loop in process, continuous design",
+            "",
             Exchange::Sequential,
             vec![("design".to_string(), "1".to_string())],
         ),
         (
             "3 s closed loop in process, Jacobi with command_delay = 1",
+            "",
             Exchange::Jacobi,
             vec![("command_delay".to_string(), "1".to_string())],
         ),
@@ -51,8 +61,8 @@ fn bench(c: &mut Criterion) {
             ..Setup::default()
         };
         let mut pair = Coupling::open(
-            &dir.join("ArmPlant.fmu"),
-            &dir.join("SdreController.fmu"),
+            &dir.join(edition).join("ArmPlant.fmu"),
+            &dir.join(edition).join("SdreController.fmu"),
             setup,
         )
         .unwrap_or_else(|e| panic!("{e} (build the FMUs first: cargo run -p fmu-pack)"));
