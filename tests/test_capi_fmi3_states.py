@@ -115,10 +115,12 @@ CASES = [
     *[(PLANT3, "CoSimulation", False, s) for s in ("Instantiated", "InitializationMode", "StepMode")],
     *[(PLANT3, "CoSimulation", False, s) for s in ("StepDiscarded", "Terminated")],
     (PLANT3, "CoSimulation", True, "EventMode"),
-    *[(PLANT3, "ModelExchange", False, s) for s in ("EventMode", "ContinuousTimeMode", "Terminated")],
+    *[(PLANT3, "ModelExchange", False, s) for s in ("Instantiated", "InitializationMode", "EventMode")],
+    *[(PLANT3, "ModelExchange", False, s) for s in ("ContinuousTimeMode", "Terminated")],
     *[(CONTROLLER3, "CoSimulation", False, s) for s in ("Instantiated", "InitializationMode", "StepMode")],
     (CONTROLLER3, "CoSimulation", False, "Terminated"),
     (CONTROLLER3, "CoSimulation", True, "EventMode"),
+    *[(CONTROLLER3, "ScheduledExecution", False, s) for s in ("Instantiated", "InitializationMode")],
     *[(CONTROLLER3, "ScheduledExecution", False, s) for s in ("ClockActivationMode", "Terminated")],
 ]
 
@@ -255,17 +257,25 @@ def serialized(lib, c, state):
 
 @pytest.fixture(scope="module")
 def libraries():
-    out = {}
-    for fmu in (PLANT3, CONTROLLER3):
-        lib = Library(require(fmu))
-        donor = enter(lib, "CoSimulation", False, "StepMode")
+    """Each FMU's library, and a donor of a foreign FMU state per interface (taken in the state it
+    runs in: a state of another interface's run is refused, tested below)."""
+    out = {fmu: (Library(require(fmu)), {}) for fmu in (PLANT3, CONTROLLER3)}
+    yield out
+    for lib, donors in out.values():
+        for donor, state in donors.values():
+            lib.fmi3FreeFMUState(donor, C.byref(state))
+            lib.fmi3FreeInstance(donor)
+
+
+def foreign_state(libraries, fmu, interface, events):
+    lib, donors = libraries[fmu]
+    if (interface, events) not in donors:
+        running = {"CoSimulation": "EventMode" if events else "StepMode", "ModelExchange": "EventMode"}
+        donor = enter(lib, interface, events, running.get(interface, "ClockActivationMode"))
         state = C.c_void_p()
         assert lib.fmi3GetFMUState(donor, C.byref(state)) == OK
-        out[fmu] = (lib, state, donor)
-    yield out
-    for lib, state, donor in out.values():
-        lib.fmi3FreeFMUState(donor, C.byref(state))
-        lib.fmi3FreeInstance(donor)
+        donors[(interface, events)] = (donor, state)
+    return lib, donors[(interface, events)][1]
 
 
 @pytest.mark.parametrize(
@@ -274,13 +284,13 @@ def libraries():
     ids=[f"{f.stem}-{i}{'-events' if e else ''}-{s}" for f, i, e, s in CASES],
 )
 def test_every_function_in_every_state(libraries, fmu, interface, events, state):
-    lib, foreign_state, _ = libraries[fmu]
+    lib, foreign = foreign_state(libraries, fmu, interface, events)
     names = [n for n in SIGNATURES if n not in ("fmi3GetVersion", "fmi3FreeInstance") and "Instant" not in n]
     assert len(names) == 70 and set(names) == set(ALLOWED)
     for name in names:
         c = enter(lib, interface, events, state)
         lib.messages.clear()
-        status = call(lib, name, c, foreign_state)
+        status = call(lib, name, c, foreign)
         if state in ALLOWED[name]:
             why = refusal(name, fmu, interface, state)
             expected = OK if why is None else ERROR
@@ -293,8 +303,17 @@ def test_every_function_in_every_state(libraries, fmu, interface, events, state)
         lib.fmi3FreeInstance(c)
 
 
+def test_a_state_of_another_interface_is_refused(libraries):
+    lib, step_mode_state = foreign_state(libraries, PLANT3, "CoSimulation", False)
+    c = lib.instantiate("ModelExchange")
+    lib.messages.clear()
+    assert lib.fmi3SetFMUState(c, step_mode_state) == ERROR
+    assert "taken in StepMode, a state this ModelExchange instance does not have" in lib.last_message()
+    lib.fmi3FreeInstance(c)
+
+
 def test_class_function_and_instantiation_refusals(libraries):
-    lib, _, _ = libraries[PLANT3]
+    lib, _ = libraries[PLANT3]
     assert lib.fmi3GetVersion() == b"3.0"
     lib.messages.clear()
     assert not lib.instantiate("CoSimulation", token=b"{not-ours}")
@@ -303,7 +322,7 @@ def test_class_function_and_instantiation_refusals(libraries):
     assert "no Scheduled Execution interface" in lib.last_message()
     assert not lib.instantiate("CoSimulation", name=b"")
     assert "instanceName" in lib.last_message()
-    ctrl, _, _ = libraries[CONTROLLER3]
+    ctrl, _ = libraries[CONTROLLER3]
     assert not ctrl.instantiate("ModelExchange")
     assert "no Model Exchange interface" in ctrl.last_message()
     lib.fmi3FreeInstance(None)  # must not crash

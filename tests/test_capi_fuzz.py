@@ -1,14 +1,15 @@
-"""The seeded random call-sequence fuzzer (tests/capi/fuzz.py) across both FMUs, and
-concurrency: instances stepped on parallel threads give the same bits as one after another.
-A longer fuzz run: cd tests && ../.venv/bin/python -m capi.fuzz --calls 10000000 --seed 42"""
+"""The seeded random call-sequence fuzzers (tests/capi/fuzz.py for FMI 2.0, tests/capi/fuzz3.py for
+FMI 3.0 in all its interfaces) across both FMUs, and concurrency: instances stepped on parallel
+threads give the same bits as one after another. A longer fuzz run:
+cd tests && PYTHONPATH=.. ../.venv/bin/python -m capi.fuzz --calls 10000000 --seed 42 (or capi.fuzz3)"""
 
 import ctypes as C
 import threading
 
 import pytest
-from capi import fuzz
+from capi import fuzz, fuzz3
 from capi.fmi2 import OK, Library, reals, vrs
-from support import CONTROLLER, PLANT, require
+from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, require
 
 
 @pytest.mark.parametrize("seed", [1, 2])
@@ -18,6 +19,19 @@ def test_random_call_sequences(seed):
     print(f"seed {seed}: {total} calls, {counts['successful steps']} successful steps, no inconsistency")
     assert total >= 100_000
     assert counts["successful steps"] > 1000 and counts["fmi2DeSerializeFMUstate"] > 100
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_random_fmi3_call_sequences(seed):
+    counts = fuzz3.run([require(PLANT3), require(CONTROLLER3)], calls=200_000, seed=seed)
+    total = sum(v for k, v in counts.items() if k.startswith("fmi3"))
+    print(
+        f"seed {seed}: {total} calls, {counts['successful steps']} successful steps, "
+        f"{counts['samples']} clock samples, no inconsistency"
+    )
+    assert total >= 200_000
+    assert counts["successful steps"] > 500 and counts["samples"] > 50
+    assert counts["fmi3DeserializeFMUState"] > 1000 and counts["fmi3InstantiateScheduledExecution"] > 20
 
 
 def run_instance(lib, index, steps, out):

@@ -693,8 +693,12 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
-    pub fn derivatives(&self, dx: &mut [f64]) -> FmiResult {
+    pub fn derivatives(&mut self, dx: &mut [f64]) -> FmiResult {
         Self::check_state_count(dx.len())?;
+        if self.core.mode == Mode::InitializationMode {
+            // The initial derivatives follow from the parameters set so far.
+            self.refresh_outputs()?;
+        }
         self.model()?.derivatives(&self.core.values, dx);
         Ok(Status::Ok)
     }
@@ -723,10 +727,32 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
-    /// fmi2SetFMUstate: restores a state taken from an instance of the same FMU.
+    /// Whether this instance's interface has the state `mode` (an FMU state taken by an instance
+    /// of another interface may be in a state this one never enters).
+    fn has_mode(&self, mode: Mode) -> bool {
+        use Mode::*;
+        match (self.interface, mode) {
+            (_, Instantiated | InitializationMode | Terminated | Error) => true,
+            (Interface::CoSimulation, StepComplete | StepFailed) => true,
+            (Interface::CoSimulation, EventMode) => self.event_mode_used,
+            (Interface::ModelExchange, EventMode | ContinuousTimeMode) => true,
+            (Interface::ScheduledExecution, ClockActivationMode) => true,
+            _ => false,
+        }
+    }
+
+    /// fmi2SetFMUstate and fmi3SetFMUState: restores a state taken from an instance of the same
+    /// FMU.
     pub fn restore(&mut self, core: &Core<M>) -> FmiResult {
         if !self.layout.fits(&core.values) {
             refuse!("the FMU state does not fit this FMU's variables");
+        }
+        if !self.has_mode(core.mode) {
+            refuse!(
+                "the FMU state was taken in {}, a state this {:?} instance does not have",
+                core.mode.name(self.edition),
+                self.interface
+            );
         }
         self.core = core.clone();
         Ok(Status::Ok)
