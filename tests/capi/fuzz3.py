@@ -25,7 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from test_capi_fmi3_states import ALLOWED  # noqa: E402
 
-from capi.fmi3 import DISCARD, ERROR, OK, Library, reals, vrs  # noqa: E402
+from capi.fmi3 import DISCARD, ERROR, OK, Library, vrs  # noqa: E402
 
 # What the FMU allows in its Error state (after a failed step): reading, FMU states, reset.
 ERROR_STATE_ALLOWED = {
@@ -38,7 +38,11 @@ INTERFACES = {
     "ArmPlant": [("CoSimulation", False), ("CoSimulation", True), ("ModelExchange", False)],
     "SdreController": [("CoSimulation", False), ("CoSimulation", True), ("ScheduledExecution", False)],
 }
-AFTER_INIT = {"CoSimulation": "StepMode", "ModelExchange": "EventMode", "ScheduledExecution": "ClockActivationMode"}
+AFTER_INIT = {
+    "CoSimulation": "StepMode",
+    "ModelExchange": "EventMode",
+    "ScheduledExecution": "ClockActivationMode",
+}
 STATES = 9  # the plant's continuous states
 
 
@@ -250,7 +254,8 @@ class Fuzzer:
         status = self.lib.fmi3DoStep(inst.c, t, h, True, *map(C.byref, flags), C.byref(last))
         self.counts["fmi3DoStep"] += 1
         if not allowed("fmi3DoStep", inst.mode) or bad:
-            assert status == ERROR, f"doStep(t={t}, h={h}) in {inst.mode}: {status} ({self.lib.last_message()})"
+            why = self.lib.last_message()
+            assert status == ERROR, f"doStep(t={t}, h={h}) in {inst.mode}: {status} ({why})"
             return
         if status == OK:
             clocked = self.clocked_instance(inst)
@@ -277,7 +282,8 @@ class Fuzzer:
                 inst.mode = "EventMode"
         elif name == "fmi3SetClock":
             active = rng.random() < 0.9
-            bad = not self.clocked_instance(inst) or not active or not at_time(inst.time, self.next_tick(inst))
+            at_tick = at_time(inst.time, self.next_tick(inst))
+            bad = not self.clocked_instance(inst) or not active or not at_tick
             status = lib.fmi3SetClock(inst.c, clock, 1, C.byref(C.c_bool(active)))
             if self.expect(name, status, OK, inst, bad_args=bad):
                 inst.clock_active = True
@@ -417,7 +423,8 @@ def run(fmus: list[Path], calls: int, seed: int) -> Counter:
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    formatter = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=formatter)
     parser.add_argument("--calls", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
