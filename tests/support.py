@@ -41,7 +41,7 @@ def description(path: Path):
 
 
 def cleanup():
-    for d in {unzipped(p) for p in (PLANT, CONTROLLER) if p.exists()}:
+    for d in {unzipped(p) for p in (PLANT, CONTROLLER, PLANT3, CONTROLLER3) if p.exists()}:
         shutil.rmtree(d, ignore_errors=True)
 
 
