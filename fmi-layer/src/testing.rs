@@ -2,29 +2,57 @@
 
 use crate::fmi2::api;
 use crate::fmi2::ffi::fmi2Component;
-use crate::instance::{Instance, Interface};
+use crate::fmi3::api as api3;
+use crate::instance::{Edition, Instance, Interface};
 use crate::logger::Logger;
-use crate::{Model, Var};
+use crate::{Kind, Model, Var};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-/// A Co-Simulation instance of `M` through the layer's C functions, without a logger, with the
-/// given Integer parameters set and initialized at t = 0. Free it with `api::free_instance`.
+/// A Co-Simulation instance of `M` (FMI 3.0: without Event Mode) through the layer's C
+/// functions of `edition`, without a logger, with the given Integer parameters set and
+/// initialized at t = 0. Free it with `api::free_instance`.
 ///
 /// # Safety
-/// The returned pointer is an FMI component; use it only with `api` functions for `M`.
-pub unsafe fn initialized_instance<M: Model>(integers: &[(Var, i32)]) -> fmi2Component {
+/// The returned pointer is an FMI instance; use it only with the layer's functions for `M`.
+pub unsafe fn initialized_instance<M: Model>(
+    edition: Edition,
+    integers: &[(Var, i32)],
+) -> fmi2Component {
     let logger = Logger::new(None, std::ptr::null_mut(), "test", false);
-    let c = Box::into_raw(Box::new(Instance::<M>::new(
-        logger,
-        None,
-        Interface::CoSimulation,
-    ))) as fmi2Component;
-    assert_eq!(api::setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0), 0);
-    for (var, value) in integers {
-        assert_eq!(api::set_integer::<M>(c, &var.vr, 1, value), 0);
+    let mut instance = Instance::<M>::new(logger, None, Interface::CoSimulation);
+    instance.edition = edition;
+    let c = Box::into_raw(Box::new(instance)) as fmi2Component;
+    match edition {
+        Edition::Fmi2 => {
+            assert_eq!(api::setup_experiment::<M>(c, 0, 0.0, 0.0, 0, 0.0), 0);
+            for (var, value) in integers {
+                assert_eq!(api::set_integer::<M>(c, &var.vr, 1, value), 0);
+            }
+            assert_eq!(api::enter_initialization_mode::<M>(c), 0);
+        }
+        Edition::Fmi3 => {
+            for (var, value) in integers {
+                let vr = crate::variables::array_vr(*var);
+                let set = api3::set::<M, i32>;
+                assert_eq!(
+                    set(
+                        c,
+                        "fmi3SetInt32",
+                        Kind::Integer,
+                        &vr,
+                        1,
+                        value,
+                        1,
+                        f64::from
+                    ),
+                    0
+                );
+            }
+            let enter = api3::enter_initialization_mode::<M>(c, false, 0.0, 0.0, false, 0.0);
+            assert_eq!(enter, 0);
+        }
     }
-    assert_eq!(api::enter_initialization_mode::<M>(c), 0);
     assert_eq!(api::exit_initialization_mode::<M>(c), 0);
     c
 }
@@ -57,17 +85,19 @@ pub fn allocations_during(f: impl FnOnce()) -> usize {
     ALLOCATIONS.with(Cell::get) - before
 }
 
-/// The communication-point hot path, `steps` times on the initialized instance `c`: set
-/// `inputs` to `input(t)`, read `outputs`, fmi2DoStep(t, h), each through the C functions and
-/// each asserted to return fmi2OK. Returns the allocations made (see [`allocations_during`]) and
-/// the last outputs read.
+/// The communication-point hot path, `steps` times on the initialized instance `c` of
+/// `edition`: set the `I` values of `inputs` to `input(t)`, read the `O` values of `outputs`,
+/// fmi2DoStep or fmi3DoStep(t, h), each through the C functions and each asserted to return OK
+/// (FMI 3.0 references are arrays: fewer references than values). Returns the allocations made
+/// (see [`allocations_during`]) and the last outputs read.
 ///
 /// # Safety
 /// `c` must be a live instance of `M` in Step Mode (e.g. from [`initialized_instance`]).
 pub unsafe fn count_step_allocations<M: Model, const I: usize, const O: usize>(
     c: fmi2Component,
-    inputs: [u32; I],
-    outputs: [u32; O],
+    edition: Edition,
+    inputs: &[u32],
+    outputs: &[u32],
     h: f64,
     steps: usize,
     input: impl Fn(f64) -> [f64; I],
@@ -83,12 +113,26 @@ pub unsafe fn count_step_allocations<M: Model, const I: usize, const O: usize>(
         for k in 0..steps {
             let t = k as f64 * h;
             let u = input(t);
-            assert_eq!(api::set_real::<M>(c, inputs.as_ptr(), I, u.as_ptr()), 0);
-            assert_eq!(
-                api::get_real::<M>(c, outputs.as_ptr(), O, y.as_mut_ptr()),
-                0
-            );
-            assert_eq!(api::do_step::<M>(c, t, h, 1), 0, "step {k}");
+            let (ni, no) = (inputs.len(), outputs.len());
+            let (i, o) = (inputs.as_ptr(), outputs.as_ptr());
+            match edition {
+                Edition::Fmi2 => {
+                    assert_eq!(api::set_real::<M>(c, i, ni, u.as_ptr()), 0);
+                    assert_eq!(api::get_real::<M>(c, o, no, y.as_mut_ptr()), 0);
+                    assert_eq!(api::do_step::<M>(c, t, h, 1), 0, "step {k}");
+                }
+                Edition::Fmi3 => {
+                    let (set, get) = (api3::set::<M, f64>, api3::get::<M, f64>);
+                    let real = |x| x;
+                    assert_eq!(set(c, "set", Kind::Real, i, ni, u.as_ptr(), I, real), 0);
+                    assert_eq!(get(c, "get", Kind::Real, o, no, y.as_mut_ptr(), O, real), 0);
+                    let (mut event, mut stop, mut early, mut last) = (false, false, false, 0.0);
+                    let step = api3::do_step::<M>(
+                        c, t, h, true, &mut event, &mut stop, &mut early, &mut last,
+                    );
+                    assert_eq!(step, 0, "step {k}");
+                }
+            }
         }
     });
     (allocated, y)
