@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim.cosim import EDITIONS, clocked_loop
 from armsim.run import resolve_backend, run, simulate, tracking_error
 from armsim.scenario import load
 from armsim.sweep import plot_envelope, sweep
@@ -180,6 +181,37 @@ def _design_section(cases, backend: str, figures: Path, out: Path) -> str:
     return "\n".join(lines)
 
 
+def _editions_section(s, backend: str) -> str:
+    """The scenario on the FMI 3.0 editions, and with the controller run by its clock, against
+    the FMI 2.0 editions: every recorded column compared."""
+    backend = resolve_backend(backend, s)
+    reference = simulate(s, backend=backend)
+    plant3, controller3 = EDITIONS[3]
+    runs = {
+        f"the FMI 3.0 pair ({backend} master)": simulate(
+            s, backend=backend, plant_fmu=plant3, controller_fmu=controller3
+        ),
+        "the FMI 3.0 controller in Scheduled Execution, activated by its clock (armsim's clocked master)": (
+            clocked_loop(s.plant, s.controller_parameters(), mode=s.mode, step=s.step, stop_time=s.stop_time)
+        ),
+    }
+    lines = [
+        "## The FMI 3.0 editions",
+        "",
+        f"`scenarios/{s.path.name}` again, on the FMUs of `target/fmu/fmi3/` (docs/interface.md §4),"
+        f" against the run above; {len(reference) - 1} recorded columns at {len(reference['time'])} points.",
+        "",
+        "| run | columns that differ | largest difference |",
+        "|---|---|---|",
+    ]
+    for label, r in runs.items():
+        differ = [k for k in reference if not np.array_equal(reference[k], r[k])]
+        largest = max(float(np.max(np.abs(reference[k] - r[k]))) for k in reference)
+        lines.append(f"| {label} | {len(differ)} | {largest:.3g} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
 def main(args) -> int:
     paths = sorted(Path(args.scenarios).glob("*.toml"))
     scenarios = sorted((load(p) for p in paths), key=_thesis_order)
@@ -228,6 +260,8 @@ def main(args) -> int:
         *summary,
         "",
     ]
+    if any(s.name == SWEPT for s in scenarios):
+        sections.append(_editions_section(next(s for s in scenarios if s.name == SWEPT), args.backend))
     design_cases = [s for s in scenarios if s.name in DESIGN_CASES]
     if design_cases:
         sections.append(_design_section(design_cases, args.backend, figures, out))
