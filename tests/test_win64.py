@@ -15,9 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from capi.fmi3 import SIGNATURES
 from fmpy import supported_platforms
 from fmpy.validation import validate_fmu
-from support import CONTROLLER, PLANT, description, require, unzipped, vec
+from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, description, require, unzipped, vec
 
 from armsim.cosim import closed_loop as armsim_loop
 from armsim.coupling import mode_parameters, wiring
@@ -26,6 +27,7 @@ from armsim.scenario import load
 ROOT = Path(__file__).resolve().parents[1]
 DRIVER = Path(__file__).parent / "capi" / "driver.c"
 FMUS = {"ArmPlant": PLANT, "SdreController": CONTROLLER}
+FMUS3 = {"ArmPlant": PLANT3, "SdreController": CONTROLLER3}
 # (a Real input, a Real output) the memory cycles drive
 CYCLE_VARIABLES = {"ArmPlant": ("V[1]", "q[1]"), "SdreController": ("q_meas[1]", "V[1]")}
 # What the DLLs may import: Windows' own libraries (no MinGW runtime, no Rust runtime DLL).
@@ -114,6 +116,22 @@ def test_each_fmu_carries_a_win64_dll_that_needs_only_windows(name):
     print(f"{name}.dll imports {sorted(imports)}, exports {len(exports)} fmi2 functions")
     assert imports <= SYSTEM_DLLS, imports - SYSTEM_DLLS
     assert {"fmi2Instantiate", "fmi2DoStep", "fmi2SerializeFMUstate"} <= exports
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_the_fmi3_edition_carries_the_same_dll_with_every_fmi3_function(name):
+    """The FMI 3.0 edition's binaries/x86_64-windows DLL is the FMI 2.0 edition's file, and it
+    exports the 75 functions of FMI 3.0 (their behaviour is tested on linux64; under wine only the
+    FMI 2.0 functions run)."""
+    fmu3 = FMUS3[name]
+    with zipfile.ZipFile(require(fmu3)) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+        assert binaries == [f"binaries/x86_64-linux/{name}.so", f"binaries/x86_64-windows/{name}.dll"]
+        dll = z.read(f"binaries/x86_64-windows/{name}.dll")
+    assert dll == library(FMUS[name], "win64").read_bytes()
+    path = Path(unzipped(fmu3)) / "binaries" / "x86_64-windows" / f"{name}.dll"
+    exports = set(re.findall(r"\] (fmi3\w+)", run([tool("x86_64-w64-mingw32-objdump"), "-p", str(path)])))
+    assert exports == set(SIGNATURES), set(SIGNATURES) ^ exports
 
 
 def test_the_toolchain_is_the_one_the_recipe_was_checked_with():
