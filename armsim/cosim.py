@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
-from armsim.fmu import Fmu, Fmu3, open_fmu, vec
+from armsim.fmu import Fmu, edition, open_fmu, vec
 from armsim.progress import ProgressLine
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,6 +59,40 @@ def _table(times, names, rows, prefix=""):
     out = {"time": times}
     out.update({prefix + name: data[:, j] for j, name in enumerate(names)})
     return out
+
+
+class _Loop:
+    """The connections of the closed loop between two instances (docs/interface.md §2, from
+    `wires`), read and set in one call each, and the record of every output of both."""
+
+    def __init__(self, plant: Fmu, ctrl: Fmu, wires):
+        self.read_meas = plant.reader([out for out, _ in wires.to_controller])
+        self.write_meas = ctrl.writer([in_ for _, in_ in wires.to_controller])
+        self.read_cmd = ctrl.reader([out for out, _ in wires.to_plant])
+        self.write_cmd = plant.writer([in_ for _, in_ in wires.to_plant])
+        self.plant_names, self.ctrl_names = plant.outputs(), ctrl.outputs()
+        self._read_plant, self._read_ctrl = plant.recorder(self.plant_names), ctrl.recorder(self.ctrl_names)
+        self.rows_p: list[list] = []
+        self.rows_c: list[list] = []
+
+    def record(self):
+        self.rows_p.append(self._read_plant())
+        self.rows_c.append(self._read_ctrl())
+
+    def table(self, times) -> dict[str, np.ndarray]:
+        out = _table(times, self.plant_names, self.rows_p)
+        out.update(_table(times, self.ctrl_names, self.rows_c, CONTROLLER_PREFIX))
+        return out
+
+
+def _open_pair(plant_fmu: Path, controller_fmu: Path, **controller_options) -> tuple[Fmu, Fmu]:
+    """Both instances, messages echoed; the plant is freed if the controller cannot be made."""
+    plant = open_fmu(plant_fmu, "plant", echo=True)
+    try:
+        return plant, open_fmu(controller_fmu, "controller", echo=True, **controller_options)
+    except BaseException:
+        plant.free()
+        raise
 
 
 def _offered(instance: Fmu, params: dict) -> dict:
@@ -102,12 +136,7 @@ def closed_loop(
         args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
         return _native_loop(*args, master, limits)
     modes = mode_parameters(mode)
-    plant = open_fmu(plant_fmu, "plant", echo=True)
-    try:
-        ctrl = open_fmu(controller_fmu, "controller", echo=True)
-    except BaseException:
-        plant.free()
-        raise
+    plant, ctrl = _open_pair(plant_fmu, controller_fmu)
     try:
         plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
         # The connections of arm-interface/coupling.toml (docs/interface.md §2).
@@ -116,32 +145,26 @@ def closed_loop(
         told = {"sample_time": step} if "sample_time" in ctrl.variables else {}
         told.update(wires.controller_sets)
         ctrl.initialize({**modes["controller"], **told, **(controller_params or {})})
-        read_meas = plant.reader([out for out, _ in wires.to_controller])
-        write_meas = ctrl.writer([in_ for _, in_ in wires.to_controller])
-        read_cmd = ctrl.reader([out for out, _ in wires.to_plant])
-        write_cmd = plant.writer([in_ for _, in_ in wires.to_plant])
-        plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
-        read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
-        q_at = [plant_names.index(name) for name in vec("q")]
-        q_ref_at = [ctrl_names.index(name) for name in vec("q_ref")]
+        loop = _Loop(plant, ctrl, wires)
+        q_at = [loop.plant_names.index(name) for name in vec("q")]
+        q_ref_at = [loop.ctrl_names.index(name) for name in vec("q_ref")]
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
-        rows_p, rows_c = [], []
         bar = Progress(progress, n, stop_time)
         deadline = None if time_limit is None else wallclock.monotonic() + time_limit
         for k in range(n + 1):
             t = times[k]
             if coupling == "jacobi":
-                y, u = read_meas(), read_cmd()
-                write_meas(y)
-                write_cmd(u)
+                y, u = loop.read_meas(), loop.read_cmd()
+                loop.write_meas(y)
+                loop.write_cmd(u)
             else:
-                write_meas(read_meas())
-                write_cmd(read_cmd())
-            rows_p.append(read_plant())
-            rows_c.append(read_ctrl())
+                loop.write_meas(loop.read_meas())
+                loop.write_cmd(loop.read_cmd())
+            loop.record()
             if abort_error is not None:
-                errors = [abs(rows_p[-1][i] - rows_c[-1][j]) for i, j in zip(q_at, q_ref_at, strict=True)]
+                p, c = loop.rows_p[-1], loop.rows_c[-1]
+                errors = [abs(p[i] - c[j]) for i, j in zip(q_at, q_ref_at, strict=True)]
                 if not all(e <= abort_error for e in errors):  # NaN fails the test too
                     times = times[: k + 1]
                     break
@@ -156,9 +179,7 @@ def closed_loop(
     finally:
         plant.free()
         ctrl.free()
-    out = _table(times, plant_names, rows_p)
-    out.update(_table(times, ctrl_names, rows_c, CONTROLLER_PREFIX))
-    return out
+    return loop.table(times)
 
 
 CLOCKED_INTERFACES = ("ScheduledExecution", "CoSimulation")
@@ -193,13 +214,10 @@ def clocked_loop(
     if ratio < 1 or abs(ratio * step - sample_time) > 1e-12 * sample_time:
         raise ValueError(f"sample_time = {sample_time} must be a whole multiple of step = {step}")
     modes = mode_parameters(mode)
-    plant = open_fmu(plant_fmu, "plant", echo=True)
-    try:
-        events = interface == "CoSimulation"
-        ctrl = Fmu3(controller_fmu, "controller", echo=True, interface=interface, event_mode_used=events)
-    except BaseException:
-        plant.free()
-        raise
+    events = interface == "CoSimulation"
+    if edition(controller_fmu) != 3:
+        raise ValueError(f"{controller_fmu} is not an FMI 3.0 FMU: the clock is the FMI 3.0 edition's")
+    plant, ctrl = _open_pair(plant_fmu, controller_fmu, interface=interface, event_mode_used=events)
     try:
         plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
         wires = wiring(mode, "sequential", plant.variables, ctrl.variables, controller_params)
@@ -212,31 +230,24 @@ def clocked_loop(
         )
         if period != [sample_time]:
             raise RuntimeError(f"the controller's {clock} ticks every {period} s, not {sample_time} s")
-        read_meas = plant.reader([out for out, _ in wires.to_controller])
-        write_meas = ctrl.writer([in_ for _, in_ in wires.to_controller])
-        read_cmd = ctrl.reader([out for out, _ in wires.to_plant])
-        write_cmd = plant.writer([in_ for _, in_ in wires.to_plant])
-        plant_names, ctrl_names = plant.outputs(), ctrl.outputs()
-        read_plant, read_ctrl = plant.recorder(plant_names), ctrl.recorder(ctrl_names)
+        loop = _Loop(plant, ctrl, wires)
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
-        rows_p, rows_c = [], []
         for k in range(n + 1):
             t = times[k]
             if k % ratio == 0:
                 if events and k > 0:
                     ctrl.fmu.enterEventMode()
-                write_meas(read_meas())
+                loop.write_meas(loop.read_meas())
                 if events:
                     ctrl.fmu.setClock([clock_vr], [True])
-                    write_cmd(read_cmd())
+                    loop.write_cmd(loop.read_cmd())
                     ctrl.fmu.updateDiscreteStates()
                     ctrl.fmu.enterStepMode()
                 else:
                     ctrl.fmu.activateModelPartition(clock_vr, t)
-                    write_cmd(read_cmd())
-            rows_p.append(read_plant())
-            rows_c.append(read_ctrl())
+                    loop.write_cmd(loop.read_cmd())
+            loop.record()
             if k == n:
                 break
             plant.fmu.doStep(t, step)
@@ -245,9 +256,7 @@ def clocked_loop(
     finally:
         plant.free()
         ctrl.free()
-    out = _table(times, plant_names, rows_p)
-    out.update(_table(times, ctrl_names, rows_c, CONTROLLER_PREFIX))
-    return out
+    return loop.table(times)
 
 
 def _master_value(value) -> str:

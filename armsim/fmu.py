@@ -80,15 +80,29 @@ class Fmu:
         guid: str | None = None,
         unzip_dir: str | None = None,
         echo: bool = False,
+        **options,
     ):
         if not Path(path).exists():
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
         self.md = read_model_description(str(path))
-        self.variables = {v.name: v for v in self.md.modelVariables}
+        self.variables = self._variables()
         self.dir = unzip_dir or extract(str(path))
         self._owns_dir = unzip_dir is None
         self.messages: list[tuple[int, str, str]] = []
-        self._echo = echo
+        self._echo, self._name = echo, name
+        try:
+            self.fmu = self._instantiate(guid or self.md.guid, name, logging_on, **options)
+        except BaseException:
+            self._remove_dir()
+            raise
+        self.initialized = False
+        self.time = 0.0
+
+    def _variables(self) -> dict:
+        return {v.name: v for v in self.md.modelVariables}
+
+    def _instantiate(self, guid: str, name: str, logging_on: bool):
+        """The fmpy instance, with a logger that keeps the messages (and stays alive)."""
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         _LOGGERS.append(self._logger)
         self.callbacks = fmi2CallbackFunctions()
@@ -96,25 +110,22 @@ class Fmu:
         self.callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self.callbacks.freeMemory = defaultCallbacks.freeMemory
         addLoggerProxy(byref(self.callbacks))
-        self.fmu = FMU2Slave(
-            guid=guid or self.md.guid,
+        fmu = FMU2Slave(
+            guid=guid,
             unzipDirectory=self.dir,
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=name,
         )
-        try:
-            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
-        except BaseException:
-            self._remove_dir()
-            raise
-        self.initialized = False
-        self.time = 0.0
+        fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
+        return fmu
+
+    def _keep(self, status: int, category: str, text: str, name: str):
+        self.messages.append((status, category, text))
+        if self._echo and status >= FMI_WARNING:
+            print(f"[{name}] {STATUS[status]}: {text}", file=sys.stderr)
 
     def _log(self, _env, name, status, category, message):
-        entry = (status, category.decode(), message.decode())
-        self.messages.append(entry)
-        if self._echo and status >= FMI_WARNING:
-            print(f"[{name.decode()}] {STATUS[status]}: {entry[2]}", file=sys.stderr)
+        self._keep(status, category.decode(), message.decode(), name.decode())
 
     def errors(self) -> list[str]:
         return [m for s, _, m in self.messages if s >= FMI_ERROR]
@@ -218,57 +229,35 @@ class Fmu3(Fmu):
 
     TYPES = {"Float64": "Float64", "Int32": "Int32", "Boolean": "Boolean"}
 
-    def __init__(
-        self,
-        path: Path,
-        name: str = "instance",
-        *,
-        logging_on: bool = False,
-        guid: str | None = None,
-        unzip_dir: str | None = None,
-        echo: bool = False,
-        interface: str = "CoSimulation",
-        event_mode_used: bool = False,
-    ):
-        if not Path(path).exists():
-            raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
-        self.md = read_model_description(str(path))
+    def _variables(self) -> dict:
         # Element name -> (array variable, index in it, array size); scalars have index None.
         self.elements: dict[str, tuple] = {}
-        self.variables = {}
+        variables = {}
         for v in self.md.modelVariables:
             size = int(v.dimensions[0].start) if v.dimensions else 1
-            self.variables[v.name] = v
+            variables[v.name] = v
             self.elements[v.name] = (v, None, size)
             for k, element in enumerate(vec(v.name, size) if v.dimensions else []):
-                self.variables[element] = v
+                variables[element] = v
                 self.elements[element] = (v, k, size)
-        self.dir = unzip_dir or extract(str(path))
-        self._owns_dir = unzip_dir is None
-        self.messages: list[tuple[int, str, str]] = []
-        self._echo = echo
-        self._name = name
+        return variables
+
+    def _instantiate(
+        self, guid: str, name: str, logging_on: bool, interface="CoSimulation", event_mode_used=False
+    ):
         kind = {"CoSimulation": FMU3Slave, "ScheduledExecution": FMU3ScheduledExecution}[interface]
-        self.fmu = kind(
-            guid=guid or self.md.guid,
+        fmu = kind(
+            guid=guid,
             unzipDirectory=self.dir,
             modelIdentifier=self.md.coSimulation.modelIdentifier,
             instanceName=name,
         )
         options = {"eventModeUsed": True} if event_mode_used else {}
-        try:
-            self.fmu.instantiate(loggingOn=logging_on, logMessage=self._log3, **options)
-        except BaseException:
-            self._remove_dir()
-            raise
-        self.initialized = False
-        self.time = 0.0
+        fmu.instantiate(loggingOn=logging_on, logMessage=self._log3, **options)
+        return fmu
 
     def _log3(self, _env, status, category, message):
-        entry = (status, (category or b"").decode(), message.decode())
-        self.messages.append(entry)
-        if self._echo and status >= FMI_WARNING:
-            print(f"[{self._name}] {STATUS[status]}: {entry[2]}", file=sys.stderr)
+        self._keep(status, (category or b"").decode(), message.decode(), self._name)
 
     def vr(self, names) -> list[int]:
         missing = [n for n in names if n not in self.elements]

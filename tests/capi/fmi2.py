@@ -7,7 +7,7 @@ from __future__ import annotations
 import ctypes as C
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from capi import SharedObject
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 ME, CS = 0, 1
@@ -90,30 +90,20 @@ def vrs(values):
     return (C.c_uint * len(values))(*values)
 
 
-class Library:
+class Library(SharedObject):
     """One FMU's shared object with all FMI 2.0 functions and a recording logger."""
 
+    SIGNATURES = SIGNATURES
+    PLATFORM = "linux64"
+
     def __init__(self, fmu: Path, unzip_dir: str | None = None):
-        self.md = read_model_description(str(fmu))
-        self.dir = unzip_dir or extract(str(fmu))
-        so = Path(self.dir) / "binaries" / "linux64" / f"{self.md.coSimulation.modelIdentifier}.so"
-        self.lib = C.CDLL(str(so))
-        self.f = {}
-        for name, (restype, argtypes) in SIGNATURES.items():
-            fn = getattr(self.lib, name)
-            fn.restype, fn.argtypes = restype, argtypes
-            self.f[name] = fn
-        self.messages: list[tuple[int, str, str]] = []
+        super().__init__(fmu, unzip_dir)
         self._logger = LOGGER(self._log)
         self.callbacks = Callbacks(self._logger, ALLOC(0), FREE(0), STEP_FINISHED(0), None)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.resources = Path(self.dir, "resources").as_uri().encode()
 
     def _log(self, _env, _name, status, category, message):
         self.messages.append((status, category.decode(), message.decode()))
-
-    def __getattr__(self, name):
-        return self.f[name]
 
     def instantiate(self, name=b"inst", kind=CS, guid=None, resources=None, callbacks=True):
         cb = C.byref(self.callbacks) if callbacks else None
@@ -121,6 +111,3 @@ class Library:
         return self.fmi2Instantiate(
             name, kind, guid, self.resources if resources is None else resources, cb, 0, 0
         )
-
-    def last_message(self) -> str:
-        return self.messages[-1][2] if self.messages else ""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import ctypes as C
 from pathlib import Path
 
-from fmpy import extract, read_model_description
+from capi import SharedObject
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -95,30 +95,20 @@ def reals(values):
     return (C.c_double * len(values))(*values)
 
 
-class Library:
+class Library(SharedObject):
     """One FMU's shared object with all FMI 3.0 functions and a recording logger."""
 
+    SIGNATURES = SIGNATURES
+    PLATFORM = "x86_64-linux"
+
     def __init__(self, fmu: Path, unzip_dir: str | None = None):
-        self.md = read_model_description(str(fmu))
-        self.dir = unzip_dir or extract(str(fmu))
-        so = Path(self.dir) / "binaries" / "x86_64-linux" / f"{self.md.coSimulation.modelIdentifier}.so"
-        self.lib = C.CDLL(str(so))
-        self.f = {}
-        for name, (restype, argtypes) in SIGNATURES.items():
-            fn = getattr(self.lib, name)
-            fn.restype, fn.argtypes = restype, argtypes
-            self.f[name] = fn
-        self.messages: list[tuple[int, str, str]] = []
+        super().__init__(fmu, unzip_dir)
         self._log_callback = LOG(self._log)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.clocks = [v.valueReference for v in self.md.modelVariables if v.type == "Clock"]
         self.resources = (str(Path(self.dir, "resources")) + "/").encode()
 
     def _log(self, _env, status, category, message):
         self.messages.append((status, (category or b"").decode(), message.decode()))
-
-    def __getattr__(self, name):
-        return self.f[name]
 
     def instantiate(self, interface="CoSimulation", token=None, name=b"inst", event_mode_used=False):
         token = self.md.guid.encode() if token is None else token
@@ -130,6 +120,3 @@ class Library:
         return self.fmi3InstantiateCoSimulation(
             *common, event_mode_used, False, None, 0, None, self._log_callback, None
         )
-
-    def last_message(self) -> str:
-        return self.messages[-1][2] if self.messages else ""

@@ -47,6 +47,10 @@ class Instance:
 
 
 class Fuzzer:
+    """The FMI 2.0 fuzzer of one FMU; `step` makes one random call and checks it."""
+
+    allowed = staticmethod(allowed)
+
     def __init__(self, lib: Library, rng: random.Random, params: dict):
         self.lib, self.rng = lib, rng
         self.instances: list[Instance] = []
@@ -60,7 +64,7 @@ class Fuzzer:
         """Checks a call's status; returns True if the call took effect."""
         self.counts[name] += 1
         msg = self.lib.last_message()
-        if not allowed(name, inst.mode):
+        if not self.allowed(name, inst.mode):
             assert status == ERROR, f"{name} in {inst.mode}: status {status}"
             assert "illegal call" in msg, msg
             return False
@@ -214,7 +218,7 @@ class Fuzzer:
         status = self.lib.fmi2DoStep(inst.c, t, h, 1)
         self.counts["fmi2DoStep"] += 1
         msg = self.lib.last_message()
-        if not allowed("fmi2DoStep", inst.mode) or bad:
+        if not self.allowed("fmi2DoStep", inst.mode) or bad:
             assert status == ERROR, f"doStep(t={t}, h={h}) in {inst.mode}: {status}"
             return
         if status == OK:
@@ -292,6 +296,11 @@ class Fuzzer:
             status = lib.fmi2SetDebugLogging(inst.c, rng.randint(0, 1), len(cats), arr)
             self.expect(name, status, OK, inst, bad_args=cats == [b"noSuch"])
 
+    PARAMS = {
+        "ArmPlant": {"m[1]": ([0.275, 0.3], [-1.0, 0.0]), "actuator_mode": ([0, 1], [3, -1])},
+        "SdreController": {"R[1]": ([0.05, 0.1], [0.0, -1.0]), "output_mode": ([0, 1], [2])},
+    }
+
     OPS = ["op_get"] * 6 + ["op_set"] * 6 + ["op_step"] * 6 + [
         "op_setup", "op_enter", "op_enter", "op_exit", "op_exit", "op_terminate", "op_reset",
         "op_state", "op_state", "op_misc",
@@ -315,18 +324,13 @@ class Fuzzer:
         self.instances.clear()
 
 
-PARAMS = {
-    "ArmPlant": {"m[1]": ([0.275, 0.3], [-1.0, 0.0]), "actuator_mode": ([0, 1], [3, -1])},
-    "SdreController": {"R[1]": ([0.05, 0.1], [0.0, -1.0]), "output_mode": ([0, 1], [2])},
-}
-
-
-def run(fmus: list[Path], calls: int, seed: int) -> Counter:
+def run(fmus: list[Path], calls: int, seed: int, kind=Fuzzer, library=Library) -> Counter:
+    """`calls` random calls spread over the FMUs, by fuzzers of `kind` on `library`'s C API."""
     rng = random.Random(seed)
     fuzzers = []
     for fmu in fmus:
-        lib = Library(fmu)
-        fuzzers.append(Fuzzer(lib, rng, PARAMS[lib.md.modelName]))
+        lib = library(fmu)
+        fuzzers.append(kind(lib, rng, kind.PARAMS[lib.md.modelName]))
     for _ in range(calls):
         rng.choice(fuzzers).step()
     total = Counter()
@@ -336,15 +340,17 @@ def run(fmus: list[Path], calls: int, seed: int) -> Counter:
     return total
 
 
-def main():
+FMU_DIR = Path(__file__).resolve().parents[2] / "target" / "fmu"
+
+
+def main(fmus: Path = FMU_DIR, run=run, description: str = __doc__):
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        description=description, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--calls", type=int, default=100_000)
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
-    root = Path(__file__).resolve().parents[2] / "target" / "fmu"
-    counts = run([root / "ArmPlant.fmu", root / "SdreController.fmu"], args.calls, args.seed)
+    counts = run([fmus / "ArmPlant.fmu", fmus / "SdreController.fmu"], args.calls, args.seed)
     print(f"{sum(counts.values())} calls, no crash, every status consistent; by function: {dict(counts)}")
 
 

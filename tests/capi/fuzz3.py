@@ -14,7 +14,6 @@ Usage: .venv/bin/python -m capi.fuzz3 --calls 1000000 --seed 7   (from tests/)
 
 from __future__ import annotations
 
-import argparse
 import ctypes as C
 import math
 import random
@@ -25,6 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from test_capi_fmi3_states import ALLOWED  # noqa: E402
 
+from capi import fuzz  # noqa: E402
 from capi.fmi3 import DISCARD, ERROR, OK, Library, vrs  # noqa: E402
 
 # What the FMU allows in its Error state (after a failed step): reading, FMU states, reset.
@@ -81,34 +81,23 @@ class Instance:
         }[self.interface].__contains__(mode)
 
 
-class Fuzzer:
+class Fuzzer(fuzz.Fuzzer):
+    """The FMI 3.0 fuzzer of one FMU: the FMI 2.0 fuzzer's checks (`expect`) and loop (`step`),
+    FMI 3.0's calls and states."""
+
+    allowed = staticmethod(allowed)
+    # name -> (good values, bad values): Float64 or Int32 parameters, arrays set whole.
+    PARAMS = {
+        "ArmPlant": {"m": ([0.275, 0.3], [-1.0, 0.0]), "actuator_mode": ([0, 1], [3, -1])},
+        "SdreController": {"R": ([0.05, 0.1], [0.0, -1.0]), "output_mode": ([0, 1], [2])},
+    }
+
     def __init__(self, lib: Library, rng: random.Random, params: dict):
-        self.lib, self.rng = lib, rng
+        super().__init__(lib, rng, params)
         self.model = lib.md.modelName
-        self.instances: list[Instance] = []
-        self.states: list[tuple[C.c_void_p, tuple]] = []
         self.vars = {v.name: v for v in lib.md.modelVariables if v.type != "Clock"}
         self.size = {n: int(v.dimensions[0].start) if v.dimensions else 1 for n, v in self.vars.items()}
-        self.params = params  # name -> (good values, bad values), Float64 scalars or array elements
-        self.counts: Counter = Counter()
         self.clocked = self.model == "SdreController"
-
-    def expect(self, name, status, ok_status, inst, bad_args=False):
-        """Checks a call's status; returns True if the call took effect."""
-        self.counts[name] += 1
-        msg = self.lib.last_message()
-        if not allowed(name, inst.mode):
-            assert status == ERROR, f"{name} in {inst.mode}: status {status}"
-            assert "illegal call" in msg, msg
-            return False
-        if bad_args:
-            assert status == ERROR, f"{name} with bad arguments in {inst.mode}: status {status} ({msg})"
-            return False
-        assert status == ok_status, f"{name} in {inst.mode}: status {status} ({msg})"
-        return True
-
-    def pick(self):
-        return self.rng.choice(self.instances) if self.instances else None
 
     def next_tick(self, inst):
         return inst.start + inst.ticks * PERIOD
@@ -253,7 +242,7 @@ class Fuzzer:
         last = C.c_double()
         status = self.lib.fmi3DoStep(inst.c, t, h, True, *map(C.byref, flags), C.byref(last))
         self.counts["fmi3DoStep"] += 1
-        if not allowed("fmi3DoStep", inst.mode) or bad:
+        if not self.allowed("fmi3DoStep", inst.mode) or bad:
             why = self.lib.last_message()
             assert status == ERROR, f"doStep(t={t}, h={h}) in {inst.mode}: {status} ({why})"
             return
@@ -383,15 +372,6 @@ class Fuzzer:
         "op_enter", "op_enter", "op_exit", "op_exit", "op_terminate", "op_reset", "op_state", "op_state",
     ]  # fmt: skip
 
-    def step(self):
-        if not self.instances or self.rng.random() < 0.01:
-            return self.op_instantiate()
-        if self.rng.random() < 0.003:
-            return self.op_free()
-        inst = self.pick()
-        self.lib.messages.clear()
-        getattr(self, self.rng.choice(self.OPS))(inst)
-
     def close(self):
         for s, _ in self.states:
             if self.instances:
@@ -401,37 +381,9 @@ class Fuzzer:
         self.instances.clear()
 
 
-PARAMS = {
-    "ArmPlant": {"m": ([0.275, 0.3], [-1.0, 0.0]), "actuator_mode": ([0, 1], [3, -1])},
-    "SdreController": {"R": ([0.05, 0.1], [0.0, -1.0]), "output_mode": ([0, 1], [2])},
-}
-
-
 def run(fmus: list[Path], calls: int, seed: int) -> Counter:
-    rng = random.Random(seed)
-    fuzzers = []
-    for fmu in fmus:
-        lib = Library(fmu)
-        fuzzers.append(Fuzzer(lib, rng, PARAMS[lib.md.modelName]))
-    for _ in range(calls):
-        rng.choice(fuzzers).step()
-    total = Counter()
-    for f in fuzzers:
-        f.close()
-        total.update(f.counts)
-    return total
-
-
-def main():
-    formatter = argparse.RawDescriptionHelpFormatter
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=formatter)
-    parser.add_argument("--calls", type=int, default=100_000)
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    root = Path(__file__).resolve().parents[2] / "target" / "fmu" / "fmi3"
-    counts = run([root / "ArmPlant.fmu", root / "SdreController.fmu"], args.calls, args.seed)
-    print(f"{sum(counts.values())} calls, no crash, every status consistent; by function: {dict(counts)}")
+    return fuzz.run(fmus, calls, seed, Fuzzer, Library)
 
 
 if __name__ == "__main__":
-    main()
+    fuzz.main(fuzz.FMU_DIR / "fmi3", run, __doc__)
