@@ -39,17 +39,37 @@ def allowed(name, mode):
 
 
 class Instance:
+    """The fuzzer's model of one instance."""
+
     def __init__(self, c):
         self.c = c
         self.mode = "Instantiated"
         self.time = 0.0
         self.bad_params: set[str] = set()
 
+    def snapshot(self) -> tuple:
+        """What an FMU state taken now holds, in the model."""
+        return (self.mode, self.time, frozenset(self.bad_params))
+
+    def restore(self, snap: tuple):
+        self.mode, self.time, bad = snap
+        self.bad_params = set(bad)
+
+    def has_mode(self, mode: str) -> bool:
+        """Whether this instance's interface has the state (every FMI 2.0 one is Co-Simulation)."""
+        return True
+
 
 class Fuzzer:
     """The FMI 2.0 fuzzer of one FMU; `step` makes one random call and checks it."""
 
     allowed = staticmethod(allowed)
+    # The FMU-state functions and fmi2FreeInstance, by role.
+    STATE = {
+        "get": "fmi2GetFMUstate", "set": "fmi2SetFMUstate", "free": "fmi2FreeFMUstate",
+        "size": "fmi2SerializedFMUstateSize", "serialize": "fmi2SerializeFMUstate",
+        "deserialize": "fmi2DeSerializeFMUstate", "free instance": "fmi2FreeInstance",
+    }  # fmt: skip
 
     def __init__(self, lib: Library, rng: random.Random, params: dict):
         self.lib, self.rng = lib, rng
@@ -234,28 +254,25 @@ class Fuzzer:
             inst.mode = "Error"
 
     def op_state(self, inst):
-        lib, rng = self.lib, self.rng
+        """Takes, restores, serializes (intact or damaged) and frees FMU states."""
+        lib, rng, f = self.lib, self.rng, self.STATE
         choice = rng.random()
         if choice < 0.4:
             s = C.c_void_p()
-            if self.expect("fmi2GetFMUstate", lib.fmi2GetFMUstate(inst.c, C.byref(s)), OK, inst):
-                self.states.append((s, inst.mode, inst.time, frozenset(inst.bad_params), inst))
+            if self.expect(f["get"], lib.f[f["get"]](inst.c, C.byref(s)), OK, inst):
+                self.states.append((s, inst.snapshot()))
         elif choice < 0.7 and self.states:
-            s, mode, time, bad, owner = rng.choice(self.states)
-            if self.expect("fmi2SetFMUstate", lib.fmi2SetFMUstate(inst.c, s), OK, inst):
-                inst.mode, inst.time, inst.bad_params = mode, time, set(bad)
+            s, snap = rng.choice(self.states)
+            bad = not inst.has_mode(snap[0])
+            if self.expect(f["set"], lib.f[f["set"]](inst.c, s), OK, inst, bad_args=bad):
+                inst.restore(snap)
         elif choice < 0.85 and self.states:
-            s, mode, time, bad, owner = rng.choice(self.states)
+            s, snap = rng.choice(self.states)
             size = C.c_size_t()
-            if not self.expect(
-                "fmi2SerializedFMUstateSize",
-                lib.fmi2SerializedFMUstateSize(inst.c, s, C.byref(size)),
-                OK,
-                inst,
-            ):
+            if not self.expect(f["size"], lib.f[f["size"]](inst.c, s, C.byref(size)), OK, inst):
                 return
             buf = C.create_string_buffer(size.value)
-            assert lib.fmi2SerializeFMUstate(inst.c, s, buf, size.value) == OK
+            assert lib.f[f["serialize"]](inst.c, s, buf, size.value) == OK
             data = bytearray(buf.raw)
             damage = rng.choice([None, None, "flip", "cut"])
             if damage == "flip":
@@ -263,18 +280,17 @@ class Fuzzer:
             elif damage == "cut":
                 data = data[: rng.randrange(len(data))]
             out = C.c_void_p()
-            status = lib.fmi2DeSerializeFMUstate(inst.c, bytes(data), len(data), C.byref(out))
-            self.counts["fmi2DeSerializeFMUstate"] += 1
+            status = lib.f[f["deserialize"]](inst.c, bytes(data), len(data), C.byref(out))
+            self.counts[f["deserialize"]] += 1
             if damage:
                 # A flipped bit in the payload is caught by the checksum; in the header by the checks.
                 assert status == ERROR, f"damaged ({damage}) state accepted"
             else:
                 assert status == OK
-                self.states.append((out, mode, time, bad, inst))
+                self.states.append((out, snap))
         elif self.states:
             entry = rng.choice(self.states)
-            s = entry[0]
-            if self.expect("fmi2FreeFMUstate", lib.fmi2FreeFMUstate(inst.c, C.byref(s)), OK, inst):
+            if self.expect(f["free"], lib.f[f["free"]](inst.c, C.byref(entry[0])), OK, inst):
                 self.states.remove(entry)
 
     def op_misc(self, inst):
@@ -316,11 +332,11 @@ class Fuzzer:
         getattr(self, self.rng.choice(self.OPS))(inst)
 
     def close(self):
-        for entry in self.states:
+        for s, _ in self.states:
             if self.instances:
-                self.lib.fmi2FreeFMUstate(self.instances[0].c, C.byref(entry[0]))
+                self.lib.f[self.STATE["free"]](self.instances[0].c, C.byref(s))
         for inst in self.instances:
-            self.lib.fmi2FreeInstance(inst.c)
+            self.lib.f[self.STATE["free instance"]](inst.c)
         self.instances.clear()
 
 

@@ -54,7 +54,7 @@ def at_time(a, b):
     return abs(a - b) <= 1e-9 * max(abs(a), 1.0)
 
 
-class Instance:
+class Instance(fuzz.Instance):
     def __init__(self, c, interface, events):
         self.c, self.interface, self.events = c, interface, events
         self.reset()
@@ -74,11 +74,12 @@ class Instance:
     def has_mode(self, mode):
         if mode in ("Instantiated", "InitializationMode", "Terminated", "Error"):
             return True
-        return {
+        running = {
             "CoSimulation": {"StepMode", "StepDiscarded", *(["EventMode"] if self.events else [])},
             "ModelExchange": {"EventMode", "ContinuousTimeMode"},
             "ScheduledExecution": {"ClockActivationMode"},
-        }[self.interface].__contains__(mode)
+        }
+        return mode in running[self.interface]
 
 
 class Fuzzer(fuzz.Fuzzer):
@@ -86,6 +87,11 @@ class Fuzzer(fuzz.Fuzzer):
     FMI 3.0's calls and states."""
 
     allowed = staticmethod(allowed)
+    STATE = {
+        "get": "fmi3GetFMUState", "set": "fmi3SetFMUState", "free": "fmi3FreeFMUState",
+        "size": "fmi3SerializedFMUStateSize", "serialize": "fmi3SerializeFMUState",
+        "deserialize": "fmi3DeserializeFMUState", "free instance": "fmi3FreeInstance",
+    }  # fmt: skip
     # name -> (good values, bad values): Float64 or Int32 parameters, arrays set whole.
     PARAMS = {
         "ArmPlant": {"m": ([0.275, 0.3], [-1.0, 0.0]), "actuator_mode": ([0, 1], [3, -1])},
@@ -329,56 +335,9 @@ class Fuzzer(fuzz.Fuzzer):
             if self.expect(name, status, OK, inst, bad_args=other or n != STATES or uncomputable):
                 assert all(math.isfinite(v) for v in x[:n])
 
-    def op_state(self, inst):
-        lib, rng = self.lib, self.rng
-        choice = rng.random()
-        if choice < 0.4:
-            s = C.c_void_p()
-            if self.expect("fmi3GetFMUState", lib.fmi3GetFMUState(inst.c, C.byref(s)), OK, inst):
-                self.states.append((s, inst.snapshot()))
-        elif choice < 0.7 and self.states:
-            s, snap = rng.choice(self.states)
-            bad = not inst.has_mode(snap[0])
-            if self.expect("fmi3SetFMUState", lib.fmi3SetFMUState(inst.c, s), OK, inst, bad_args=bad):
-                inst.restore(snap)
-        elif choice < 0.85 and self.states:
-            s, snap = rng.choice(self.states)
-            size = C.c_size_t()
-            status = lib.fmi3SerializedFMUStateSize(inst.c, s, C.byref(size))
-            if not self.expect("fmi3SerializedFMUStateSize", status, OK, inst):
-                return
-            buf = C.create_string_buffer(size.value)
-            assert lib.fmi3SerializeFMUState(inst.c, s, buf, size.value) == OK
-            data = bytearray(buf.raw)
-            damage = rng.choice([None, None, "flip", "cut"])
-            if damage == "flip":
-                data[rng.randrange(len(data))] ^= 1 << rng.randrange(8)
-            elif damage == "cut":
-                data = data[: rng.randrange(len(data))]
-            out = C.c_void_p()
-            status = lib.fmi3DeserializeFMUState(inst.c, bytes(data), len(data), C.byref(out))
-            self.counts["fmi3DeserializeFMUState"] += 1
-            if damage:
-                assert status == ERROR, f"damaged ({damage}) state accepted"
-            else:
-                assert status == OK
-                self.states.append((out, snap))
-        elif self.states:
-            entry = rng.choice(self.states)
-            if self.expect("fmi3FreeFMUState", lib.fmi3FreeFMUState(inst.c, C.byref(entry[0])), OK, inst):
-                self.states.remove(entry)
-
     OPS = ["op_get"] * 5 + ["op_set"] * 5 + ["op_step"] * 6 + ["op_event"] * 4 + ["op_model_exchange"] * 2 + [
         "op_enter", "op_enter", "op_exit", "op_exit", "op_terminate", "op_reset", "op_state", "op_state",
     ]  # fmt: skip
-
-    def close(self):
-        for s, _ in self.states:
-            if self.instances:
-                self.lib.fmi3FreeFMUState(self.instances[0].c, C.byref(s))
-        for inst in self.instances:
-            self.lib.fmi3FreeInstance(inst.c)
-        self.instances.clear()
 
 
 def run(fmus: list[Path], calls: int, seed: int) -> Counter:
