@@ -434,51 +434,61 @@ impl Layout {
     }
 
     /// The table entry and element of a value reference, if it is one of `kind`.
+    #[inline(always)]
     pub fn lookup(&self, vr: u32, kind: Kind) -> Result<(&'static VarDef, usize), String> {
-        let slot = self
-            .by_vr
-            .get(vr as usize)
-            .ok_or_else(|| format!("unknown value reference {vr}"))?;
-        let def = &self.table[slot.def];
-        if def.var.kind != kind {
-            return Err(format!(
-                "value reference {vr} ({}) is a {:?} variable, not a {kind:?}",
-                def.element_name(slot.element),
-                def.var.kind
-            ));
+        match self.by_vr.get(vr as usize) {
+            Some(slot) if self.table[slot.def].var.kind == kind => {
+                Ok((&self.table[slot.def], slot.element))
+            }
+            _ => Err(self.refusal(vr, kind, Addressing::Scalars)),
         }
-        Ok((def, slot.element))
     }
 
-    /// What `vr` addresses, if it is a variable of `kind`.
+    /// What `vr` addresses, if it is a variable of `kind`. (On every get and set: the refusal's
+    /// message is made out of line, so that this inlines.)
+    #[inline(always)]
     pub fn resolve(&self, vr: u32, kind: Kind, addressing: Addressing) -> Result<Target, String> {
         match addressing {
             Addressing::Scalars => {
                 let (def, k) = self.lookup(vr, kind)?;
                 Ok(Target::Elements(def, k..k + 1))
             }
-            Addressing::Arrays if vr == TIME_VR => match kind {
-                Kind::Real => Ok(Target::Time),
-                _ => Err(format!(
-                    "value reference {vr} (time) is a Float64 variable, not {}",
-                    kind.fmi3_name()
-                )),
-            },
-            Addressing::Arrays => {
-                let def = self
-                    .table
-                    .get(vr as usize - 1)
-                    .ok_or_else(|| format!("unknown value reference {vr}"))?;
-                if def.var.kind != kind {
-                    return Err(format!(
-                        "value reference {vr} ({}) is a {} variable, not {}",
-                        def.name,
-                        def.var.kind.fmi3_name(),
-                        kind.fmi3_name()
-                    ));
+            Addressing::Arrays if vr == TIME_VR && kind == Kind::Real => Ok(Target::Time),
+            Addressing::Arrays => match self.table.get((vr as usize).wrapping_sub(1)) {
+                Some(def) if vr != TIME_VR && def.var.kind == kind => {
+                    Ok(Target::Elements(def, 0..def.var.len))
                 }
-                Ok(Target::Elements(def, 0..def.var.len))
+                _ => Err(self.refusal(vr, kind, addressing)),
+            },
+        }
+    }
+
+    /// Why `vr` does not address a variable of `kind`.
+    #[cold]
+    #[inline(never)]
+    fn refusal(&self, vr: u32, kind: Kind, addressing: Addressing) -> String {
+        let found = match addressing {
+            Addressing::Scalars => self.by_vr.get(vr as usize).map(|slot| {
+                let def = &self.table[slot.def];
+                (
+                    def.element_name(slot.element),
+                    format!("{:?}", def.var.kind),
+                    format!("a {kind:?}"),
+                )
+            }),
+            Addressing::Arrays if vr == TIME_VR => {
+                Some(("time".into(), "Float64".into(), kind.fmi3_name().into()))
             }
+            Addressing::Arrays => self.table.get(vr as usize - 1).map(|def| {
+                let name = def.var.kind.fmi3_name();
+                (def.name.to_string(), name.into(), kind.fmi3_name().into())
+            }),
+        };
+        match found {
+            Some((name, is, wanted)) => {
+                format!("value reference {vr} ({name}) is a {is} variable, not {wanted}")
+            }
+            None => format!("unknown value reference {vr}"),
         }
     }
 
@@ -583,6 +593,7 @@ impl Values {
     }
 
     /// Element `k` of a variable as a number, whatever its kind (for checks and messages).
+    #[inline]
     pub fn number(&self, def: &VarDef, k: usize) -> f64 {
         let i = def.var.slot + k;
         match def.var.kind {
