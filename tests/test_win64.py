@@ -157,6 +157,29 @@ def test_instantiate_step_states_and_free_in_a_loop_under_wine(name, wine, drive
     assert "200 cycles, 2000 random calls done" in on_wine(wine, drivers[1], args)
 
 
+# (an array input, an array output, the other interface) the FMI 3.0 driver drives
+CYCLE_ARRAYS = {"ArmPlant": ("V", "q", "me"), "SdreController": ("q_meas", "V", "se")}
+
+
+@pytest.mark.parametrize("name", FMUS)
+def test_the_fmi3_functions_of_the_dll_in_every_interface_under_wine(name, wine, tmp_path_factory):
+    """tests/capi/driver3.c cross-built: instantiate/initialize/step (or activate the clock, or
+    integrate in Model Exchange)/FMU-state/free cycles and random calls with bad arguments through
+    the FMI 3.0 functions of the Windows DLL, as the valgrind test does on linux64."""
+    exe = tmp_path_factory.mktemp("driver3") / "driver3.exe"
+    source = Path(__file__).parent / "capi" / "driver3.c"
+    run([tool("x86_64-w64-mingw32-gcc"), "-O1", "-Wall", "-o", str(exe), str(source)])
+    md = description(require(FMUS3[name]))
+    variables = {v.name: v for v in md.modelVariables}
+    inp, out, other = CYCLE_ARRAYS[name]
+    clock = next((v.valueReference for v in md.modelVariables if v.type == "Clock"), 0)
+    dll = Path(unzipped(FMUS3[name])) / "binaries" / "x86_64-windows" / f"{name}.dll"
+    args = [windows_path(dll), md.guid, str(variables[inp].valueReference)]
+    args += [str(int(variables[inp].dimensions[0].start)), str(variables[out].valueReference)]
+    args += [other, str(clock), "150", "3000"]
+    assert "150 cycles, 3000 random calls done" in on_wine(wine, exe, args)
+
+
 def refusals(driver_output: str) -> dict[str, str]:
     return dict(line.split(": ", 1) for line in driver_output.splitlines() if ": " in line)
 

@@ -1,5 +1,6 @@
-/* A C master for the FMI 3.0 edition, for valgrind (tests/test_capi_valgrind.py): it loads an
- * FMU's shared object with dlopen as a master does and runs
+/* A C master for the FMI 3.0 edition, for valgrind (tests/test_capi_valgrind.py) and, cross-built
+ * with mingw-w64, for the Windows DLL under wine (tests/test_win64.py): it loads an FMU's shared
+ * object with dlopen (LoadLibrary on Windows) as a master does and runs
  *   (1) <cycles> cycles of instantiate (Co-Simulation, with Event Mode, and the FMU's other
  *       interface: Model Exchange or Scheduled Execution), initialize, set an array input, step or
  *       activate the sample clock, take, serialize, restore and free an FMU state, terminate, free;
@@ -12,7 +13,21 @@
  *   driver3 <lib> <token> <vr of an array input> <its size> <vr of an array output>
  *           <other interface: me|se> <clock vr or 0> <cycles> <calls>
  */
+#ifdef _WIN32
+#include <windows.h>
+static void *lib_open(const char *path) { return (void *)LoadLibraryA(path); }
+static void *lib_sym(void *l, const char *name) { return (void *)GetProcAddress((HMODULE)l, name); }
+static void lib_close(void *l) { FreeLibrary((HMODULE)l); }
+static const char *lib_error(void) { return "LoadLibrary failed"; }
+#define RESOURCES "C:\\resources\\"
+#else
 #include <dlfcn.h>
+static void *lib_open(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *lib_sym(void *l, const char *name) { return dlsym(l, name); }
+static void lib_close(void *l) { dlclose(l); }
+static const char *lib_error(void) { return dlerror(); }
+#define RESOURCES "/tmp/resources/"
+#endif
 #include <math.h>
 #include <stdbool.h>
 #include <stdint.h>
@@ -68,10 +83,10 @@ typedef struct { void *lib; FMI3_FUNCTIONS(FIELD) } Api;
 
 static Api load(const char *path) {
     Api a;
-    a.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!a.lib) { fprintf(stderr, "cannot load %s: %s\n", path, dlerror()); exit(2); }
+    a.lib = lib_open(path);
+    if (!a.lib) { fprintf(stderr, "cannot load %s: %s\n", path, lib_error()); exit(2); }
 #define LOAD(ret, name, ...) \
-    *(void **)&a.name = dlsym(a.lib, #name); \
+    *(void **)&a.name = lib_sym(a.lib, #name); \
     if (!a.name) { fprintf(stderr, "%s: missing %s\n", path, #name); exit(2); }
     FMI3_FUNCTIONS(LOAD)
     return a;
@@ -85,7 +100,7 @@ static const char *token;
 static int other_me; /* the FMU's other interface: Model Exchange (else Scheduled Execution) */
 
 static I instantiate(int kind, const char *name) {
-    const char *res = "/tmp/resources/";
+    const char *res = RESOURCES;
     if (kind == 0) return f.fmi3InstantiateCoSimulation(name, token, res, false, true, false, false, NULL, 0, NULL, log_message, NULL);
     if (kind == 1) return f.fmi3InstantiateCoSimulation(name, token, res, false, true, true, false, NULL, 0, NULL, log_message, NULL);
     if (other_me) return f.fmi3InstantiateModelExchange(name, token, res, false, true, NULL, log_message);
@@ -193,7 +208,7 @@ int main(int argc, char **argv) {
     }
     for (int k = 0; k < 3; k++) f.fmi3FreeInstance(pool[k]);
     f.fmi3FreeInstance(NULL);
-    dlclose(f.lib);
+    lib_close(f.lib);
     printf("%u cycles, %u random calls done\n", cycles, calls);
     return 0;
 }
