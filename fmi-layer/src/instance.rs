@@ -121,6 +121,22 @@ pub struct Core<M: Model> {
     pub ticks: u64,
 }
 
+impl<M: Model> Core<M> {
+    /// The state of a new (or reset) instance: start values, no model yet.
+    fn instantiated(layout: &Layout) -> Self {
+        Core {
+            mode: Mode::Instantiated,
+            time: 0.0,
+            experiment: Experiment::default(),
+            values: layout.start_values(),
+            model: None,
+            dirty: true,
+            clock_active: false,
+            ticks: 0,
+        }
+    }
+}
+
 pub(crate) const INSTANCE_MAGIC: u64 = 0x4652_4d32_494e_5354; // "FRM2INST"
 
 #[repr(C)]
@@ -138,27 +154,18 @@ pub struct Instance<M: Model> {
     pub event_mode_used: bool,
 }
 
-/// Relative tolerance of the check that fmi2DoStep's currentCommunicationPoint is our time.
+/// Relative tolerance of the time checks: a step's currentCommunicationPoint against the FMU's
+/// time, and the sample clock's ticks.
 const TIME_MATCH: f64 = 1e-9;
 
 impl<M: Model> Instance<M> {
     pub fn new(logger: Logger, resource_dir: Option<PathBuf>, interface: Interface) -> Self {
         let layout = Layout::new(M::INFO.variables);
-        let values = layout.start_values();
         Instance {
             magic: INSTANCE_MAGIC,
             logger,
+            core: Core::instantiated(&layout),
             layout,
-            core: Core {
-                mode: Mode::Instantiated,
-                time: 0.0,
-                experiment: Experiment::default(),
-                values,
-                model: None,
-                dirty: true,
-                clock_active: false,
-                ticks: 0,
-            },
             resource_dir,
             interface,
             edition: Edition::Fmi2,
@@ -309,16 +316,7 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn reset(&mut self) -> FmiResult {
-        self.core = Core {
-            mode: Mode::Instantiated,
-            time: 0.0,
-            experiment: Experiment::default(),
-            values: self.layout.start_values(),
-            model: None,
-            dirty: true,
-            clock_active: false,
-            ticks: 0,
-        };
+        self.core = Core::instantiated(&self.layout);
         Ok(Status::Ok)
     }
 
@@ -422,11 +420,11 @@ impl<M: Model> Instance<M> {
                 at += 1;
                 if !def.settable(phase) {
                     refuse!(
-                        "{} ({:?}, {:?}) cannot be set in state {:?}",
+                        "{} ({:?}, {:?}) cannot be set in state {}",
                         def.element_name(k),
                         def.causality,
                         def.variability,
-                        self.core.mode
+                        self.core.mode.name(self.edition)
                     );
                 }
                 if def.causality == Causality::Input && !x.is_finite() {
@@ -488,7 +486,7 @@ impl<M: Model> Instance<M> {
         if h <= 0.0 {
             refuse!("communicationStepSize = {h} must be > 0");
         }
-        if (t - now).abs() > TIME_MATCH * now.abs().max(1.0) {
+        if !Self::at_time(now, t) {
             refuse!("currentCommunicationPoint = {t} does not match the FMU's time {now}");
         }
         if self.clocked() {
@@ -536,6 +534,7 @@ impl<M: Model> Instance<M> {
         self.core.experiment.start_time + self.core.ticks as f64 * period
     }
 
+    /// Whether `b` is the time `a`, to [`TIME_MATCH`].
     fn at_time(a: f64, b: f64) -> bool {
         (a - b).abs() <= TIME_MATCH * a.abs().max(1.0)
     }
@@ -683,35 +682,41 @@ impl<M: Model> Instance<M> {
         Ok(Status::Ok)
     }
 
-    pub fn continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
-        Self::check_state_count(x.len())?;
+    /// The model for Model Exchange's queries; in Initialization Mode built first from the
+    /// parameters set so far (the initial states, derivatives and indicators follow from them).
+    fn refresh_initial_model(&mut self) -> FmiResult<&M> {
         if self.core.mode == Mode::InitializationMode {
-            // The initial states follow from the parameters set so far.
             self.refresh_outputs()?;
         }
-        self.model()?.continuous_states(x);
+        self.model()
+    }
+
+    pub fn continuous_states(&mut self, x: &mut [f64]) -> FmiResult {
+        Self::check_state_count(x.len())?;
+        self.refresh_initial_model()?.continuous_states(x);
         Ok(Status::Ok)
     }
 
     pub fn derivatives(&mut self, dx: &mut [f64]) -> FmiResult {
         Self::check_state_count(dx.len())?;
-        if self.core.mode == Mode::InitializationMode {
-            // The initial derivatives follow from the parameters set so far.
-            self.refresh_outputs()?;
-        }
+        self.refresh_initial_model()?;
         self.model()?.derivatives(&self.core.values, dx);
         Ok(Status::Ok)
     }
 
-    /// The event indicators (their number is checked by the caller).
+    /// The event indicators; `z` must hold `Model::EVENT_INDICATORS` of them.
     pub fn event_indicators(&mut self, z: &mut [f64]) -> FmiResult {
+        if z.len() != M::EVENT_INDICATORS {
+            refuse!(
+                "ni = {}, but the model has {} event indicators",
+                z.len(),
+                M::EVENT_INDICATORS
+            );
+        }
         if z.is_empty() {
             return Ok(Status::Ok);
         }
-        if self.core.mode == Mode::InitializationMode {
-            // The initial indicators follow from the parameters set so far.
-            self.refresh_outputs()?;
-        }
+        self.refresh_initial_model()?;
         self.model()?.event_indicators(&self.core.values, z);
         Ok(Status::Ok)
     }

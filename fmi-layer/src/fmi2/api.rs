@@ -517,12 +517,6 @@ pub unsafe fn get_event_indicators<M: Model>(
     ni: usize,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetEventIndicators", masks::GET_STATES, |inst| {
-        if ni != M::EVENT_INDICATORS {
-            refuse!(
-                "ni = {ni}, but the model has {} event indicators",
-                M::EVENT_INDICATORS
-            );
-        }
         inst.event_indicators(slice_mut(z, ni, "eventIndicators[]")?)
     })
 }

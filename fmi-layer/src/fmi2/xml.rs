@@ -22,6 +22,26 @@ pub fn fmt_real(x: f64) -> String {
     }
 }
 
+/// A value of `kind` as modelDescription.xml writes it (Booleans as true/false).
+pub(crate) fn value_text(kind: Kind, x: f64) -> String {
+    match kind {
+        Kind::Real => fmt_real(x),
+        Kind::Integer => (x as i64).to_string(),
+        Kind::Boolean => (x != 0.0).to_string(),
+    }
+}
+
+/// The `min` and `max` attributes of a variable (Booleans have none).
+pub(crate) fn bounds(d: &VarDef) -> Vec<(&'static str, String)> {
+    if d.var.kind == Kind::Boolean {
+        return Vec::new();
+    }
+    [("min", d.min), ("max", d.max)]
+        .into_iter()
+        .filter_map(|(name, bound)| bound.map(|x| (name, value_text(d.var.kind, x))))
+        .collect()
+}
+
 pub(crate) fn lower<T: std::fmt::Debug>(x: T) -> String {
     let s = format!("{x:?}");
     let mut c = s.chars();
@@ -200,23 +220,9 @@ fn write_variable(w: &mut Writer<Vec<u8>>, d: &VarDef, k: usize) -> io::Result<(
             attrs.push(("derivative", index_of(state, k).to_string()));
         }
         if let Some(s) = d.start_value(k) {
-            let text = match d.var.kind {
-                Kind::Real => fmt_real(s),
-                Kind::Integer => (s as i64).to_string(),
-                Kind::Boolean => (s != 0.0).to_string(),
-            };
-            attrs.push(("start", text));
+            attrs.push(("start", value_text(d.var.kind, s)));
         }
-        let bound = |x: f64| match d.var.kind {
-            Kind::Integer => (x as i64).to_string(),
-            _ => fmt_real(x),
-        };
-        if let Some(m) = d.min {
-            attrs.push(("min", bound(m)));
-        }
-        if let Some(m) = d.max {
-            attrs.push(("max", bound(m)));
-        }
+        attrs.extend(bounds(d));
         let mut el = w.create_element(tag);
         for (a, v) in &attrs {
             el = el.with_attribute((*a, v.as_str()));

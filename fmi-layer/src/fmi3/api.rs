@@ -693,12 +693,6 @@ pub unsafe fn get_event_indicators<M: Model>(
 ) -> fmi3Status {
     call::<M>(c, "fmi3GetEventIndicators", masks::GET_STATES, |inst| {
         require(inst, Interface::ModelExchange)?;
-        if n != M::EVENT_INDICATORS {
-            refuse!(
-                "nEventIndicators = {n}, but the model has {} event indicators",
-                M::EVENT_INDICATORS
-            );
-        }
         inst.event_indicators(slice_mut(z, n, "eventIndicators[]")?)
     })
 }

@@ -7,7 +7,8 @@
 //! sampled model has its input Clock and a ScheduledExecution interface ([`Model::SAMPLE_PERIOD`]).
 
 use crate::fmi2::xml::{
-    check_table, fmt_real, is_unknown, lower, state_count, write_categories_experiment, write_units,
+    bounds, check_table, is_unknown, lower, state_count, value_text, write_categories_experiment,
+    write_units,
 };
 use crate::instance::Instance;
 use crate::model::{Model, ModelInfo};
@@ -53,13 +54,7 @@ fn dependencies(deps: &[Dep]) -> Option<String> {
 
 fn start_text(d: &VarDef) -> Option<String> {
     let values: Option<Vec<String>> = (0..d.var.len)
-        .map(|k| {
-            d.start_value(k).map(|s| match d.var.kind {
-                Kind::Real => fmt_real(s),
-                Kind::Integer => (s as i64).to_string(),
-                Kind::Boolean => (s != 0.0).to_string(),
-            })
-        })
+        .map(|k| d.start_value(k).map(|s| value_text(d.var.kind, s)))
         .collect();
     values.map(|v| v.join(" "))
 }
@@ -86,18 +81,7 @@ fn write_variable(w: &mut Writer<Vec<u8>>, d: &VarDef) -> io::Result<()> {
     if let Some(state) = d.derivative_of {
         attrs.push(("derivative", array_vr(state).to_string()));
     }
-    let bound = |x: f64| match d.var.kind {
-        Kind::Integer => (x as i64).to_string(),
-        _ => fmt_real(x),
-    };
-    if d.var.kind != Kind::Boolean {
-        if let Some(m) = d.min {
-            attrs.push(("min", bound(m)));
-        }
-        if let Some(m) = d.max {
-            attrs.push(("max", bound(m)));
-        }
-    }
+    attrs.extend(bounds(d));
     let mut el = w.create_element(d.var.kind.fmi3_name());
     for (a, v) in &attrs {
         el = el.with_attribute((*a, v.as_str()));
