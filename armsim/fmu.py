@@ -147,13 +147,17 @@ class Fmu:
         for kind, (names, vals) in by_type.items():
             getattr(self.fmu, f"set{kind}")(self.vr(names), vals)
 
-    def get(self, names: list[str]) -> list:
-        """The values of variables of one type."""
-        refs = self.vr(names)
+    def _kind(self, names: list[str]) -> str:
+        """The fmpy type of variables of one type (`getReal`'s "Real")."""
         kinds = {self.variables[n].type for n in names}
         if len(kinds) != 1:
-            raise ValueError("get() takes variables of one type")
-        return list(getattr(self.fmu, f"get{kinds.pop()}")(refs))
+            raise ValueError(f"{names}: variables of one type, please")
+        kind = kinds.pop()
+        return "Integer" if kind == "Enumeration" else kind
+
+    def get(self, names: list[str]) -> list:
+        """The values of variables of one type."""
+        return list(self.reader(names)())
 
     def get1(self, name: str):
         return self.get([name])[0]
@@ -172,33 +176,33 @@ class Fmu:
         self.fmu.doStep(self.time, h)
         self.time += h
 
-    def reader(self, names: list[str]) -> Callable[[], list[float]]:
-        """A function that reads the Real variables `names` in one call: the master's hot path."""
-        refs, get = self.vr(names), self.fmu.getReal
+    def reader(self, names: list[str]) -> Callable[[], list]:
+        """A function that reads the variables `names`, of one type, in one call: the master's
+        hot path."""
+        refs, get = self.vr(names), getattr(self.fmu, f"get{self._kind(names)}")
         return lambda: get(refs)
 
-    def writer(self, names: list[str]) -> Callable[[list[float]], None]:
-        """A function that sets the Real variables `names` in one call."""
-        refs, put = self.vr(names), self.fmu.setReal
+    def writer(self, names: list[str]) -> Callable[[list], None]:
+        """A function that sets the variables `names`, of one type, in one call."""
+        refs, put = self.vr(names), getattr(self.fmu, f"set{self._kind(names)}")
         return lambda values: put(refs, values)
 
     def outputs(self) -> list[str]:
         return [v.name for v in self.md.modelVariables if v.causality == "output"]
 
     def recorder(self, names: list[str]) -> Callable[[], list]:
-        """A function that reads `names` (any mix of Real, Integer and Boolean) in that order."""
-        groups = {}
+        """A function that reads `names` (any mix of types) in that order, one call per type."""
+        groups: dict[str, tuple[list, list]] = {}
         for pos, name in enumerate(names):
-            kind = self.variables[name].type
-            getter = getattr(self.fmu, f"get{'Integer' if kind == 'Enumeration' else kind}")
-            groups.setdefault(kind, (getter, [], []))
-            groups[kind][1].append(self.variables[name].valueReference)
-            groups[kind][2].append(pos)
+            members, positions = groups.setdefault(self._kind([name]), ([], []))
+            members.append(name)
+            positions.append(pos)
+        readers = [(self.reader(members), positions) for members, positions in groups.values()]
 
         def read() -> list:
             row = [0.0] * len(names)
-            for getter, refs, positions in groups.values():
-                for pos, value in zip(positions, getter(refs), strict=True):
+            for read_group, positions in readers:
+                for pos, value in zip(positions, read_group(), strict=True):
                     row[pos] = value
             return row
 
@@ -226,8 +230,6 @@ class Fmu3(Fmu):
     arrays. `interface`: "CoSimulation" (by default without Event Mode: each fmi3DoStep a
     communication step, as in FMI 2.0; `event_mode_used` for a clock-aware master) or
     "ScheduledExecution"."""
-
-    TYPES = {"Float64": "Float64", "Int32": "Int32", "Boolean": "Boolean"}
 
     def _variables(self) -> dict:
         # Element name -> (array variable, index in it, array size); scalars have index None.
@@ -283,17 +285,6 @@ class Fmu3(Fmu):
             picks += range(start, start + size) if k is None else [start + k]
         return [v.valueReference for v in arrays], n, (None if picks == list(range(n)) else picks)
 
-    def _typed(self, names: list[str], verb: str):
-        kinds = {self.elements[n][0].type for n in names}
-        if len(kinds) != 1:
-            raise ValueError(f"{verb}() takes variables of one type")
-        return getattr(self.fmu, f"{verb}{self.TYPES[kinds.pop()]}")
-
-    def get(self, names: list[str]) -> list:
-        refs, n, picks = self._plan(names)
-        values = self._typed(names, "get")(refs, n)
-        return list(values) if picks is None else [values[i] for i in picks]
-
     def set(self, values: dict):
         """Sets variables by name (elements or whole arrays), one call per array; elements of an
         array not given keep their values."""
@@ -307,11 +298,11 @@ class Fmu3(Fmu):
             for k, element in enumerate(vec(v.name, size) if v.dimensions else []):
                 if element in values:
                     current[k] = values[element]
-            getattr(self.fmu, f"set{self.TYPES[v.type]}")([v.valueReference], current)
+            getattr(self.fmu, f"set{v.type}")([v.valueReference], current)
 
     def reader(self, names: list[str]) -> Callable[[], list[float]]:
         refs, n, picks = self._plan(names)
-        get = self._typed(names, "get")
+        get = getattr(self.fmu, f"get{self._kind(names)}")
         if picks is None:
             return lambda: get(refs, n)
 
@@ -325,24 +316,8 @@ class Fmu3(Fmu):
         refs, _, picks = self._plan(names)
         if picks is not None:
             raise ValueError(f"writer() needs whole arrays in order, not {names}")
-        put = self._typed(names, "set")
+        put = getattr(self.fmu, f"set{self._kind(names)}")
         return lambda values: put(refs, values)
-
-    def recorder(self, names: list[str]) -> Callable[[], list]:
-        """A function that reads `names` (elements of any types) in that order."""
-        by_type: dict[str, list[str]] = {}
-        for name in names:
-            by_type.setdefault(self.elements[name][0].type, []).append(name)
-        readers = [(self.reader(group), [names.index(m) for m in group]) for group in by_type.values()]
-
-        def read() -> list:
-            row = [0.0] * len(names)
-            for read_group, positions in readers:
-                for pos, value in zip(positions, read_group(), strict=True):
-                    row[pos] = value
-            return row
-
-        return read
 
     def clocks(self) -> dict[str, int]:
         """The FMU's Clock variables: name -> value reference."""

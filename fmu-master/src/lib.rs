@@ -387,11 +387,11 @@ impl Fmu {
             (Instance::Fmi2(i), "Real") => text(i.get_real(&s.vrs, &mut s.reals)),
             (Instance::Fmi2(i), "Integer") => text(i.get_integer(&s.vrs, &mut s.integers)),
             (Instance::Fmi2(i), _) => {
-                let mut b = vec![0; s.vrs.len()];
-                let r = text(i.get_boolean(&s.vrs, &mut b));
+                // fmi2Boolean is an int: read into the integer buffer, then convert.
+                let r = text(i.get_boolean(&s.vrs, &mut s.integers));
                 s.booleans
                     .iter_mut()
-                    .zip(&b)
+                    .zip(&s.integers)
                     .for_each(|(o, &x)| *o = x != 0);
                 r
             }
