@@ -20,7 +20,8 @@ use crate::variables::{Addressing, Causality, Kind, Layout, Phase, Target, Value
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// States of the FMI 2.0 state machines, Co-Simulation (§4.2.4) and Model Exchange (§3.2.3),
+/// States of the FMI 2.0 state machines, Co-Simulation (§4.2.4) and Model Exchange (§3.2.3), and
+/// of FMI 3.0 (Step Mode is StepComplete, StepDiscarded StepFailed: [`Mode::name`]),
 /// as bits for the call masks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Mode {
