@@ -9,6 +9,9 @@ python -m armsim sweep scenarios/<name>.toml [--runs N] [--workers W | --schedul
 python -m armsim compare [--out docs]                      run every scenario, write docs/thesis-comparison.md
 python -m armsim ssp [scenarios/<name>.toml] [--name N]    the scenario's SSP file (default: the
                                                            default scenario's, target/fmu/ArmLoop.ssp)
+python -m armsim identify SCENARIO --out FILE.toml         the controller's model from the plant
+run, sweep, ssp and identify take --plant FILE.fmu (another plant; [plant.names] maps its names)
+and --controller FILE.toml (a [controller] table merged over the scenario's) or FILE.fmu.
 """
 
 from __future__ import annotations
@@ -18,18 +21,18 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from armsim.cosim import EDITIONS, ROOT
+from armsim.cosim import CONTROLLER, EDITIONS, ROOT
+from armsim.paths import RESULTS
+from armsim.plant import interface_of
 from armsim.run import BACKENDS
 from armsim.scenario import ScenarioError, check_timing, load
-
-RESULTS = ROOT / "results"
 
 
 def _run(args) -> int:
     from armsim.run import SimulationError, resolve_backend, run
 
     for path in args.scenario:
-        s = load(path)
+        s = _load(path, args)
         changes = {k: v for k, v in (("step", args.step), ("stop_time", args.stop_time)) if v is not None}
         s = replace(s, **changes)
         try:
@@ -41,6 +44,10 @@ def _run(args) -> int:
         print(f"{s.name}: {s.title}")
         backend = resolve_backend(args.backend, s)
         plant, controller = EDITIONS[args.fmi]
+        controller = _controller_fmu(args) or controller
+        if not s.plant_spec.is_default:  # a plant of another make: the file as it is
+            plant = s.plant_spec.fmu
+            print(f"  plant {_relative(plant)} ({interface_of(s.plant_spec)})")
         how = f"{backend} master, FMI {args.fmi}.0"
         print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({how})")
         fmus = {"plant_fmu": plant, "controller_fmu": controller}
@@ -85,10 +92,37 @@ def _compare(args) -> int:
     return main(args)
 
 
+def _identify(args) -> int:
+    from armsim.identify import IdentificationError, identify, toml_table
+
+    s = _load(args.scenario, args)
+    told = ", ".join(f"{k} = {v:g}" for k, v in s.controller.items() if isinstance(v, float)) or "nothing"
+    print(f"{s.name}: identifying the controller's model from {_relative(s.plant_spec.fmu)}")
+    print(f"  {s.mode} mode, {interface_of(s.plant_spec)}; the controller is told {told}")
+    try:
+        result = identify(
+            s,
+            step=args.step,
+            duration=args.duration,
+            seed=args.seed,
+            signals=args.signals,
+            progress=not args.quiet,
+        )
+    except IdentificationError as e:
+        print(f"error: {s.name}: {e}", file=sys.stderr)
+        return 1
+    for line in result.report():
+        print(line)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(toml_table(result, s.plant_spec.fmu.name))
+    print(f"  wrote {_relative(args.out)}: run the scenario with --controller {_relative(args.out)}")
+    return 0
+
+
 def _ssp(args) -> int:
     from armsim.ssp import write
 
-    s = load(args.scenario)
+    s = _load(args.scenario, args)
     name = args.name or ("ArmLoop" if s.name == "default" else s.name)
     print(f"wrote {_relative(write(s, args.out_dir, name))}")
     return 0
@@ -106,6 +140,46 @@ def _positive(text: str) -> int:
     if n < 1:
         raise argparse.ArgumentTypeError(f"{n} is not at least 1")
     return n
+
+
+def add_plant(p):
+    p.add_argument(
+        "--plant",
+        type=Path,
+        help="the plant's FMU instead of the scenario's ([plant] fmu; default ArmPlant); its names"
+        " and interface come from the scenario's [plant.names] and [plant] interface",
+    )
+
+
+def add_controller(p):
+    p.add_argument(
+        "--controller",
+        type=Path,
+        action="append",
+        default=[],
+        help="FILE.toml: a [controller] table (armsim identify's output) merged over the scenario's;"
+        " FILE.fmu: the controller's FMU instead of target/fmu/SdreController.fmu (may be given twice)",
+    )
+
+
+def _controller_fmu(args) -> Path | None:
+    fmus = [p for p in getattr(args, "controller", []) if p.suffix == ".fmu"]
+    if len(fmus) > 1:
+        raise ValueError(f"--controller: one FMU, please (got {', '.join(map(str, fmus))})")
+    return fmus[0] if fmus else None
+
+
+def _load(path: Path, args):
+    """The scenario with --plant and --controller applied."""
+    tables = [p for p in getattr(args, "controller", []) if p.suffix != ".fmu"]
+    if len(tables) > 1:
+        raise ValueError(f"--controller: one parameter file, please (got {', '.join(map(str, tables))})")
+    return load(
+        path,
+        plant_fmu=getattr(args, "plant", None),
+        controller_fmu=_controller_fmu(args) or CONTROLLER,
+        controller_file=tables[0] if tables else None,
+    )
 
 
 def add_backend(p):
@@ -137,6 +211,8 @@ def main(argv=None) -> int:
         help="the FMUs' edition: 2 (target/fmu/, the default) or 3 (target/fmu/fmi3/); the same figures",
     )
     add_backend(p)
+    add_plant(p)
+    add_controller(p)
     p.set_defaults(func=_run)
     p = sub.add_parser("check", help="check scenario files without running them")
     p.add_argument("scenario", nargs="+", type=Path)
@@ -154,6 +230,8 @@ def main(argv=None) -> int:
     p.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--out", type=Path, help="output directory (default results/sweep-<name>/)")
     add_backend(p)
+    add_plant(p)
+    add_controller(p)
     p.set_defaults(func=_sweep)
     p = sub.add_parser("compare", help="run every thesis scenario and write docs/thesis-comparison.md")
     p.add_argument("--scenarios", type=Path, default=ROOT / "scenarios")
@@ -173,7 +251,25 @@ def main(argv=None) -> int:
         "--name", help="the system's and the files' name (default ArmLoop for the default scenario)"
     )
     p.add_argument("--out-dir", type=Path, default=ROOT / "target" / "fmu")
+    add_plant(p)
+    add_controller(p)
     p.set_defaults(func=_ssp)
+    p = sub.add_parser("identify", help="identify the controller's model from the scenario's plant")
+    p.add_argument("scenario", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="the TOML file to write ([controller] table)")
+    p.add_argument("--step", type=float, default=2e-4, help="the identification runs' step [s] (2e-4)")
+    p.add_argument("--duration", type=float, default=12.0, help="the fit run's length [s] (12)")
+    p.add_argument("--seed", type=int, default=1, help="the excitation's phases (1)")
+    p.add_argument(
+        "--signals",
+        choices=("state", "measured"),
+        default="state",
+        help="fit to the plant's q, qd where offered (state) or to q_meas, qd_meas (measured)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_plant(p)
+    add_controller(p)
+    p.set_defaults(func=_identify)
     args = parser.parse_args(argv)
     try:
         return args.func(args)

@@ -20,16 +20,9 @@ import numpy as np
 
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
 from armsim.fmu import Fmu, edition, open_fmu, vec
+from armsim.paths import CONTROLLER, CONTROLLER3, EDITIONS, NATIVE_MASTER, PLANT, PLANT3, ROOT  # noqa: F401
+from armsim.plant import PlantSpec, open_plant
 from armsim.progress import ProgressLine
-
-ROOT = Path(__file__).resolve().parents[1]
-PLANT = ROOT / "target" / "fmu" / "ArmPlant.fmu"
-CONTROLLER = ROOT / "target" / "fmu" / "SdreController.fmu"
-# The FMI 3.0 editions (the same binaries with FMI 3.0 descriptions: fmi-layer's fmi3 front end).
-PLANT3 = ROOT / "target" / "fmu" / "fmi3" / "ArmPlant.fmu"
-CONTROLLER3 = ROOT / "target" / "fmu" / "fmi3" / "SdreController.fmu"
-EDITIONS = {2: (PLANT, CONTROLLER), 3: (PLANT3, CONTROLLER3)}
-NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 
 CONTROLLER_PREFIX = "ctrl."
 
@@ -85,9 +78,10 @@ class _Loop:
         return out
 
 
-def _open_pair(plant_fmu: Path, controller_fmu: Path, **controller_options) -> tuple[Fmu, Fmu]:
-    """Both instances, messages echoed; the plant is freed if the controller cannot be made."""
-    plant = open_fmu(plant_fmu, "plant", echo=True)
+def _open_pair(plant: PlantSpec, controller_fmu: Path, mode: str, coupling: str, **controller_options):
+    """Both instances, messages echoed, the plant by the coupling's names (armsim.plant); the
+    plant is freed if the controller cannot be made."""
+    plant = open_plant(plant, mode, coupling)
     try:
         return plant, open_fmu(controller_fmu, "controller", echo=True, **controller_options)
     except BaseException:
@@ -114,12 +108,26 @@ def closed_loop(
     abort_error: float | None = None,
     time_limit: float | None = None,
     coupling: str = "sequential",
+    plant_names: dict | None = None,
+    plant_interface: str = "auto",
+    plant_rel_tol: float = 1e-9,
+    reference_in=None,
 ) -> dict[str, np.ndarray]:
-    """Runs the loop and returns {"time": …, name: values…} with every output of the plant (a
-    third-party plant needs only the docs/interface.md names) and of the controller (prefixed
-    "ctrl."), sampled at every communication point (the command is the one applied over
-    [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and Boolean outputs
-    are recorded as floats. With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
+    """Runs the loop and returns {"time": …, name: values…} with every output of the plant and of
+    the controller (prefixed "ctrl."), sampled at every communication point (the command is the
+    one applied over [t_k, t_k + h]). `actuator_mode` is set on plants that have it. Integer and
+    Boolean outputs are recorded as floats.
+
+    A plant of another make (`plant_fmu`) is coupled by `plant_names` (armsim.plant.PlantSpec: the
+    coupling's names to the plant's; its outputs are recorded under its own names, and the mapped
+    ones under the coupling's too, in the coupling's units). `plant_interface` "ModelExchange" (or
+    "auto" on a plant that offers only that) integrates it in the master at `plant_rel_tol`.
+
+    `reference_in(t)`: the controller's external reference at t (its nine inputs `q_ref_in`,
+    `qd_ref_in`, `qdd_ref_in`; set `reference_mode` = 1), set at every point before the command
+    is read (armsim.identify's excitation); this master only.
+
+    With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
     native master runs the same loop: same calling order, same record, bit for bit, faster.
 
     `abort_error`: end the run early (the record stops there) once max_k |q_k − q_ref,k| exceeds
@@ -132,11 +140,14 @@ def closed_loop(
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling = {coupling!r}: choose one of {', '.join(COUPLINGS)}")
     limits = {"abort_error": abort_error, "time_limit": time_limit, "coupling": coupling}
+    spec = PlantSpec(Path(plant_fmu), dict(plant_names or {}), plant_interface, plant_rel_tol)
     if master is not None:
-        args = (plant_params, controller_params, mode, step, stop_time, plant_fmu, controller_fmu, progress)
+        if reference_in is not None:
+            raise ValueError("reference_in: the fmpy master only")
+        args = (plant_params, controller_params, mode, step, stop_time, spec, controller_fmu, progress)
         return _native_loop(*args, master, limits)
     modes = mode_parameters(mode)
-    plant, ctrl = _open_pair(plant_fmu, controller_fmu)
+    plant, ctrl = _open_pair(spec, controller_fmu, mode, coupling)
     try:
         plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
         # The connections of arm-interface/coupling.toml (docs/interface.md §2).
@@ -146,7 +157,9 @@ def closed_loop(
         told.update(wires.controller_sets)
         ctrl.initialize({**modes["controller"], **told, **(controller_params or {})})
         loop = _Loop(plant, ctrl, wires)
-        q_at = [loop.plant_names.index(name) for name in vec("q")]
+        if reference_in is not None:
+            write_reference = ctrl.writer(vec("q_ref_in") + vec("qd_ref_in") + vec("qdd_ref_in"))
+        q_at = [loop.plant_names.index(name) for name in vec(angles(loop.plant_names))]
         q_ref_at = [loop.ctrl_names.index(name) for name in vec("q_ref")]
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
@@ -154,6 +167,8 @@ def closed_loop(
         deadline = None if time_limit is None else wallclock.monotonic() + time_limit
         for k in range(n + 1):
             t = times[k]
+            if reference_in is not None:
+                write_reference(reference_in(t))
             if coupling == "jacobi":
                 y, u = loop.read_meas(), loop.read_cmd()
                 loop.write_meas(y)
@@ -172,7 +187,7 @@ def closed_loop(
                 raise TimeoutError(f"stopped at t = {t:g} s after the time limit of {time_limit:g} s")
             if k == n:
                 break
-            plant.fmu.doStep(t, step)
+            plant.do_step(t, step)
             ctrl.fmu.doStep(t, step)
             bar.update(k, t)
         bar.done()
@@ -217,7 +232,10 @@ def clocked_loop(
     events = interface == "CoSimulation"
     if edition(controller_fmu) != 3:
         raise ValueError(f"{controller_fmu} is not an FMI 3.0 FMU: the clock is the FMI 3.0 edition's")
-    plant, ctrl = _open_pair(plant_fmu, controller_fmu, interface=interface, event_mode_used=events)
+    spec = PlantSpec(Path(plant_fmu))
+    plant, ctrl = _open_pair(
+        spec, controller_fmu, mode, "sequential", interface=interface, event_mode_used=events
+    )
     try:
         plant.initialize({**_offered(plant, modes["plant"]), **(plant_params or {})})
         wires = wiring(mode, "sequential", plant.variables, ctrl.variables, controller_params)
@@ -250,7 +268,7 @@ def clocked_loop(
             loop.record()
             if k == n:
                 break
-            plant.fmu.doStep(t, step)
+            plant.do_step(t, step)
             if events:
                 ctrl.fmu.doStep(t, step)
     finally:
@@ -271,7 +289,7 @@ def _native_loop(
     mode,
     step,
     stop_time,
-    plant_fmu,
+    plant: PlantSpec,
     controller_fmu,
     progress,
     master,
@@ -282,7 +300,8 @@ def _native_loop(
         raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
         out = Path(tmp) / "run.f64"
-        cmd = [str(master), "--plant", str(plant_fmu), "--controller", str(controller_fmu), "--mode", mode]
+        cmd = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
+        cmd += native_plant_flags(plant)
         cmd += ["--coupling", limits["coupling"]]
         cmd += ["--binary"]
         cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
@@ -313,6 +332,23 @@ def _native_loop(
     return {name: data[:, j] for j, name in enumerate(names)}
 
 
+def native_plant_flags(plant: PlantSpec) -> list[str]:
+    """arm-master's flags for a plant of another make (none for ArmPlant as it is)."""
+    flags = []
+    if plant.interface != "auto":
+        flags += ["--plant-interface", {"CoSimulation": "cs", "ModelExchange": "me"}[plant.interface]]
+    if plant.rel_tol != 1e-9:
+        flags += ["--plant-rel-tol", repr(plant.rel_tol)]
+    for key, names in plant.names.items():
+        flags += ["--plant-name", f"{key}={names if isinstance(names, str) else ','.join(names)}"]
+    return flags
+
+
+def angles(names) -> str:
+    """The angles the figures use: the plant's `q` where it offers (or maps) them, else `q_meas`."""
+    return "q" if all(n in names for n in vec("q")) else "q_meas"
+
+
 def open_loop(
     plant_params: dict | None = None,
     *,
@@ -321,10 +357,15 @@ def open_loop(
     stop_time: float = 3.0,
     plant_fmu: Path = PLANT,
     progress: bool = False,
+    plant_names: dict | None = None,
+    plant_interface: str = "auto",
+    plant_rel_tol: float = 1e-9,
 ) -> dict[str, np.ndarray]:
     """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
-    V = 0). Returns every plant output at every communication point, as `closed_loop` does."""
-    plant = open_fmu(plant_fmu, "plant", echo=True)
+    V = 0). Returns every plant output at every communication point, as `closed_loop` does (a
+    plant of another make as there)."""
+    spec = PlantSpec(Path(plant_fmu), dict(plant_names or {}), plant_interface, plant_rel_tol)
+    plant = open_plant(spec, mode)
     try:
         plant.initialize({**_offered(plant, mode_parameters(mode)["plant"]), **(plant_params or {})})
         names = plant.outputs()
@@ -337,7 +378,7 @@ def open_loop(
             rows.append(read())
             if k == n:
                 break
-            plant.fmu.doStep(times[k], step)
+            plant.do_step(times[k], step)
             bar.update(k, times[k])
         bar.done()
     finally:

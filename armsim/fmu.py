@@ -101,8 +101,8 @@ class Fmu:
     def _variables(self) -> dict:
         return {v.name: v for v in self.md.modelVariables}
 
-    def _instantiate(self, guid: str, name: str, logging_on: bool):
-        """The fmpy instance, with a logger that keeps the messages (and stays alive)."""
+    def _callbacks(self):
+        """The FMI 2.0 callbacks, with a logger that keeps the messages (and stays alive)."""
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         _LOGGERS.append(self._logger)
         self.callbacks = fmi2CallbackFunctions()
@@ -110,6 +110,10 @@ class Fmu:
         self.callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self.callbacks.freeMemory = defaultCallbacks.freeMemory
         addLoggerProxy(byref(self.callbacks))
+
+    def _instantiate(self, guid: str, name: str, logging_on: bool):
+        """The fmpy Co-Simulation instance."""
+        self._callbacks()
         fmu = FMU2Slave(
             guid=guid,
             unzipDirectory=self.dir,
@@ -175,6 +179,11 @@ class Fmu:
     def step(self, h: float):
         self.fmu.doStep(self.time, h)
         self.time += h
+
+    def do_step(self, t: float, h: float):
+        """One communication step from t (a master's call; `armsim.plant` integrates a Model
+        Exchange plant here instead)."""
+        self.fmu.doStep(t, h)
 
     def reader(self, names: list[str]) -> Callable[[], list]:
         """A function that reads the variables `names`, of one type, in one call: the master's

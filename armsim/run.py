@@ -15,11 +15,13 @@ from armsim.cosim import (
     CONTROLLER,
     NATIVE_MASTER,
     PLANT,
+    angles,
     closed_loop,
     joint_matrix,
     open_loop,
 )
-from armsim.fmu import start_values
+from armsim.fmu import edition, start_values
+from armsim.plant import interface_of
 from armsim.scenario import Scenario
 
 # The motor constants the limits and the torque-mode equivalents need (docs/model.md §3).
@@ -33,12 +35,25 @@ class SimulationError(RuntimeError):
     """An FMU or the native master refused or failed the run (the FMU's logger says why)."""
 
 
+def native_cannot(s: Scenario) -> str | None:
+    """Why the native master cannot run the scenario (None when it can)."""
+    if s.loop == "open":
+        return "the native master runs closed loops only"
+    if not NATIVE_MASTER.exists():
+        return f"{NATIVE_MASTER} is not built (cargo build --release -p fmu-master)"
+    spec = s.plant_spec
+    if interface_of(spec) == "ModelExchange" and edition(spec.fmu) != 2:
+        return "the native master integrates FMI 2.0 Model Exchange plants only"
+    return None
+
+
 def resolve_backend(backend: str, s: Scenario) -> str:
-    """auto: the native master when it is built and the loop is closed, else fmpy."""
+    """auto: the native master when it can run the scenario (built, a closed loop), else fmpy; an
+    explicit native that cannot says why."""
     if backend == "auto":
-        return "native" if s.loop == "closed" and NATIVE_MASTER.exists() else "fmpy"
-    if backend == "native" and s.loop == "open":
-        raise ValueError(f"{s.name}: the native master runs closed loops only; use --backend fmpy")
+        return "fmpy" if native_cannot(s) else "native"
+    if backend == "native" and (why := native_cannot(s)):
+        raise ValueError(f"{s.name}: --backend native: {why}; use --backend fmpy")
     return backend
 
 
@@ -55,24 +70,23 @@ def simulate(
     closed_loop's abort_error and time_limit."""
     plant = {**s.plant, **(plant_params or {})}
     backend = resolve_backend(backend, s)
+    spec = s.plant_spec
     common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
+    common.update(plant_names=spec.names, plant_interface=spec.interface, plant_rel_tol=spec.rel_tol)
+    fmus.setdefault("plant_fmu", spec.fmu)
     if backend == "native":
         fmus.setdefault("master", NATIVE_MASTER)
     else:
         fmus.pop("master", None)
     try:
         if s.loop == "open":
-            return open_loop(plant, **common, **_only(fmus, "plant_fmu"))
+            return open_loop(plant, **common, plant_fmu=fmus["plant_fmu"])
         loop = {"coupling": s.coupling, **(limits or {})}
         return closed_loop(plant, s.controller_parameters(), **common, **loop, **fmus)
     except (FileNotFoundError, TimeoutError):
         raise
     except Exception as e:  # noqa: BLE001 - fmpy's and the master's errors, all of them the FMUs'
         raise SimulationError(str(e)) from e
-
-
-def _only(fmus: dict, key: str) -> dict:
-    return {key: fmus[key]} if key in fmus else {}
 
 
 # ArmPlant reports each constant its uncertainty perturbs (docs/model.md 5) as an output
@@ -92,24 +106,44 @@ def perturbed(plant_fmu: str = str(PLANT)) -> tuple[str, ...]:
     return tuple(dict.fromkeys(n.removesuffix(ACTUAL) for n in outputs if n.endswith(ACTUAL)))
 
 
-def nominal_constants(s: Scenario, plant_fmu: Path = PLANT) -> dict[str, float]:
+def nominal_constants(s: Scenario, plant_fmu: Path | None = None) -> dict[str, float]:
     """The scenario's nominal plant constants by FMI name (the modelDescription's defaults unless
-    the scenario sets them): the motor constants of the limits and the perturbed parameters."""
-    starts = {name: float(text) for name, text in start_values(plant_fmu).items()}
+    the scenario sets them): the motor constants of the limits and the perturbed parameters. A
+    plant without the motor constants (a foreign arm) is held against the controller's."""
+    plant_fmu = plant_fmu or s.plant_spec.fmu
+    starts = {name: float(text) for name, text in start_values(plant_fmu).items() if _is_number(text)}
     drawn = perturbed(str(plant_fmu))
-    names = [*MOTOR_CONSTANTS, *(n for n in starts if n.split("[")[0] in drawn)]
-    return {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
+    names = [*(n for n in starts if n.split("[")[0] in drawn)]
+    out = {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
+    told = {**start_values(CONTROLLER), **{k: str(v) for k, v in s.controller.items()}}
+    for name in MOTOR_CONSTANTS:
+        out[name] = float(s.plant.get(name, starts.get(name, told[name])))
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def speeds(r: dict) -> str:
+    """The speeds the figures use: `qd` where the plant offers (or maps) them, else `qd_meas`."""
+    return "qd" if "qd[1]" in r else "qd_meas"
 
 
 def tracking_error(r: dict) -> np.ndarray:
-    """max over the joints of |q − q_ref| at every communication point."""
-    return np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
+    """max over the joints of |q − q_ref| at every communication point (q_meas on a plant that
+    offers no q)."""
+    return np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
 
 
 def estimation_error(r: dict) -> np.ndarray:
     """max over the six states of |x − x̂|."""
-    q_err = np.abs(joint_matrix(r, "q") - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
-    qd_err = np.abs(joint_matrix(r, "qd") - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
+    q_err = np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
+    qd_err = np.abs(joint_matrix(r, speeds(r)) - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
     return np.maximum(q_err, qd_err)
 
 
@@ -124,7 +158,7 @@ def settling_time(t: np.ndarray, err: np.ndarray, bound: float) -> float:
 def set_point_settling_time(r: dict) -> float:
     """The time from which every joint stays within 1 % of its own step to the set point; a
     joint held where it starts is measured against the largest step (NaN if nothing moves)."""
-    q, goal = joint_matrix(r, "q"), joint_matrix(r, "ctrl.q_ref")
+    q, goal = joint_matrix(r, angles(r)), joint_matrix(r, "ctrl.q_ref")
     steps = np.abs(goal[0] - q[0])
     if steps.max() == 0:
         return float("nan")
@@ -136,11 +170,19 @@ def actuator_signals(s: Scenario, r: dict, motors: dict) -> dict[str, np.ndarray
     """Voltage, current and torque per joint. In motor mode what the plant applied; in torque
     mode what DC motors would need to deliver the torque (steady state: i = τ/(N K_m),
     V = R_a i + K_g N q̇), to hold against the motors' limits."""
-    tau = joint_matrix(r, "tau_motor")
     if s.mode == "motor":
-        return {"V": joint_matrix(r, "V_applied"), "i": joint_matrix(r, "i"), "tau": tau}
+        # A foreign plant need not report what it applied: then the command and its current.
+        volts = joint_matrix(r, "V_applied" if "V_applied[1]" in r else "ctrl.V")
+        current = joint_matrix(r, "i") if "i[1]" in r else np.full_like(volts, np.nan)
+        tau = (
+            joint_matrix(r, "tau_motor")
+            if "tau_motor[1]" in r
+            else motors["N_gear"] * motors["K_m"] * current
+        )
+        return {"V": volts, "i": current, "tau": tau}
+    tau = joint_matrix(r, "tau_motor" if "tau_motor[1]" in r else "ctrl.tau")
     current = tau / (motors["N_gear"] * motors["K_m"])
-    volts = motors["R_a"] * current + motors["K_g"] * motors["N_gear"] * joint_matrix(r, "qd")
+    volts = motors["R_a"] * current + motors["K_g"] * motors["N_gear"] * joint_matrix(r, speeds(r))
     return {"V": volts, "i": current, "tau": tau}
 
 
@@ -197,14 +239,13 @@ class Merit:
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     t = r["time"]
     nan = float("nan")
-    finite = bool(np.all(np.isfinite(joint_matrix(r, "q"))))
-    energy = r["energy"]
+    finite = bool(np.all(np.isfinite(joint_matrix(r, angles(r)))))
     closed = s.loop == "closed"
     if not closed:
         return Merit(
             *[nan] * 10,
-            energy_dissipated=float(energy[0] - energy[-1]),
-            max_energy_rise=float(np.diff(energy).max()),
+            energy_dissipated=float(r["energy"][0] - r["energy"][-1]) if "energy" in r else nan,
+            max_energy_rise=float(np.diff(r["energy"]).max()) if "energy" in r else nan,
             finite=finite,
         )
     act = actuator_signals(s, r, motors)
@@ -257,7 +298,7 @@ def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
     closed = s.loop == "closed"
     if name in ("angles", "speeds"):
         base, unit = ("q", "rad") if name == "angles" else ("qd", "rad/s")
-        _joints(ax, t, joint_matrix(r, base), "θ" if name == "angles" else "θ'")
+        _joints(ax, t, joint_matrix(r, angles(r) if base == "q" else speeds(r)), "θ" if base == "q" else "θ'")
         if closed:
             _joints(ax, t, joint_matrix(r, f"ctrl.{base}_ref"), "", "--", lw=0.8)
             if s.uses_observer:
@@ -266,17 +307,17 @@ def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
         ax.set_title(f"Joint {name}" + (f" ({key})" if key else ""), fontsize=9)
         ax.set_ylabel(f"{base} [{unit}]")
     elif name == "accelerations":
-        _joints(ax, t, np.gradient(joint_matrix(r, "qd"), t, axis=0), "θ''")
+        _joints(ax, t, np.gradient(joint_matrix(r, speeds(r)), t, axis=0), "θ''")
         ax.set_ylabel("qdd [rad/s2]")
         ax.set_title("Joint accelerations (differentiated from the recorded speeds)", fontsize=9)
     elif name == "tracking_error":
-        _joints(ax, t, _error(r, "q", "ctrl.q_ref"), "joint ")
+        _joints(ax, t, _error(r, angles(r), "ctrl.q_ref"), "joint ")
         ax.set_yscale("log")
         ax.set_ylabel("|q - q_ref| [rad]")
         ax.set_title("Tracking error per joint", fontsize=9)
     elif name == "estimation":
-        _joints(ax, t, _error(r, "q", "ctrl.q_hat"), "θ")
-        _joints(ax, t, _error(r, "qd", "ctrl.qd_hat"), "θ'", "--")
+        _joints(ax, t, _error(r, angles(r), "ctrl.q_hat"), "θ")
+        _joints(ax, t, _error(r, speeds(r), "ctrl.qd_hat"), "θ'", "--")
         ax.set_yscale("log")
         ax.axhline(s.settle_bound, color="r", lw=0.8)
         ax.set_ylabel("|x - x_hat|")
@@ -357,10 +398,12 @@ def run(
     out: Path,
     progress: bool = True,
     backend: str = "auto",
-    plant_fmu: Path = PLANT,
+    plant_fmu: Path | None = None,
     controller_fmu: Path = CONTROLLER,
 ):
-    """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths)."""
+    """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths).
+    `plant_fmu`: another file than the scenario's plant (the FMI 3.0 edition of ArmPlant)."""
+    plant_fmu = plant_fmu or s.plant_spec.fmu
     fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
     r = simulate(s, progress=progress, backend=backend, **fmus)
     motors = nominal_constants(s, plant_fmu)

@@ -21,6 +21,7 @@ from fmpy import read_model_description
 from armsim.cosim import CONTROLLER, PLANT
 from armsim.coupling import COUPLINGS
 from armsim.coupling import table as coupling_table
+from armsim.plant import INTERFACES, PlantError, PlantSpec, closest, interface_of, resolve
 
 FORMAT = 1
 
@@ -81,7 +82,7 @@ def number(value) -> float:
 
 @dataclass(frozen=True)
 class Field:
-    kind: str  # "str", "number", "int", "bool", "vec3", "choice", "list"
+    kind: str  # "str", "number", "int", "bool", "vec3", "choice", "list", "names"
     default: object = None
     doc: str = ""
     choices: tuple = ()
@@ -99,6 +100,7 @@ PYTHON_TYPES = {
     "vec3": tuple,
     "choice": str,
     "list": tuple,
+    "names": tuple,
 }
 
 TOP = {
@@ -117,6 +119,13 @@ SIMULATION = {
     ),
     "step": Field("number", 1e-3, doc="communication step [s]", min=1e-9),
     "stop_time": Field("number", 3.0, doc="simulated time [s]", min=1e-9),
+    "plant_rel_tol": Field(
+        "number",
+        1e-9,
+        doc="relative tolerance of the master's integrator for a Model Exchange plant ([plant] interface)",
+        min=1e-14,
+        max=1e-2,
+    ),
 }
 REFERENCE_KINDS = ("quintic", "fixed_point", "cartesian")
 REFERENCE = {
@@ -184,6 +193,17 @@ SWEEP = {
     "time_limit": Field(
         "number", 300.0, doc="wall time [s] after which a run is stopped and failed", min=1e-3
     ),
+    "perturb": Field(
+        "names",
+        (),
+        doc="a foreign plant's [plant] parameters (its own names) the master draws with +-uncertainty",
+    ),
+}
+# The [plant] keys that choose the plant rather than set its parameters.
+PLANT_CHOICE = {
+    "fmu": "the plant's FMU file, relative to the scenario file's folder (default: ArmPlant)",
+    "interface": "CoSimulation or ModelExchange (default: Co-Simulation where the plant offers it)",
+    "names": "[plant.names]: the coupling's names to the plant's (docs/interface.md section 2)",
 }
 THESIS = {
     "section": Field("str", "", doc="the thesis section and table"),
@@ -236,6 +256,8 @@ class Scenario:
     settle_bound: float = 1e-3
     sweep: Sweep | None = None
     thesis: dict = field(default_factory=dict)
+    # The plant: its file, names and interface ([plant] fmu, names, interface; armsim.plant).
+    plant_spec: PlantSpec = field(default_factory=PlantSpec)
 
     @property
     def name(self) -> str:
@@ -280,6 +302,10 @@ class _Checker:
                 if not isinstance(value, list) or len(value) != 3:
                     raise ValueError(f"expected a list of 3 numbers, got {value!r}")
                 return [number(v) for v in value]
+            if spec.kind == "names":
+                if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                    raise ValueError(f"expected a list of names, got {value!r}")
+                return tuple(value)
             if spec.kind == "list":
                 if not isinstance(value, list) or any(v not in spec.choices for v in value):
                     raise ValueError(
@@ -416,8 +442,56 @@ def default_panels(loop: str, observer: bool) -> tuple:
     return ("angles", "speeds", "tracking_error") + (("estimation",) if observer else ())
 
 
-def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTROLLER) -> Scenario:
-    """Reads and checks a scenario file. Raises ScenarioError naming the file and the field."""
+def _plant_spec(check: _Checker, path: Path, data: dict, plant_fmu: Path | None, rel_tol: float) -> PlantSpec:
+    """[plant] fmu, interface and names (removed from `data`, which keeps the parameters);
+    `plant_fmu` (--plant) replaces the file's `fmu`."""
+    fmu = data.pop("fmu", None)
+    if fmu is not None and not isinstance(fmu, str):
+        check.fail("[plant] fmu", f"expected a path, got {fmu!r}")
+    interface = data.pop("interface", "auto")
+    if interface not in INTERFACES[1:] and interface != "auto":
+        check.fail("[plant] interface", f"expected 'CoSimulation' or 'ModelExchange', got {interface!r}")
+    names = data.pop("names", {})
+    if not isinstance(names, dict):
+        check.fail("[plant.names]", "expected a table")
+    if plant_fmu is not None:
+        chosen = Path(plant_fmu)
+    elif fmu is not None:
+        chosen = (path.parent / fmu).resolve()
+    else:
+        chosen = PLANT
+    if not chosen.exists():
+        where = "--plant" if plant_fmu is not None else "[plant] fmu"
+        built = " (build it with `cargo run -p fmu-pack`)" if chosen == PLANT else ""
+        check.fail(where, f"{chosen}: no such file{built}")
+    return PlantSpec(chosen, names, interface, rel_tol)
+
+
+def _merged_controller(data: dict, controller_file: Path | None) -> dict:
+    """The scenario's [controller] with the [controller] table of `controller_file` (--controller,
+    e.g. `armsim identify`'s output) over it."""
+    if controller_file is None:
+        return data.get("controller", {})
+    try:
+        extra = tomllib.loads(Path(controller_file).read_text())
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ScenarioError(f"{controller_file}: cannot read it as TOML: {e}") from None
+    if set(extra) != {"controller"} or not isinstance(extra["controller"], dict):
+        raise ScenarioError(
+            f"{controller_file}: expected one [controller] table of SdreController parameters"
+        )
+    return {**data.get("controller", {}), **extra["controller"]}
+
+
+def load(
+    path: Path | str,
+    plant_fmu: Path | None = None,
+    controller_fmu: Path = CONTROLLER,
+    controller_file: Path | None = None,
+) -> Scenario:
+    """Reads and checks a scenario file. Raises ScenarioError naming the file and the field.
+    `plant_fmu` replaces the plant the file names (--plant); `controller_file`'s [controller]
+    table is merged over the scenario's (--controller)."""
     path = Path(path)
     check = _Checker(path)
     try:
@@ -441,14 +515,22 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
         check_timing(sim["step"], sim["stop_time"])
     except ValueError as e:
         check.fail("[simulation]", str(e))
-    plant = ParameterTable(plant_fmu).expand(check, "plant", data.get("plant", {}))
+    given_plant = dict(data.get("plant", {}))
+    spec = _plant_spec(check, path, given_plant, plant_fmu, sim["plant_rel_tol"])
+    try:
+        interface_of(spec)
+        resolve(spec, sim["mode"], sim["coupling"])
+    except PlantError as e:
+        check.fail("[plant]", str(e))
+    plant = ParameterTable(spec.fmu).expand(check, "plant", given_plant)
     if sim["loop"] == "open":
         if "controller" in data:
             check.fail("[controller]", "an open-loop scenario has no controller (remove the table)")
         controller, defaults = {}, {}
     else:
         table = ParameterTable(controller_fmu)
-        controller, defaults = table.expand(check, "controller", data.get("controller", {})), table.starts
+        merged = _merged_controller(data, controller_file)
+        controller, defaults = table.expand(check, "controller", merged), table.starts
     reference = _reference(check, data.get("reference", {}), sim["loop"])
     plot = check.table("plot", PLOT, data.get("plot", {}))
     merit = check.table("merit", MERIT, data.get("merit", {}))
@@ -459,6 +541,14 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
     if "uncertainty_mode" not in given and "uncertainty_mode" in plant:
         sweep["uncertainty_mode"] = ("once", "every_step")[plant["uncertainty_mode"] != 0]
     thesis = check.table("thesis", THESIS, data.get("thesis", {}))
+    parameters = ParameterTable(spec.fmu).arrays
+    for name in sweep["perturb"]:
+        if name not in parameters or parameters[name][0].causality != "parameter":
+            own = [n for n, v in parameters.items() if v[0].causality == "parameter"]
+            check.fail(
+                "[sweep] perturb",
+                f"{spec.fmu.name} has no parameter {name!r} (closest first: {closest(name, own)})",
+            )
     observer = sim["loop"] == "closed" and controller.get("use_observer", defaults.get("use_observer"))
     if plot["panels"] is not None:
         if not plot["panels"]:
@@ -491,4 +581,5 @@ def load(path: Path | str, plant_fmu: Path = PLANT, controller_fmu: Path = CONTR
         settle_bound=merit["settle_bound"],
         sweep=Sweep(**sweep),
         thesis=thesis,
+        plant_spec=spec,
     )

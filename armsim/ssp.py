@@ -21,8 +21,9 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from armsim.cosim import CONTROLLER, PLANT
+from armsim.cosim import CONTROLLER
 from armsim.coupling import Wiring, mode_parameters, wiring
+from armsim.plant import Binding, resolve
 from armsim.scenario import Scenario
 
 NS = {
@@ -59,14 +60,22 @@ def _wiring(s: Scenario) -> Wiring:
     return wiring(s.mode, COUPLING, controller_params={"command_delay": COMMAND_DELAY})
 
 
+def _bindings(s: Scenario) -> dict[str, Binding]:
+    """The plant's names (and unit factors) of the coupling's: the scenario's [plant.names]."""
+    return resolve(s.plant_spec, s.mode, COUPLING)
+
+
 def parameters(s: Scenario) -> dict[str, dict]:
-    """{"plant": {...}, "controller": {...}}: the start values the file gives each FMU."""
+    """{"plant": {...}, "controller": {...}}: the start values the file gives each FMU, the
+    plant's by its own names (its mode parameters where it has them)."""
     wires = _wiring(s)
     modes = mode_parameters(s.mode)
+    bindings = _bindings(s)
+    plant_modes = {bindings[k].plant_name: v for k, v in modes["plant"].items() if k in bindings}
     controller = {**modes["controller"], "sample_time": s.step, "command_delay": COMMAND_DELAY}
     controller.update(wires.controller_sets)
     return {
-        "plant": {**modes["plant"], **s.plant},
+        "plant": {**plant_modes, **s.plant},
         "controller": {**controller, **s.controller_parameters()},
     }
 
@@ -76,7 +85,8 @@ def system_structure(s: Scenario, name: str) -> bytes:
     if s.loop != "closed":
         raise ValueError(f"{s.name} is an open-loop scenario: an SSP holds the closed loop")
     wires = _wiring(s)
-    sources = {"plant": PLANT, "controller": CONTROLLER}
+    sources = {"plant": s.plant_spec.fmu, "controller": CONTROLLER}
+    bindings = _bindings(s)
     variables = {
         fmu: {v.name: v for v in read_model_description(str(p)).modelVariables} for fmu, p in sources.items()
     }
@@ -104,7 +114,11 @@ def system_structure(s: Scenario, name: str) -> bytes:
                 continue
             for output, input_ in c.pairs():
                 own, kind_ = (output, "output") if fmu == c.source else (input_, "input")
-                _el(_el(connectors, "ssd:Connector", name=own, kind=kind_), "ssc:Real", unit=c.unit)
+                unit = c.unit
+                if fmu == "plant":
+                    unit = _plant_unit(variables["plant"][bindings[own].plant_name], c.unit, bindings[own])
+                    own = bindings[own].plant_name
+                _el(_el(connectors, "ssd:Connector", name=own, kind=kind_), "ssc:Real", unit=unit)
         parameter_set = _el(
             _el(_el(_el(component, "ssd:ParameterBindings"), "ssd:ParameterBinding"), "ssd:ParameterValues"),
             "ssv:ParameterSet",
@@ -120,16 +134,22 @@ def system_structure(s: Scenario, name: str) -> bytes:
     connections = _el(system, "ssd:Connections")
     for c in wires.connections:
         for output, input_ in c.pairs():
-            _el(
+            plant_end = bindings[output if c.source == "plant" else input_]
+            connection = _el(
                 connections,
                 "ssd:Connection",
                 startElement=c.source,
-                startConnector=output,
+                startConnector=plant_end.plant_name if c.source == "plant" else output,
                 endElement=c.target,
-                endConnector=input_,
+                endConnector=plant_end.plant_name if c.target == "plant" else input_,
             )
+            if plant_end.factor != 1.0:  # deg on the plant: converted on the connection (SSP 1.0 §5.3.3)
+                factor = 1 / plant_end.factor if c.source == "plant" else plant_end.factor
+                _el(connection, "ssc:LinearTransformation", factor=repr(factor), offset="0")
     experiment = _el(root, "ssd:DefaultExperiment", startTime=0, stopTime=repr(s.stop_time))
-    tolerance = float(values["plant"].get("rel_tol", variables["plant"]["rel_tol"].start))
+    rel_tol = variables["plant"].get("rel_tol")
+    default = rel_tol.start if rel_tol is not None else s.plant_spec.rel_tol
+    tolerance = float(values["plant"].get("rel_tol", default))
     _annotations(system, experiment, s, tolerance)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
@@ -153,15 +173,22 @@ def _annotations(system: ET.Element, experiment: ET.Element, s: Scenario, tolera
     _el(_el(osp, "osp:Algorithm"), "osp:FixedStepAlgorithm", baseStepSize=repr(s.step))
 
 
+def _plant_unit(variable, coupling_unit: str, binding: Binding) -> str:
+    """The unit of the plant's end of a connection: its declared one where the master converts."""
+    if binding.factor == 1.0:
+        return coupling_unit
+    return variable.unit or variable.declaredType.unit
+
+
 def write(s: Scenario, out_dir: Path, name: str) -> Path:
     """Writes `<name>.ssp` into `out_dir` and returns its path."""
-    for path in (PLANT, CONTROLLER):
+    for path in (s.plant_spec.fmu, CONTROLLER):
         if not path.exists():
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{name}.ssp"
     with zipfile.ZipFile(path, "w") as z:
         z.writestr("SystemStructure.ssd", system_structure(s, name), zipfile.ZIP_DEFLATED)
-        for fmu in (PLANT, CONTROLLER):  # already compressed
+        for fmu in (s.plant_spec.fmu, CONTROLLER):  # already compressed
             z.write(fmu, f"resources/{fmu.name}", zipfile.ZIP_STORED)
     return path

@@ -26,11 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import CONTROLLER, NATIVE_MASTER, PLANT, ROOT, joint_matrix
+from armsim.cosim import CONTROLLER, NATIVE_MASTER, ROOT, joint_matrix
 from armsim.coupling import TABLE as COUPLING_TABLE
+from armsim.fmu import start_values
 from armsim.progress import ProgressLine
 from armsim.run import ACTUAL, perturbed, resolve_backend
-from armsim.scenario import Scenario, load
+from armsim.scenario import Scenario
 
 ENVELOPE_POINTS = 400
 
@@ -52,8 +53,37 @@ def _fmu_file(name: str, blob: bytes) -> Path:
     return _fmu_cache[key]
 
 
+def draws_itself(s: Scenario) -> bool:
+    """Whether the plant draws its uncertainty itself (ArmPlant's `uncertainty_seed`)."""
+    return "uncertainty_seed" in start_values(s.plant_spec.fmu)
+
+
+def master_draw(s: Scenario, seed: int) -> dict:
+    """The master's draw for a plant that does not draw itself: each element of the [sweep]
+    perturb parameters (the plant's own names) as nominal · (1 − u + 2u·α), α ~ U(0, 1) from a
+    numpy PCG64 stream seeded with the seed (docs/model.md §5's rule); the nominal is the
+    scenario's value or the plant's start value."""
+    starts = start_values(s.plant_spec.fmu)
+    rng = np.random.default_rng(seed)
+    u = s.sweep.uncertainty
+    out = {}
+    for base in s.sweep.perturb:
+        for name in [n for n in starts if n == base or n.startswith(f"{base}[")]:
+            nominal = float(s.plant.get(name, starts[name]))
+            out[name] = nominal * (1 - u + 2 * u * rng.random())
+    return out
+
+
+def drawn_column(name: str) -> str:
+    """The sweep table's column of a parameter the master drew: `m[2]` -> `m_actual[2]`."""
+    base, bracket, index = name.partition("[")
+    return f"{base}{ACTUAL}{bracket}{index}"
+
+
 def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     sw = s.sweep
+    if not draws_itself(s):
+        return master_draw(s, seed)
     out = {
         "uncertainty": sw.uncertainty,
         "uncertainty_mode": 0 if sw.uncertainty_mode == "once" else 1,
@@ -87,14 +117,19 @@ def run_one(
     from armsim.run import merit, nominal_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
-    overrides = plant_overrides(s, seed, noise)
-    row.update(overrides)
     started = time.monotonic()
     try:
         fmus = {
-            "plant_fmu": _fmu_file("ArmPlant.fmu", plant_blob),
+            "plant_fmu": _fmu_file(s.plant_spec.fmu.name, plant_blob),
             "controller_fmu": _fmu_file("SdreController.fmu", controller_blob),
         }
+        # The plant is this worker's copy (a remote worker has no checkout).
+        s = replace(s, plant_spec=replace(s.plant_spec, fmu=fmus["plant_fmu"]))
+        overrides = plant_overrides(s, seed, noise)
+        if draws_itself(s):
+            row.update(overrides)
+        else:
+            row.update({drawn_column(name): value for name, value in overrides.items()})
         backend = "fmpy"
         if master_blob is not None:
             fmus["master"] = _fmu_file("arm-master", master_blob)
@@ -168,7 +203,7 @@ def sweep(
     scheduler: str | None = None,
     progress: bool = True,
     backend: str = "auto",
-    plant_fmu: Path = PLANT,
+    plant_fmu: Path | None = None,
     controller_fmu: Path = CONTROLLER,
 ) -> tuple[list[dict], dict]:
     """Runs the scenario once per seed on Dask. Returns the rows (ordered by seed) and a summary
@@ -179,7 +214,7 @@ def sweep(
     try:
         client.wait_for_workers(1, timeout=120)
         n_workers = len(client.scheduler_info()["workers"])
-        files = [Path(plant_fmu), Path(controller_fmu)]
+        files = [Path(plant_fmu or s.plant_spec.fmu), Path(controller_fmu)]
         if resolve_backend(backend, s) == "native":
             files.append(NATIVE_MASTER)
         blobs = client.scatter([f.read_bytes() for f in files], broadcast=True)
@@ -261,7 +296,9 @@ def plot_envelope(s: Scenario, rows: list[dict], path: Path):
 
 
 def main(args) -> int:
-    s = load(args.scenario)
+    from armsim.__main__ import _controller_fmu, _load
+
+    s = _load(args.scenario, args)
     if s.loop != "closed":
         print(f"error: {s.path}: a sweep needs a closed loop (this scenario is open)", file=sys.stderr)
         return 2
@@ -289,13 +326,21 @@ def main(args) -> int:
     seeds = list(range(first, first + runs))
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
     backend = resolve_backend(args.backend, s)
+    if not draws_itself(s) and not s.sweep.perturb:
+        print(
+            f"  note: {s.plant_spec.fmu.name} draws no uncertainty itself and [sweep] perturb names no"
+            " parameter: only the noise seeds vary (list the plant's parameters in [sweep] perturb)"
+        )
     print(
         f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}),"
         f" uncertainty +-{100 * s.sweep.uncertainty:g} %"
         f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, {backend} master, on {where}"
     )
     try:
-        rows, summary = sweep(s, seeds, noise, args.workers, args.scheduler, backend=args.backend)
+        controller = {"controller_fmu": fmu} if (fmu := _controller_fmu(args)) else {}
+        rows, summary = sweep(
+            s, seeds, noise, args.workers, args.scheduler, backend=args.backend, **controller
+        )
     except (OSError, TimeoutError) as e:
         print(f"error: Dask: {e} (is the scheduler running, and has a worker joined it?)", file=sys.stderr)
         return 1

@@ -1,0 +1,468 @@
+"""Identification of the controller's nominal model from a plant (`python -m armsim identify`,
+docs/model.md §14).
+
+The scenario's plant is driven in closed loop by the scenario's controller (told only what the
+scenario states, the link lengths at least) along an excitation it designs: per joint a sum of
+four sinusoids about the start pose, faded in over the first second. The momentum form of the
+arm's equations, integrated over short windows, is linear in the base parameters (docs/model.md
+§14) and needs no differentiated speed: at the held commands the speeds have kinks, which a
+trapezoid between the samples integrates exactly enough. A least-squares fit gives the base
+parameters, a physical realization (m, cm, I per link with cm in (0, 1), I > 0) gives the
+SdreController parameters, and a second run along another excitation checks the prediction.
+
+In motor mode with the currents offered the motor constants are fitted too: the armature
+circuit's equation gives L_a, R_a and K_g N, and K_m = K_g is assumed (an ideal DC motor in SI
+units), which fixes the one scale the data leave open (the torque constant against the arm's
+inertias and dissipation).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix
+from armsim.fmu import start_values, vec
+from armsim.run import speeds
+from armsim.scenario import Scenario
+
+S = np.tril(np.ones((3, 3)))
+# The base parameters of the fit (docs/model.md §14): h11, h22, h33, σ_k = γ_k/g (the first
+# moments), μ_k; in motor mode the reflected rotor inertia N² J_m and friction N² b_v.
+ARM_BASE = ("h11", "h22", "h33", "sigma1", "sigma2", "sigma3", "mu1", "mu2", "mu3")
+ROTOR_BASE = ("N2_J_m", "N2_b_v")
+# The unconstrained set, whose off-diagonal couplings h_ij determine l1 and l2 from the data.
+FREE_BASE = ("h11", "h22", "h33", "h12", "h13", "h23", "gamma1", "gamma2", "gamma3", "mu1", "mu2", "mu3")
+ELECTRICAL = ("L_a", "R_a", "K_g_N")
+
+
+@dataclass(frozen=True)
+class Excitation:
+    """q_ref(t) = q_c + w(t) Σ_i A_ji sin(ω_ji t + ψ_ji) per joint j, w a quintic fade-in over
+    `ramp` seconds; its speeds and accelerations in closed form."""
+
+    centre: np.ndarray
+    amplitude: np.ndarray  # (3, n)
+    omega: np.ndarray  # (3, n) rad/s
+    phase: np.ndarray  # (3, n)
+    ramp: float = 1.0
+
+    @staticmethod
+    def design(centre, seed: int, amplitude=(0.8, 0.9, 1.0), base_hz=0.23, harmonics=(1, 2.3, 4.1, 6.7)):
+        """Four incommensurate frequencies per joint, different for each joint (the columns of the
+        regressor then decorrelate), amplitudes falling as 1/f^0.7 so that the accelerations stay
+        moderate, phases drawn from `seed`."""
+        rng = np.random.default_rng(seed)
+        c = np.asarray(harmonics, float)
+        omega = np.array([2 * math.pi * base_hz * (1 + 0.17 * j) * c for j in range(3)])
+        shape = c**-0.7 / (c**-0.7).sum()
+        amp = np.array([a * shape for a in amplitude])
+        return Excitation(np.asarray(centre, float), amp, omega, rng.uniform(0, 2 * math.pi, omega.shape))
+
+    def __call__(self, t: float) -> list[float]:
+        u = min(max(t / self.ramp, 0.0), 1.0)
+        w = u**3 * (10 - 15 * u + 6 * u**2)
+        wd = 30 * u**2 * (1 - u) ** 2 / self.ramp if u < 1 else 0.0
+        wdd = 60 * u * (1 - u) * (1 - 2 * u) / self.ramp**2 if u < 1 else 0.0
+        arg = self.omega * t + self.phase
+        e = (self.amplitude * np.sin(arg)).sum(axis=1)
+        ed = (self.amplitude * self.omega * np.cos(arg)).sum(axis=1)
+        edd = -(self.amplitude * self.omega**2 * np.sin(arg)).sum(axis=1)
+        q = self.centre + w * e
+        qd = wd * e + w * ed
+        qdd = wdd * e + 2 * wd * ed + w * edd
+        return [*q, *qd, *qdd]
+
+
+@dataclass
+class Fit:
+    """A least-squares fit: the names, values, standard errors, the relative residual and the
+    condition number of the column-scaled regressor."""
+
+    names: tuple
+    values: np.ndarray
+    std: np.ndarray
+    residual: float
+    condition: float
+    rows: int
+
+    def value(self, name: str) -> float:
+        return float(self.values[self.names.index(name)])
+
+
+def least_squares(a: np.ndarray, b: np.ndarray, names: tuple) -> Fit:
+    """min ||a x − b|| with the columns scaled to unit norm (the condition number is then that
+    of the problem, not of the units); standard errors from σ² (AᵀA)⁻¹, σ² = ||r||²/(n − p)."""
+    scale = np.linalg.norm(a, axis=0)
+    scale[scale == 0] = 1.0
+    scaled = a / scale
+    x, *_ = np.linalg.lstsq(scaled, b, rcond=None)
+    r = b - scaled @ x
+    n, p = scaled.shape
+    sigma2 = float(r @ r) / max(n - p, 1)
+    cov = sigma2 * np.linalg.inv(scaled.T @ scaled)
+    return Fit(
+        names,
+        x / scale,
+        np.sqrt(np.diag(cov)) / scale,
+        float(np.linalg.norm(r) / np.linalg.norm(b)),
+        float(np.linalg.cond(scaled)),
+        n,
+    )
+
+
+@dataclass
+class Record:
+    """What the fit reads from a run: the samples t_n, angles, speeds, and the joint torque or
+    the motor's voltage and current held or measured at each point."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray | None = None  # the command held over [t_n, t_n+1] (torque mode)
+    V: np.ndarray | None = None
+    i: np.ndarray | None = None
+
+    @property
+    def h(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+
+def _phi_columns(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The momentum P and force F regressors in absolute angles (docs/model.md §14), shape
+    (n, 3, 12) over FREE_BASE: P_k = Σ_j h_kj cos(φ_k − φ_j) φ̇_j,
+    F_k = Σ_j h_kj sin(φ_k − φ_j) φ̇_k φ̇_j + γ_k sin φ_k + μ_k φ̇_k."""
+    phi, phid = q @ S.T, qd @ S.T
+    n = len(q)
+    p = np.zeros((n, 3, 12))
+    f = np.zeros((n, 3, 12))
+    for k in range(3):
+        p[:, k, k] = phid[:, k]  # h_kk
+        f[:, k, 6 + k] = np.sin(phi[:, k])  # γ_k
+        f[:, k, 9 + k] = phid[:, k]  # μ_k
+    for col, (a, b) in zip((3, 4, 5), ((0, 1), (0, 2), (1, 2)), strict=True):  # h12, h13, h23
+        c, s_ = np.cos(phi[:, a] - phi[:, b]), np.sin(phi[:, a] - phi[:, b])
+        p[:, a, col] = c * phid[:, b]
+        p[:, b, col] = c * phid[:, a]
+        f[:, a, col] = s_ * phid[:, a] * phid[:, b]
+        f[:, b, col] = -s_ * phid[:, a] * phid[:, b]
+    return p, f
+
+
+def _joint(x: np.ndarray) -> np.ndarray:
+    """φ-space rows to joint rows: the joint equations are Sᵀ times the absolute-angle ones."""
+    return np.einsum("jk,njc->nkc", S, x)
+
+
+def cumulative_trapezoid(x: np.ndarray, h: float) -> np.ndarray:
+    """C[n] = ∫_0^{t_n} by the trapezoid of the samples (C[0] = 0), along the first axis."""
+    out = np.zeros_like(x)
+    out[1:] = np.cumsum(0.5 * h * (x[1:] + x[:-1]), axis=0)
+    return out
+
+
+def cumulative_held(x: np.ndarray, h: float) -> np.ndarray:
+    """C[n] = ∫_0^{t_n} of x held from each sample to the next: h Σ_{m<n} x_m."""
+    out = np.zeros_like(x)
+    out[1:] = h * np.cumsum(x[:-1], axis=0)
+    return out
+
+
+def windows(n_samples: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The starts and ends of consecutive windows of `width` steps over the samples."""
+    a = np.arange(0, n_samples - width, width)
+    return a, a + width
+
+
+def mechanical_system(rec: Record, width: int, rotors: bool, torque_constant: float = 1.0):
+    """The rows A x = b over FREE_BASE (+ ROTOR_BASE) of the momentum form integrated over each
+    window [t_a, t_b]: P(t_b) − P(t_a) + ∫ F dt = ∫ τ dt (three joint rows a window). τ is the held
+    command in torque mode, the measured N K_m i (trapezoid) in motor mode."""
+    p, f = _phi_columns(rec.q, rec.qd)
+    p, f = _joint(p), _joint(f)
+    if rotors:  # N² J_m θ̇_k in the momentum of joint k, N² b_v θ̇_k in its force
+        zeros = np.zeros((len(p), 3, 1))
+        p = np.concatenate([p, rec.qd[:, :, None], zeros], axis=2)
+        f = np.concatenate([f, zeros, rec.qd[:, :, None]], axis=2)
+    if rec.tau is not None:
+        impulse = cumulative_held(rec.tau, rec.h)
+    else:
+        impulse = cumulative_trapezoid(torque_constant * rec.i, rec.h)
+    force = cumulative_trapezoid(f, rec.h)
+    a, b = windows(len(rec.t), width)
+    rows = p[b] - p[a] + force[b] - force[a]
+    return rows.reshape(-1, rows.shape[2]), (impulse[b] - impulse[a]).reshape(-1)
+
+
+def constrained(a: np.ndarray, lengths: np.ndarray, g: float, rotors: bool) -> np.ndarray:
+    """FREE_BASE's columns combined into ARM_BASE's (+ ROTOR_BASE) for stated lengths:
+    h12 = l1 σ2, h13 = l1 σ3, h23 = l2 σ3 and γ_k = g σ_k (docs/model.md §14)."""
+    col = {name: a[:, k] for k, name in enumerate(FREE_BASE)}
+    out = [
+        col["h11"],
+        col["h22"],
+        col["h33"],
+        g * col["gamma1"],
+        g * col["gamma2"] + lengths[0] * col["h12"],
+        g * col["gamma3"] + lengths[0] * col["h13"] + lengths[1] * col["h23"],
+        col["mu1"],
+        col["mu2"],
+        col["mu3"],
+    ]
+    extra = [a[:, 12], a[:, 13]] if rotors else []
+    return np.column_stack(out + extra)
+
+
+def electrical_system(rec: Record, width: int):
+    """Rows over ELECTRICAL of the armature circuit integrated over each window, the three motors
+    pooled (they share one set of constants in the controller's model):
+    L_a (i_b − i_a) + R_a ∫ i dt + K_g N (θ_b − θ_a) = ∫ V dt, V held."""
+    a, b = windows(len(rec.t), width)
+    charge = cumulative_trapezoid(rec.i, rec.h)
+    volt_seconds = cumulative_held(rec.V, rec.h)
+    rows = np.stack([rec.i[b] - rec.i[a], charge[b] - charge[a], rec.q[b] - rec.q[a]], axis=2)
+    return rows.reshape(-1, 3), (volt_seconds[b] - volt_seconds[a]).reshape(-1)
+
+
+class IdentificationError(ValueError):
+    """The plant or the data cannot give the model; the message says what to change."""
+
+
+def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
+    """Masses, centres of mass and centroidal inertias that give the base parameters exactly for
+    the stated lengths (docs/model.md §14): the dynamics fix only h_kk, σ_k, so one mass per link
+    is free. m3 is chosen on a grid to leave the widest margins to every bound (0 < cm < 1,
+    I > 0, on each link), then m2 at the centre of its interval, then m1 at twice its bound."""
+    s3, j3 = base["sigma3"], base["h33"]
+
+    def link(s_k, j_k, l_k):
+        """The lowest mass that keeps link k physical (cm < 1 and I > 0), or None."""
+        if s_k <= 0 or j_k <= 0:
+            return None
+        return max(s_k / l_k, s_k**2 / j_k)
+
+    def realization(m3):
+        s2, j2 = base["sigma2"] - lengths[1] * m3, base["h22"] - lengths[1] ** 2 * m3
+        low2 = link(s2, j2, lengths[1])
+        high = min(base["sigma1"] / lengths[0], base["h11"] / lengths[0] ** 2) - m3  # m2 + m3 below it
+        if low2 is None or low2 >= high:
+            return None
+        m2 = math.sqrt(low2 * high)
+        s1, j1 = base["sigma1"] - lengths[0] * (m2 + m3), base["h11"] - lengths[0] ** 2 * (m2 + m3)
+        low1 = link(s1, j1, lengths[0])
+        if low1 is None:
+            return None
+        m1 = 2 * low1
+        margin = min(math.log(m3 / low3), math.log(m2 / low2), math.log(high / m2))
+        return margin, [(m1, s1, j1), (m2, s2, j2), (m3, s3, j3)]
+
+    low3 = link(s3, j3, lengths[2])
+    high3 = min(base["sigma2"] / lengths[1], base["h22"] / lengths[1] ** 2)
+    if low3 is None or low3 >= high3:
+        raise IdentificationError(
+            "the identified base parameters have no physical realization with the stated lengths "
+            f"l = {list(lengths)} (link 3: first moment {s3:.4g} kg.m, inertia {j3:.4g} kg.m2): "
+            "check [controller] l"
+        )
+    best = None
+    for m3 in np.geomspace(low3 * (1 + 1e-9), high3 * (1 - 1e-9), 400):
+        candidate = realization(float(m3))
+        if candidate is not None and (best is None or candidate[0] > best[0]):
+            best = candidate
+    if best is None:
+        raise IdentificationError(
+            "the identified base parameters have no physical realization with the stated lengths "
+            f"l = {list(lengths)}: check [controller] l"
+        )
+    links = best[1]
+    return {
+        "m": [m for m, _, _ in links],
+        "cm": [s / (m * lk) for (m, s, _), lk in zip(links, lengths, strict=True)],
+        "I": [j - s**2 / m for m, s, j in links],
+    }
+
+
+SIGNALS = ("state", "measured")
+
+
+def stated(s: Scenario, name: str, n: int | None = None):
+    """The controller's parameter as the scenario states it, else SdreController's default."""
+    defaults = start_values(CONTROLLER)
+    if n is None:
+        return float(s.controller.get(name, defaults[name]))
+    return np.array([float(s.controller.get(e, defaults[e])) for e in vec(name, n)])
+
+
+def experiment(
+    s: Scenario, excitation: Excitation, duration: float, step: float, signals: str, progress: bool
+):
+    """Runs the scenario's plant along the excitation, tracked by the scenario's controller, and
+    returns what the fit reads."""
+    spec = s.plant_spec
+    controller = {**s.controller, "reference_mode": 1}
+    r = closed_loop(
+        s.plant,
+        controller,
+        mode=s.mode,
+        step=step,
+        stop_time=duration,
+        plant_fmu=spec.fmu,
+        plant_names=spec.names,
+        plant_interface=spec.interface,
+        plant_rel_tol=spec.rel_tol,
+        reference_in=excitation,
+        progress=progress,
+    )
+    q_name, qd_name = (angles(r), speeds(r)) if signals == "state" else ("q_meas", "qd_meas")
+    rec = Record(r["time"], joint_matrix(r, q_name), joint_matrix(r, qd_name))
+    if s.mode == "torque":
+        return replace(rec, tau=joint_matrix(r, "ctrl.tau"))
+    if "i[1]" not in r:
+        raise IdentificationError(
+            f"{spec.fmu.name} offers no armature currents (map them: [plant.names] i = [...]): in "
+            "motor mode without currents the motor constants K_m, K_g, R_a, L_a cannot be identified, "
+            "nor the arm's parameters apart from them (they enter only as N K_m / R_a); identify in "
+            "torque mode instead if the plant has one"
+        )
+    volts = joint_matrix(r, "V_applied" if "V_applied[1]" in r else "ctrl.V")
+    return replace(rec, V=volts, i=joint_matrix(r, "i"))
+
+
+@dataclass
+class Identification:
+    """The identified SdreController parameters and how well the data determine them."""
+
+    parameters: dict  # SdreController parameters by FMI array name: lists of 3 or scalars
+    mechanical: Fit
+    free: Fit
+    electrical: Fit | None
+    validation_residual: float
+    fitted_lengths: dict  # l1, l2 from the unconstrained fit
+    stated_lengths: list
+    notes: list = field(default_factory=list)
+
+    def report(self) -> list[str]:
+        lines = []
+        fits = [("arm", self.mechanical)] + ([("armature", self.electrical)] if self.electrical else [])
+        for label, fit in fits:
+            lines.append(
+                f"  {label} fit: {fit.rows} equations, relative residual {fit.residual:.2e}, "
+                f"condition number {fit.condition:.3g}"
+            )
+            for name, value, std in zip(fit.names, fit.values, fit.std, strict=True):
+                relative = abs(std / value) if value else math.inf
+                lines.append(f"    {name:<8} {value: .6e}  ± {std:.1e} ({relative:.1e} relative)")
+        lines.append(
+            "  validation run (another excitation): relative prediction residual "
+            f"{self.validation_residual:.2e}"
+        )
+        for k in (1, 2):
+            fitted, std = self.fitted_lengths[f"l{k}"]
+            lines.append(
+                f"  l{k}: stated {self.stated_lengths[k - 1]:.6g} m, the data say {fitted:.6g} m ± {std:.1e}"
+            )
+        lines.append("  l3 is not in the dynamics: as stated")
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return lines
+
+
+def _ratio_std(num: float, num_std: float, den: float, den_std: float) -> float:
+    """First-order standard error of num/den (independent errors)."""
+    return abs(num / den) * math.hypot(num_std / num, den_std / den)
+
+
+def identify(
+    s: Scenario,
+    *,
+    step: float = 2e-4,
+    duration: float = 12.0,
+    validation: float = 6.0,
+    window: int = 25,
+    seed: int = 1,
+    signals: str = "state",
+    progress: bool = False,
+) -> Identification:
+    """Identifies the controller's nominal model from the scenario's plant (module docstring)."""
+    if s.loop != "closed":
+        raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
+    if signals not in SIGNALS:
+        raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
+    motor = s.mode == "motor"
+    centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
+    runs = []
+    for n, (length, base_hz) in enumerate(((duration, 0.23), (validation, 0.19))):
+        if progress:
+            print(f"  {'fit' if n == 0 else 'validation'} run: {length:g} s at {step:g} s", file=sys.stderr)
+        excitation = Excitation.design(centre, seed + n, base_hz=base_hz)
+        runs.append(experiment(s, excitation, length, step, signals, progress))
+    fit_run, check_run = runs
+    lengths, g, gear = stated(s, "l", 3), stated(s, "g"), stated(s, "N_gear")
+    notes = []
+    electrical, torque_constant = None, 1.0
+    if motor:
+        electrical = least_squares(*electrical_system(fit_run, window), ELECTRICAL)
+        k_g = electrical.value("K_g_N") / gear
+        torque_constant = gear * k_g  # K_m = K_g assumed
+        notes.append(
+            "K_m = K_g assumed (an ideal DC motor, SI units): with currents, voltages and angles the data "
+            "fix only the ratio of the torque constant to the arm's inertias and dissipation"
+        )
+    a, b = mechanical_system(fit_run, window, motor, torque_constant)
+    names = FREE_BASE + (ROTOR_BASE if motor else ())
+    free = least_squares(a, b, names)
+    mechanical = least_squares(constrained(a, lengths, g, motor), b, ARM_BASE + (ROTOR_BASE if motor else ()))
+    a_v, b_v = mechanical_system(check_run, window, motor, torque_constant)
+    predicted = constrained(a_v, lengths, g, motor) @ mechanical.values
+    validation_residual = float(np.linalg.norm(predicted - b_v) / np.linalg.norm(b_v))
+    # Lengths the data determine: h13 = l1 σ3, h23 = l2 σ3 with σ3 = γ3 / g.
+    sigma3, sigma3_std = free.value("gamma3") / g, free.std[FREE_BASE.index("gamma3")] / g
+    fitted = {}
+    for k, coupling in ((1, "h13"), (2, "h23")):
+        h_value, h_std = free.value(coupling), free.std[FREE_BASE.index(coupling)]
+        fitted[f"l{k}"] = (h_value / sigma3, _ratio_std(h_value, h_std, sigma3, sigma3_std))
+    base = {name: mechanical.value(name) for name in mechanical.names}
+    parameters = realize(base, lengths)
+    mu = [base[f"mu{k}"] for k in (1, 2, 3)]
+    if min(mu) < 0:
+        notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
+    parameters["mu"] = [max(0.0, m) for m in mu]
+    parameters["l"] = list(lengths)
+    if motor:
+        parameters.update(
+            L_a=electrical.value("L_a"),
+            R_a=electrical.value("R_a"),
+            K_g=k_g,
+            K_m=k_g,
+            J_m=base["N2_J_m"] / gear**2,
+            b_v=max(0.0, base["N2_b_v"] / gear**2),
+        )
+        if parameters["J_m"] <= 0:
+            raise IdentificationError(
+                f"the fitted rotor inertia N² J_m = {base['N2_J_m']:.3g} is not positive: "
+                "excite longer or faster"
+            )
+    return Identification(
+        parameters, mechanical, free, electrical, validation_residual, fitted, list(lengths), notes
+    )
+
+
+def toml_table(result: Identification, source: str) -> str:
+    """The [controller] table of SdreController parameters (FMI names), for --controller."""
+
+    def text(value) -> str:
+        if isinstance(value, list):
+            return "[" + ", ".join(repr(float(v)) for v in value) + "]"
+        return repr(float(value))
+
+    lines = [
+        f"# SdreController's nominal model identified from {source} (python -m armsim identify).",
+        "# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; l as stated.",
+        f"# Fit: relative residual {result.mechanical.residual:.2e}, "
+        f"validation {result.validation_residual:.2e}.",
+        "[controller]",
+    ]
+    lines += [f"{name} = {text(value)}" for name, value in result.parameters.items()]
+    return "\n".join(lines) + "\n"
