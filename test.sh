@@ -21,6 +21,8 @@ echo "== benchmark smoke run (bench/run.sh --quick: the scripts work; no timing 
 mkdir -p target/bench
 bench/run.sh --quick --out target/bench/BENCHMARKS-quick.md > target/bench/quick.log 2>&1 \
     || { tail -30 target/bench/quick.log; echo "bench/run.sh --quick failed (log: target/bench/quick.log)" >&2; exit 1; }
+echo "== the worked example's foreign plant (scenarios/own-plant.toml)" >&2
+scripts/example-plant.sh > /dev/null
 echo "== Python tests (fmpy)" >&2
 .venv/bin/ruff check tests armsim bench
 .venv/bin/ruff format --check tests armsim bench

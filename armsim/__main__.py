@@ -104,6 +104,7 @@ def _identify(args) -> int:
             s,
             step=args.step,
             duration=args.duration,
+            validation=args.validation,
             seed=args.seed,
             signals=args.signals,
             progress=not args.quiet,
@@ -259,6 +260,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True, help="the TOML file to write ([controller] table)")
     p.add_argument("--step", type=float, default=2e-4, help="the identification runs' step [s] (2e-4)")
     p.add_argument("--duration", type=float, default=12.0, help="the fit run's length [s] (12)")
+    p.add_argument("--validation", type=float, default=6.0, help="the validation run's length [s] (6)")
     p.add_argument("--seed", type=int, default=1, help="the excitation's phases (1)")
     p.add_argument(
         "--signals",

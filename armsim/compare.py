@@ -10,6 +10,7 @@ import math
 import platform
 import sys
 import time
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -212,8 +213,15 @@ def _editions_section(s, backend: str) -> str:
     return "\n".join(lines)
 
 
+def _plant_table(path: Path) -> dict:
+    with path.open("rb") as f:
+        return tomllib.load(f).get("plant", {})
+
+
 def main(args) -> int:
-    paths = sorted(Path(args.scenarios).glob("*.toml"))
+    # The thesis's experiments are on ArmPlant: a scenario of another plant (own-plant.toml) is not
+    # on the page.
+    paths = [p for p in sorted(Path(args.scenarios).glob("*.toml")) if "fmu" not in _plant_table(p)]
     scenarios = sorted((load(p) for p in paths), key=_thesis_order)
     if args.only:
         unknown = set(args.only) - {s.name for s in scenarios}

@@ -177,24 +177,27 @@ def windows(n_samples: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return a, a + width
 
 
-def mechanical_system(rec: Record, width: int, rotors: bool, torque_constant: float = 1.0):
+def mechanical_system(
+    rec: Record, width: int, rotors: bool, torque_constant: float = 1.0, armature: Fit | None = None
+):
     """The rows A x = b over FREE_BASE (+ ROTOR_BASE) of the momentum form integrated over each
     window [t_a, t_b]: P(t_b) − P(t_a) + ∫ F dt = ∫ τ dt (three joint rows a window). τ is the held
-    command in torque mode, the measured N K_m i (trapezoid) in motor mode."""
+    command in torque mode, N K_m ∫ i dt (`charge`, corrected with `armature`) in motor mode."""
     p, f = _phi_columns(rec.q, rec.qd)
     p, f = _joint(p), _joint(f)
     if rotors:  # N² J_m θ̇_k in the momentum of joint k, N² b_v θ̇_k in its force
         zeros = np.zeros((len(p), 3, 1))
         p = np.concatenate([p, rec.qd[:, :, None], zeros], axis=2)
         f = np.concatenate([f, zeros, rec.qd[:, :, None]], axis=2)
-    if rec.tau is not None:
-        impulse = cumulative_held(rec.tau, rec.h)
-    else:
-        impulse = cumulative_trapezoid(torque_constant * rec.i, rec.h)
     force = cumulative_trapezoid(f, rec.h)
     a, b = windows(len(rec.t), width)
+    if rec.tau is not None:
+        held = cumulative_held(rec.tau, rec.h)
+        impulse = held[b] - held[a]
+    else:
+        impulse = torque_constant * charge(rec, a, b, armature)
     rows = p[b] - p[a] + force[b] - force[a]
-    return rows.reshape(-1, rows.shape[2]), (impulse[b] - impulse[a]).reshape(-1)
+    return rows.reshape(-1, rows.shape[2]), impulse.reshape(-1)
 
 
 def constrained(a: np.ndarray, lengths: np.ndarray, g: float, rotors: bool) -> np.ndarray:
@@ -216,15 +219,40 @@ def constrained(a: np.ndarray, lengths: np.ndarray, g: float, rotors: bool) -> n
     return np.column_stack(out + extra)
 
 
-def electrical_system(rec: Record, width: int):
+def charge(rec: Record, a: np.ndarray, b: np.ndarray, armature: Fit | None) -> np.ndarray:
+    """∫_a^b i dt per window and motor: the trapezoid, corrected with the armature's end slopes
+    (docs/model.md §14) when its constants are known. Between two points the current is smooth
+    and its slope jumps at each point with the held voltage; the trapezoid's error over a step,
+    −h²/12 (i'(t_{n+1}⁻) − i'(t_n⁺)), with L i' = V_n − R i − K_g N θ̇, sums over a window to
+    h²/(12 L) (R (i_b − i_a) + K_g N (θ̇_b − θ̇_a)): the fast armature transient (L/R = 0.74 ms
+    by default) would otherwise cost percents of L_a at 0.2–0.5 ms."""
+    q = cumulative_trapezoid(rec.i, rec.h)
+    out = q[b] - q[a]
+    if armature is not None:
+        inductance, resistance, k_n = (armature.value(n) for n in ELECTRICAL)
+        slope = resistance * (rec.i[b] - rec.i[a]) + k_n * (rec.qd[b] - rec.qd[a])
+        out = out + rec.h**2 / (12 * inductance) * slope
+    return out
+
+
+def electrical_system(rec: Record, width: int, armature: Fit | None = None):
     """Rows over ELECTRICAL of the armature circuit integrated over each window, the three motors
     pooled (they share one set of constants in the controller's model):
-    L_a (i_b − i_a) + R_a ∫ i dt + K_g N (θ_b − θ_a) = ∫ V dt, V held."""
+    L_a (i_b − i_a) + R_a ∫ i dt + K_g N (θ_b − θ_a) = ∫ V dt, V held; ∫ i dt corrected with the
+    constants of `armature` (a previous fit) where given."""
     a, b = windows(len(rec.t), width)
-    charge = cumulative_trapezoid(rec.i, rec.h)
     volt_seconds = cumulative_held(rec.V, rec.h)
-    rows = np.stack([rec.i[b] - rec.i[a], charge[b] - charge[a], rec.q[b] - rec.q[a]], axis=2)
+    rows = np.stack([rec.i[b] - rec.i[a], charge(rec, a, b, armature), rec.q[b] - rec.q[a]], axis=2)
     return rows.reshape(-1, 3), (volt_seconds[b] - volt_seconds[a]).reshape(-1)
+
+
+def fit_armature(rec: Record, width: int, iterations: int = 4) -> Fit:
+    """The armature's constants: the trapezoid's fit, then refits with the end-slope correction
+    of `charge` made from the previous fit (a fixed point; the correction is a few percent)."""
+    fit = None
+    for _ in range(iterations):
+        fit = least_squares(*electrical_system(rec, width, fit), ELECTRICAL)
+    return fit
 
 
 class IdentificationError(ValueError):
@@ -279,9 +307,9 @@ def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
         )
     links = best[1]
     return {
-        "m": [m for m, _, _ in links],
-        "cm": [s / (m * lk) for (m, s, _), lk in zip(links, lengths, strict=True)],
-        "I": [j - s**2 / m for m, s, j in links],
+        "m": [float(m) for m, _, _ in links],
+        "cm": [float(s / (m * lk)) for (m, s, _), lk in zip(links, lengths, strict=True)],
+        "I": [float(j - s**2 / m) for m, s, j in links],
     }
 
 
@@ -403,18 +431,18 @@ def identify(
     notes = []
     electrical, torque_constant = None, 1.0
     if motor:
-        electrical = least_squares(*electrical_system(fit_run, window), ELECTRICAL)
+        electrical = fit_armature(fit_run, window)
         k_g = electrical.value("K_g_N") / gear
         torque_constant = gear * k_g  # K_m = K_g assumed
         notes.append(
             "K_m = K_g assumed (an ideal DC motor, SI units): with currents, voltages and angles the data "
             "fix only the ratio of the torque constant to the arm's inertias and dissipation"
         )
-    a, b = mechanical_system(fit_run, window, motor, torque_constant)
+    a, b = mechanical_system(fit_run, window, motor, torque_constant, electrical)
     names = FREE_BASE + (ROTOR_BASE if motor else ())
     free = least_squares(a, b, names)
     mechanical = least_squares(constrained(a, lengths, g, motor), b, ARM_BASE + (ROTOR_BASE if motor else ()))
-    a_v, b_v = mechanical_system(check_run, window, motor, torque_constant)
+    a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
     predicted = constrained(a_v, lengths, g, motor) @ mechanical.values
     validation_residual = float(np.linalg.norm(predicted - b_v) / np.linalg.norm(b_v))
     # Lengths the data determine: h13 = l1 σ3, h23 = l2 σ3 with σ3 = γ3 / g.
@@ -429,7 +457,7 @@ def identify(
     if min(mu) < 0:
         notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
     parameters["mu"] = [max(0.0, m) for m in mu]
-    parameters["l"] = list(lengths)
+    parameters["l"] = [float(x) for x in lengths]
     if motor:
         parameters.update(
             L_a=electrical.value("L_a"),

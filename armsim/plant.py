@@ -123,9 +123,13 @@ def resolve(spec: PlantSpec, mode: str, coupling: str = "sequential", md=None) -
         for c, name in zip(coupling_names, names, strict=True):
             v = variables.get(name)
             if v is None or v.causality != causality:
-                what = "no variable" if v is None else f"a {v.causality}, not an {causality},"
+                what = (
+                    f"has no variable {name!r}"
+                    if v is None
+                    else f"has {name!r} as {_article(v.causality)}, not {_article(causality)}"
+                )
                 raise PlantError(
-                    f"{where} {key}: {md.modelName} has {what} {name!r} "
+                    f"{where} {key}: {md.modelName} {what} "
                     f"({_kind(causality)}, closest first: {closest(name, _of(md, causality))})"
                 )
             out[c] = Binding(name, _factor(where, key, unit, v))
@@ -134,6 +138,10 @@ def resolve(spec: PlantSpec, mode: str, coupling: str = "sequential", md=None) -
 
 def _all_signals() -> dict:
     return {**signals("motor"), **signals("torque")}
+
+
+def _article(word: str) -> str:
+    return f"{'an' if word[0] in 'aeiou' else 'a'} {word}"
 
 
 def _kind(causality: str) -> str:

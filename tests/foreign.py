@@ -60,9 +60,10 @@ def repackage(
             v.set("name", rename[name])
     if units:  # a unit must be defined among the UnitDefinitions
         definitions = root.find("UnitDefinitions")
-        if definitions is None:
+        if definitions is None:  # right after the interfaces (the schema's order)
             definitions = ET.Element("UnitDefinitions")
-            root.insert(list(root).index(root.find("ModelVariables")), definitions)
+            interfaces = [e for e in root if e.tag in ("ModelExchange", "CoSimulation")]
+            root.insert(list(root).index(interfaces[-1]) + 1, definitions)
         known = {u.get("name") for u in definitions}
         for unit in set(units.values()) - known:
             ET.SubElement(definitions, "Unit", name=unit)
@@ -76,6 +77,7 @@ def repackage(
 def build_python_plant(script: str, out: Path, units: dict | None = None) -> Path:
     """Builds tests/third_party/<script> with pythonfmu (with arm_python_plant.py, whose dynamics
     it uses) and declares `units` on its variables; returns the .fmu."""
+    out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     subprocess.run(
         [
@@ -97,3 +99,17 @@ def build_python_plant(script: str, out: Path, units: dict | None = None) -> Pat
     if units:
         repackage(fmu, fmu.with_suffix(".tmp"), units=units).replace(fmu)
     return fmu
+
+
+# The foreign arm's angles and speeds are in degrees (tests/third_party/foreign_arm.py).
+DEGREES = {
+    **{f"arm.joint{k}.phi": "deg" for k in (1, 2, 3)},
+    **{f"arm.joint{k}.w": "deg/s" for k in (1, 2, 3)},
+}
+
+
+if __name__ == "__main__":  # scripts/example-plant.sh: the worked example's plant
+    folder = Path(sys.argv[1])
+    for old in folder.glob("*.fmu"):
+        old.unlink()
+    print(f"wrote {build_python_plant('foreign_arm.py', folder, units=DEGREES)}")

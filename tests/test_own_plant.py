@@ -1,0 +1,314 @@
+"""Your own plant (armsim.plant, armsim.identify; README "Your own plant"): foreign plants made
+here (ArmPlant's files with other names or as Model Exchange only, and the pythonfmu arm of
+tests/third_party with its own names, degrees and link parameters) through `run`, `identify`,
+`sweep` and `ssp`, and the errors for wrong names, units and interfaces."""
+
+import math
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from foreign import DEGREES, RENAMED, build_python_plant, names_of, repackage
+from support import PLANT, ROOT, require
+
+from armsim.__main__ import main as armsim
+from armsim.cosim import closed_loop, joint_matrix
+from armsim.identify import identify
+from armsim.plant import PlantError, PlantSpec, resolve
+from armsim.run import simulate, tracking_error
+from armsim.scenario import ScenarioError, load
+
+FOREIGN_NAMES = {
+    "q_meas": [f"arm.joint{k}.phi" for k in (1, 2, 3)],
+    "qd_meas": [f"arm.joint{k}.w" for k in (1, 2, 3)],
+    "tau": [f"drive{k}.tau" for k in (1, 2, 3)],
+}
+# The foreign arm's true link parameters (tests/third_party/foreign_arm.py), as the controller's.
+FOREIGN_TRUTH = {
+    "m": [0.34, 0.26, 0.19],
+    "l": [0.16, 0.15, 0.13],
+    "cm": [0.46, 0.53, 0.41],
+    "I": [7.1e-4, 4.6e-4, 2.9e-4],
+    "mu": [0.13, 0.11, 0.09],
+}
+# ArmPlant with other link parameters.
+OTHER_ARM = {
+    "m": [0.35, 0.25, 0.2],
+    "cm": [0.45, 0.55, 0.4],
+    "I": [7.0e-4, 4.5e-4, 3.0e-4],
+    "mu": [0.12, 0.1, 0.08],
+}
+# The identification's runs, short for the suite (the command's defaults are 12 s + 6 s at 0.2 ms).
+QUICK = {"step": 5e-4, "duration": 4.0, "validation": 2.0}
+
+
+def toml_value(value) -> str:
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, str):
+        return f'"{value}"'
+    return repr(float(value) if isinstance(value, float) else value)
+
+
+def scenario(tmp_path: Path, name: str, mode: str, plant: dict, controller: dict, names=None, **sim) -> Path:
+    """A scenario file: the quintic to pi/6 in 2 s, 3 s at 1 ms, the default observer."""
+    lines = ["format = 1", f'title = "{name}"', "[simulation]", f'mode = "{mode}"']
+    lines += [f"{k} = {toml_value(v)}" for k, v in sim.items()]
+    lines += ["[reference]", 'q_goal = ["pi/6", "pi/6", "pi/6"]', "[plant]"]
+    lines += [f"{k} = {toml_value(v)}" for k, v in plant.items()]
+    if names:
+        lines += ["[plant.names]", *(f"{k} = {toml_value(v)}" for k, v in names.items())]
+    lines += ["[controller]", *(f"{k} = {toml_value(v)}" for k, v in controller.items())]
+    path = tmp_path / f"{name}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def foreign(tmp_path_factory) -> Path:
+    """The pythonfmu arm with its own names, in degrees."""
+    return build_python_plant("foreign_arm.py", tmp_path_factory.mktemp("foreign"), units=DEGREES)
+
+
+@pytest.fixture(scope="module")
+def renamed(tmp_path_factory) -> Path:
+    return repackage(require(PLANT), tmp_path_factory.mktemp("renamed") / "Renamed.fmu", rename=RENAMED)
+
+
+@pytest.fixture(scope="module")
+def me_only(tmp_path_factory) -> Path:
+    return repackage(
+        require(PLANT), tmp_path_factory.mktemp("me") / "ArmPlantME.fmu", model_exchange_only=True
+    )
+
+
+def test_a_renamed_plant_runs_the_same_loop_bit_for_bit(renamed):
+    ours = closed_loop(stop_time=0.3)
+    theirs = closed_loop(stop_time=0.3, plant_fmu=renamed, plant_names=names_of(RENAMED))
+    # The plant's outputs by its own names, and the mapped ones by the coupling's as well.
+    assert "arm.sensor1.phi" in theirs and "q_meas[1]" in theirs and "drive1.i" in theirs
+    assert all(np.array_equal(ours[k], theirs[k]) for k in ours)
+    assert np.array_equal(theirs["arm.joint2.phi"], ours["q[2]"])
+
+
+def test_model_exchange_matches_co_simulation_over_the_default_scenario(me_only):
+    s = load(ROOT / "scenarios" / "default.toml")
+    cs = simulate(s, backend="fmpy")
+    me = simulate(load(ROOT / "scenarios" / "default.toml", plant_fmu=me_only), backend="fmpy")
+    diff = np.abs(joint_matrix(cs, "q") - joint_matrix(me, "q")).max()
+    print(f"default scenario, ArmPlant as Model Exchange (CVode, rtol 1e-9) vs its CS: {diff:.2e} rad")
+    assert diff <= 1e-8
+    assert tracking_error(me)[-1] < 1e-8, "the loop must reach its goal"
+    # A plant offering both runs as Model Exchange only when asked.
+    assert load(ROOT / "scenarios" / "default.toml").plant_spec.interface == "auto"
+
+
+def test_degrees_are_converted_both_ways_and_the_record_keeps_both(foreign):
+    r = closed_loop(
+        controller_params={"l[1]": 0.16, "l[2]": 0.15, "l[3]": 0.13},
+        mode="torque",
+        stop_time=0.2,
+        plant_fmu=foreign,
+        plant_names=FOREIGN_NAMES,
+    )
+    assert np.allclose(r["arm.joint2.phi"], np.degrees(r["q_meas[2]"]), rtol=1e-14, atol=1e-14)
+    assert np.allclose(r["arm.joint3.w"], np.degrees(r["qd_meas[3]"]), rtol=1e-14, atol=1e-14)
+    # The controller saw radians: its estimate follows the plant's angle.
+    assert np.abs(r["ctrl.q_hat[1]"][-1] - r["q_meas[1]"][-1]) < 1e-3
+
+
+def names_error(fmu, names, mode="torque") -> str:
+    with pytest.raises(PlantError) as e:
+        resolve(PlantSpec(fmu, names), mode)
+    return str(e.value)
+
+
+def test_wrong_names_units_and_modes_are_refused_with_the_closest_names(foreign, tmp_path):
+    wrong = {**FOREIGN_NAMES, "q_meas": ["arm.joint1.ph", "arm.joint2.phi", "arm.joint3.phi"]}
+    message = names_error(foreign, wrong)
+    assert "q_meas" in message and "'arm.joint1.ph'" in message
+    assert message.index("arm.joint1.phi") < message.index("arm.joint3.w"), "closest first"
+    message = names_error(foreign, {k: v for k, v in FOREIGN_NAMES.items() if k != "tau"})
+    assert "tau" in message and "needs it" in message and "drive1.tau" in message
+    # An output where an input belongs.
+    message = names_error(foreign, {**FOREIGN_NAMES, "tau": FOREIGN_NAMES["q_meas"]})
+    assert "as an output, not an input" in message
+    # Motor mode on a plant without voltage inputs: the mode's variable is missing.
+    message = names_error(foreign, FOREIGN_NAMES, mode="motor")
+    assert "V" in message and "motor mode's coupling needs it" in message
+    # A unit the master does not convert.
+    meters = repackage(foreign, tmp_path / "Meters.fmu", units={"arm.joint1.phi": "m"})
+    message = names_error(meters, FOREIGN_NAMES)
+    assert "'arm.joint1.phi' is in 'm'" in message and "'rad'" in message and "deg" in message
+    # Through a scenario file: the error names the file and the table.
+    path = scenario(tmp_path, "bad", "torque", {"fmu": str(foreign)}, {}, names=wrong)
+    with pytest.raises(ScenarioError, match=r"bad\.toml: \[plant\]"):
+        load(path)
+    # Model Exchange asked of a Co-Simulation-only plant, and an unknown coupling name.
+    path = scenario(tmp_path, "me", "torque", {"fmu": str(foreign), "interface": "ModelExchange"}, {})
+    with pytest.raises(ScenarioError, match="offers only CoSimulation"):
+        load(path)
+    assert "not a coupling name" in names_error(foreign, {**FOREIGN_NAMES, "angles": "x"})
+
+
+def test_the_native_backend_says_why_it_cannot(foreign, tmp_path, monkeypatch):
+    import armsim.run
+
+    s = load(scenario(tmp_path, "native", "torque", {"fmu": str(foreign)}, {}, names=FOREIGN_NAMES))
+    monkeypatch.setattr(armsim.run, "NATIVE_MASTER", tmp_path / "absent")
+    with pytest.raises(ValueError, match="--backend native: .*not built"):
+        armsim.run.resolve_backend("native", s)
+    assert armsim.run.resolve_backend("auto", s) == "fmpy"
+
+
+def told_and_identified(tmp_path, s: Path, truth: dict, **options) -> dict:
+    """max |q − q_ref| told only the lengths, told everything, and told the identified model."""
+    out = {}
+    ident = identify(load(s), **options)
+    for label, extra in (("lengths", {}), ("told", truth), ("identified", ident.parameters)):
+        table = tmp_path / f"{label}.toml"
+        table.write_text("[controller]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in extra.items()))
+        out[label] = float(tracking_error(simulate(load(s, controller_file=table), backend="fmpy")).max())
+    print(
+        ", ".join(f"{k} {v:.3e} rad" for k, v in out.items()),
+        f"(fit residual {ident.mechanical.residual:.1e})",
+    )
+    return out | {"fit": ident}
+
+
+def test_identification_of_armplant_with_other_parameters_tracks_as_told(tmp_path):
+    s = scenario(tmp_path, "other", "torque", OTHER_ARM, {"l": [0.157] * 3})
+    e = told_and_identified(tmp_path, s, OTHER_ARM, **QUICK)
+    assert e["lengths"] > 100 * e["told"], "told only the lengths, the loop is much worse"
+    assert e["identified"] <= 2 * e["told"]
+    fit = e["fit"]
+    assert fit.validation_residual < 1e-4
+    for k, truth in enumerate(OTHER_ARM["mu"], start=1):
+        assert fit.parameters["mu"][k - 1] == pytest.approx(truth, rel=1e-4)
+    # σ3 = m3 cm3 l3: a base parameter the data fix, independent of the realization.
+    assert fit.mechanical.value("sigma3") == pytest.approx(0.2 * 0.4 * 0.157, rel=1e-4)
+    assert fit.fitted_lengths["l1"][0] == pytest.approx(0.157, rel=1e-4)
+    p = fit.parameters
+    assert all(m > 0 for m in p["m"]) and all(0 < c < 1 for c in p["cm"]) and all(i > 0 for i in p["I"])
+
+
+def test_identification_of_the_foreign_arm_in_degrees_tracks_as_told(foreign, tmp_path):
+    s = scenario(
+        tmp_path, "foreign", "torque", {"fmu": str(foreign)}, {"l": FOREIGN_TRUTH["l"]}, FOREIGN_NAMES
+    )
+    e = told_and_identified(tmp_path, s, FOREIGN_TRUTH, **QUICK)
+    assert e["lengths"] > 100 * e["told"]
+    assert e["identified"] <= 2 * e["told"]
+    assert e["fit"].parameters["l"] == FOREIGN_TRUTH["l"], "the stated lengths are kept"
+
+
+def test_motor_mode_identification_fits_the_motor_constants(tmp_path):
+    motors = {"K_m": 0.042, "K_g": 0.042, "R_a": 7.5, "L_a": 5.5e-3, "J_m": 3.3e-6, "b_v": 9e-7}
+    s = scenario(tmp_path, "motor", "motor", {**OTHER_ARM, **motors}, {"l": [0.157] * 3})
+    fit = identify(load(s), **QUICK)
+    print("motor constants:", {k: f"{fit.parameters[k]:.6g}" for k in motors})
+    for name in ("K_m", "K_g", "R_a", "J_m", "b_v"):
+        assert fit.parameters[name] == pytest.approx(motors[name], rel=2e-4), name
+    # L_a from the current's fast transient (L/R = 0.73 ms against the 0.5 ms step).
+    assert fit.parameters["L_a"] == pytest.approx(motors["L_a"], rel=2e-3)
+    assert any("K_m = K_g assumed" in n for n in fit.notes)
+
+
+def test_motor_mode_without_currents_says_what_cannot_be_identified(renamed, tmp_path):
+    from armsim.identify import IdentificationError
+
+    # The renamed plant's currents are not mapped: the loop runs, the identification refuses.
+    names = {k: v for k, v in names_of(RENAMED).items() if k != "i"}
+    s = load(scenario(tmp_path, "no-currents", "motor", {"fmu": str(renamed)}, {}, names=names))
+    with pytest.raises(IdentificationError, match="K_m, K_g, R_a, L_a cannot be identified"):
+        identify(s, step=1e-3, duration=0.05, validation=0.05)
+
+
+def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, capsys):
+    """scenarios/own-plant.toml's three commands, on a copy of the example plant."""
+    example = ROOT / "scenarios" / "own-plant.toml"
+    identified = tmp_path / "identified.toml"
+    quick = ["--step", "5e-4", "--duration", "4", "--validation", "2", "--quiet"]
+    assert armsim(["identify", str(example), "--plant", str(foreign), "--out", str(identified), *quick]) == 0
+    assert "condition number" in capsys.readouterr().out
+    out = tmp_path / "run"
+    assert (
+        armsim(
+            [
+                "run",
+                str(example),
+                "--plant",
+                str(foreign),
+                "--controller",
+                str(identified),
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    error = float(text.split("max tracking error |q - q_ref|")[1].split()[0])
+    assert error < 1e-4
+    header = (out / "own-plant.csv").read_text().splitlines()[0].split(",")
+    assert "arm.joint1.phi" in header and "q_meas[1]" in header
+    # The sweep: the master draws the [sweep] perturb parameters, recorded as columns.
+    sweep_out = tmp_path / "sweep"
+    args = ["sweep", str(example), "--plant", str(foreign), "--controller", str(identified), "--runs", "2"]
+    assert armsim([*args, "--workers", "1", "--out", str(sweep_out), "--backend", "fmpy"]) == 0
+    rows = (sweep_out / "sweep.csv").read_text().splitlines()
+    columns = rows[0].split(",")
+    assert "link1.m_actual" in columns and len(rows) == 3
+    drawn = [float(r.split(",")[columns.index("link1.m_actual")]) for r in rows[1:]]
+    assert drawn[0] != drawn[1] and all(abs(d / 0.34 - 1) <= 0.2 for d in drawn)
+    # The SSP: the plant's own names on the connections, degrees converted on them.
+    assert (
+        armsim(["ssp", str(example), "--plant", str(foreign), "--out-dir", str(tmp_path), "--name", "Own"])
+        == 0
+    )
+    with zipfile.ZipFile(tmp_path / "Own.ssp") as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+        assert f"resources/{foreign.name}" in z.namelist()
+    assert 'startConnector="arm.joint1.phi"' in ssd and 'endConnector="drive1.tau"' in ssd
+    assert f'factor="{1 / (180 / math.pi)!r}"' in ssd
+
+
+def test_armsim_installs_as_a_package(tmp_path):
+    """`pip install .` gives `import armsim` outside the checkout, with the coupling table, and the
+    `armsim` console script."""
+    target = tmp_path / "site"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(ROOT),
+        ],
+        check=True,
+        cwd=tmp_path,
+    )
+    assert (target / "armsim" / "coupling.toml").read_text() == (
+        ROOT / "arm-interface" / "coupling.toml"
+    ).read_text()
+    check = "import armsim.coupling as c, armsim; print(armsim.__file__); print(len(c.table().connections))"
+    run = subprocess.run(
+        [sys.executable, "-c", check],
+        cwd=tmp_path,
+        env={"PYTHONPATH": str(target)},
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert str(target) in run.stdout and run.stdout.split()[-1] == "5"
+    script = (target / "bin" / "armsim").read_text()
+    assert "armsim.__main__" in script
