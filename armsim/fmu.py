@@ -101,8 +101,12 @@ class Fmu:
     def _variables(self) -> dict:
         return {v.name: v for v in self.md.modelVariables}
 
-    def _callbacks(self):
-        """The FMI 2.0 callbacks, with a logger that keeps the messages (and stays alive)."""
+    def _interface(self):
+        """fmpy's class of the instance and the description of the interface it runs through."""
+        return FMU2Slave, self.md.coSimulation
+
+    def _instantiate(self, guid: str, name: str, logging_on: bool):
+        """The fmpy instance, with a logger that keeps the messages (and stays alive)."""
         self._logger = fmi2CallbackLoggerTYPE(self._log)
         _LOGGERS.append(self._logger)
         self.callbacks = fmi2CallbackFunctions()
@@ -110,14 +114,11 @@ class Fmu:
         self.callbacks.allocateMemory = defaultCallbacks.allocateMemory
         self.callbacks.freeMemory = defaultCallbacks.freeMemory
         addLoggerProxy(byref(self.callbacks))
-
-    def _instantiate(self, guid: str, name: str, logging_on: bool):
-        """The fmpy Co-Simulation instance."""
-        self._callbacks()
-        fmu = FMU2Slave(
+        kind, interface = self._interface()
+        fmu = kind(
             guid=guid,
             unzipDirectory=self.dir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            modelIdentifier=interface.modelIdentifier,
             instanceName=name,
         )
         fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)

@@ -289,29 +289,15 @@ class ModelExchangeFmu(Fmu):
         self.rel_tol = rel_tol
         super().__init__(path, name, **options)
 
-    def _instantiate(self, guid: str, name: str, logging_on: bool):
+    def _interface(self):
         from fmpy.fmi2 import FMU2Model
 
-        self._callbacks()
-        fmu = FMU2Model(
-            guid=guid,
-            unzipDirectory=self.dir,
-            modelIdentifier=self.md.modelExchange.modelIdentifier,
-            instanceName=name,
-        )
-        fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
-        return fmu
+        return FMU2Model, self.md.modelExchange
 
     def initialize(self, params: dict | None = None, start_time: float = 0.0, tolerance=None):
         from fmpy.sundials import CVodeSolver
 
-        self.fmu.setupExperiment(tolerance=tolerance or self.rel_tol, startTime=start_time)
-        if params:
-            self.set(params)
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-        self.initialized = True
-        self.time = start_time
+        super().initialize(params, start_time, tolerance or self.rel_tol)
         self._event_iteration()
         self.fmu.enterContinuousTimeMode()
         md = self.md
