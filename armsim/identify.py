@@ -33,7 +33,8 @@ S = np.tril(np.ones((3, 3)))
 # The base parameters of the fit (docs/model.md §14): h11, h22, h33, σ_k = γ_k/g (the first
 # moments), μ_k; in motor mode the reflected rotor inertia N² J_m and friction N² b_v.
 ARM_BASE = ("h11", "h22", "h33", "sigma1", "sigma2", "sigma3", "mu1", "mu2", "mu3")
-ROTOR_BASE = ("N2_J_m", "N2_b_v")
+# Per joint: joint 1's rotor acts on θ̇1 alone, as h11 and μ1 do, and merges into them.
+ROTOR_BASE = ("N2_J_m2", "N2_J_m3", "N2_b_v2", "N2_b_v3")
 # The unconstrained set, whose off-diagonal couplings h_ij determine l1 and l2 from the data.
 FREE_BASE = ("h11", "h22", "h33", "h12", "h13", "h23", "gamma1", "gamma2", "gamma3", "mu1", "mu2", "mu3")
 ELECTRICAL = ("L_a", "R_a", "K_g_N")
@@ -177,18 +178,19 @@ def windows(n_samples: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return a, a + width
 
 
-def mechanical_system(
-    rec: Record, width: int, rotors: bool, torque_constant: float = 1.0, armature: Fit | None = None
-):
+def mechanical_system(rec: Record, width: int, rotors: bool, torque_constant=1.0, armature=None):
     """The rows A x = b over FREE_BASE (+ ROTOR_BASE) of the momentum form integrated over each
     window [t_a, t_b]: P(t_b) − P(t_a) + ∫ F dt = ∫ τ dt (three joint rows a window). τ is the held
-    command in torque mode, N K_m ∫ i dt (`charge`, corrected with `armature`) in motor mode."""
+    command in torque mode, N K_m,k ∫ i_k dt (`charge`, corrected with the motors' `armature`
+    fits) in motor mode, `torque_constant` N K_m,k per joint."""
     p, f = _phi_columns(rec.q, rec.qd)
     p, f = _joint(p), _joint(f)
-    if rotors:  # N² J_m θ̇_k in the momentum of joint k, N² b_v θ̇_k in its force
-        zeros = np.zeros((len(p), 3, 1))
-        p = np.concatenate([p, rec.qd[:, :, None], zeros], axis=2)
-        f = np.concatenate([f, zeros, rec.qd[:, :, None]], axis=2)
+    if rotors:  # N² J_m,k θ̇_k in the momentum of joint k, N² b_v,k θ̇_k in its force (k = 2, 3)
+        own = np.zeros((len(p), 3, 2))
+        own[:, 1, 0], own[:, 2, 1] = rec.qd[:, 1], rec.qd[:, 2]
+        zeros = np.zeros_like(own)
+        p = np.concatenate([p, own, zeros], axis=2)
+        f = np.concatenate([f, zeros, own], axis=2)
     force = cumulative_trapezoid(f, rec.h)
     a, b = windows(len(rec.t), width)
     if rec.tau is not None:
@@ -215,44 +217,48 @@ def constrained(a: np.ndarray, lengths: np.ndarray, g: float, rotors: bool) -> n
         col["mu2"],
         col["mu3"],
     ]
-    extra = [a[:, 12], a[:, 13]] if rotors else []
+    extra = [a[:, 12 + k] for k in range(len(ROTOR_BASE))] if rotors else []
     return np.column_stack(out + extra)
 
 
-def charge(rec: Record, a: np.ndarray, b: np.ndarray, armature: Fit | None) -> np.ndarray:
-    """∫_a^b i dt per window and motor: the trapezoid, corrected with the armature's end slopes
-    (docs/model.md §14) when its constants are known. Between two points the current is smooth
-    and its slope jumps at each point with the held voltage; the trapezoid's error over a step,
-    −h²/12 (i'(t_{n+1}⁻) − i'(t_n⁺)), with L i' = V_n − R i − K_g N θ̇, sums over a window to
-    h²/(12 L) (R (i_b − i_a) + K_g N (θ̇_b − θ̇_a)): the fast armature transient (L/R = 0.74 ms
-    by default) would otherwise cost percents of L_a at 0.2–0.5 ms."""
+def charge(rec: Record, a: np.ndarray, b: np.ndarray, armature: list[Fit] | None) -> np.ndarray:
+    """∫_a^b i dt per window and motor: the trapezoid, corrected with the armatures' end
+    slopes (docs/model.md §14) when their constants (a fit per motor) are known. Between two
+    points the current is smooth and its slope jumps at each point with the held voltage; the
+    trapezoid's error over a step, −h²/12 (i'(t_{n+1}⁻) − i'(t_n⁺)), with
+    L i' = V_n − R i − K_g N θ̇, sums over a window to h²/(12 L) (R (i_b − i_a) + K_g N (θ̇_b − θ̇_a)):
+    the fast armature transient (L/R = 0.74 ms by default) would otherwise cost percents of L_a
+    at 0.2–0.5 ms."""
     q = cumulative_trapezoid(rec.i, rec.h)
     out = q[b] - q[a]
     if armature is not None:
-        inductance, resistance, k_n = (armature.value(n) for n in ELECTRICAL)
+        inductance, resistance, k_n = (np.array([fit.value(n) for fit in armature]) for n in ELECTRICAL)
         slope = resistance * (rec.i[b] - rec.i[a]) + k_n * (rec.qd[b] - rec.qd[a])
         out = out + rec.h**2 / (12 * inductance) * slope
     return out
 
 
-def electrical_system(rec: Record, width: int, armature: Fit | None = None):
-    """Rows over ELECTRICAL of the armature circuit integrated over each window, the three motors
-    pooled (they share one set of constants in the controller's model):
+def electrical_system(rec: Record, width: int, motor: int, armature: list[Fit] | None = None):
+    """Rows over ELECTRICAL of motor `motor`'s armature circuit integrated over each window:
     L_a (i_b − i_a) + R_a ∫ i dt + K_g N (θ_b − θ_a) = ∫ V dt, V held; ∫ i dt corrected with the
-    constants of `armature` (a previous fit) where given."""
+    constants of `armature` (the previous fits) where given."""
     a, b = windows(len(rec.t), width)
     volt_seconds = cumulative_held(rec.V, rec.h)
-    rows = np.stack([rec.i[b] - rec.i[a], charge(rec, a, b, armature), rec.q[b] - rec.q[a]], axis=2)
-    return rows.reshape(-1, 3), (volt_seconds[b] - volt_seconds[a]).reshape(-1)
+    k = motor
+    rows = np.column_stack(
+        [rec.i[b, k] - rec.i[a, k], charge(rec, a, b, armature)[:, k], rec.q[b, k] - rec.q[a, k]]
+    )
+    return rows, volt_seconds[b, k] - volt_seconds[a, k]
 
 
-def fit_armature(rec: Record, width: int, iterations: int = 4) -> Fit:
-    """The armature's constants: the trapezoid's fit, then refits with the end-slope correction
-    of `charge` made from the previous fit (a fixed point; the correction is a few percent)."""
-    fit = None
+def fit_armatures(rec: Record, width: int, iterations: int = 4) -> list[Fit]:
+    """Each motor's armature constants: the trapezoid's fit, then refits with the end-slope
+    correction of `charge` made from the previous fits (a fixed point; the correction is a few
+    percent)."""
+    fits = None
     for _ in range(iterations):
-        fit = least_squares(*electrical_system(rec, width, fit), ELECTRICAL)
-    return fit
+        fits = [least_squares(*electrical_system(rec, width, k, fits), ELECTRICAL) for k in range(3)]
+    return fits
 
 
 class IdentificationError(ValueError):
@@ -366,7 +372,7 @@ class Identification:
     parameters: dict  # SdreController parameters by FMI array name: lists of 3 or scalars
     mechanical: Fit
     free: Fit
-    electrical: Fit | None
+    electrical: list[Fit] | None  # one per motor
     validation_residual: float
     fitted_lengths: dict  # l1, l2 from the unconstrained fit
     stated_lengths: list
@@ -374,7 +380,8 @@ class Identification:
 
     def report(self) -> list[str]:
         lines = []
-        fits = [("arm", self.mechanical)] + ([("armature", self.electrical)] if self.electrical else [])
+        armatures = [(f"armature {k}", fit) for k, fit in enumerate(self.electrical or [], start=1)]
+        fits = [("arm", self.mechanical), *armatures]
         for label, fit in fits:
             lines.append(
                 f"  {label} fit: {fit.rows} equations, relative residual {fit.residual:.2e}, "
@@ -431,9 +438,9 @@ def identify(
     notes = []
     electrical, torque_constant = None, 1.0
     if motor:
-        electrical = fit_armature(fit_run, window)
-        k_g = electrical.value("K_g_N") / gear
-        torque_constant = gear * k_g  # K_m = K_g assumed
+        electrical = fit_armatures(fit_run, window)
+        k_g = np.array([fit.value("K_g_N") for fit in electrical]) / gear
+        torque_constant = gear * k_g  # K_m = K_g assumed, per motor
         notes.append(
             "K_m = K_g assumed (an ideal DC motor, SI units): with currents, voltages and angles the data "
             "fix only the ratio of the torque constant to the arm's inertias and dissipation"
@@ -459,19 +466,38 @@ def identify(
     parameters["mu"] = [max(0.0, m) for m in mu]
     parameters["l"] = [float(x) for x in lengths]
     if motor:
-        parameters.update(
-            L_a=electrical.value("L_a"),
-            R_a=electrical.value("R_a"),
-            K_g=k_g,
-            K_m=k_g,
-            J_m=base["N2_J_m"] / gear**2,
-            b_v=max(0.0, base["N2_b_v"] / gear**2),
+        # One motor type in the controller's model: the motors' mean; joint 1's rotor, merged
+        # into h11 and μ1, is taken to be that mean too.
+        j_m = (base["N2_J_m2"] + base["N2_J_m3"]) / 2 / gear**2
+        b_v = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
+        base = {**base, "h11": base["h11"] - gear**2 * j_m, "mu1": base["mu1"] - gear**2 * b_v}
+        mean = {name: float(np.mean([fit.value(name) for fit in electrical])) for name in ELECTRICAL}
+        motors = dict(
+            L_a=mean["L_a"], R_a=mean["R_a"], K_g=float(k_g.mean()), K_m=float(k_g.mean()), J_m=j_m, b_v=b_v
         )
-        if parameters["J_m"] <= 0:
+        spread = {
+            name: float(np.ptp([fit.value(name) for fit in electrical]) / abs(mean[name]))
+            for name in ELECTRICAL
+        }
+        if max(spread.values()) > 1e-3:
+            notes.append(
+                "the motors differ ("
+                + ", ".join(f"{n} by {100 * v:.2g} %" for n, v in spread.items())
+                + "): the controller's model has one motor type, so it is given their mean"
+            )
+        if j_m <= 0:
             raise IdentificationError(
-                f"the fitted rotor inertia N² J_m = {base['N2_J_m']:.3g} is not positive: "
+                f"the fitted rotor inertia N² J_m = {gear**2 * j_m:.3g} is not positive: "
                 "excite longer or faster"
             )
+    parameters = realize(base, lengths)
+    mu = [base[f"mu{k}"] for k in (1, 2, 3)]
+    if min(mu) < 0:
+        notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
+    parameters["mu"] = [max(0.0, m) for m in mu]
+    parameters["l"] = [float(x) for x in lengths]
+    if motor:
+        parameters.update(motors)
     return Identification(
         parameters, mechanical, free, electrical, validation_residual, fitted, list(lengths), notes
     )
