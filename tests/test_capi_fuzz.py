@@ -1,6 +1,6 @@
-"""The seeded random call-sequence fuzzers (tests/capi/fuzz.py for FMI 2.0, tests/capi/fuzz3.py for
-FMI 3.0 in all its interfaces) across both FMUs, and concurrency: instances stepped on parallel
-threads give the same bits as one after another. A longer fuzz run:
+"""The seeded random call-sequence fuzzers (tests/capi/fuzz.py for FMI 2.0 in Co-Simulation and Model
+Exchange, tests/capi/fuzz3.py for FMI 3.0 in all its interfaces) across both FMUs, and concurrency:
+instances stepped on parallel threads give the same bits as one after another. A longer fuzz run:
 cd tests && PYTHONPATH=.. ../.venv/bin/python -m capi.fuzz --calls 10000000 --seed 42 (or capi.fuzz3)"""
 
 import ctypes as C
@@ -16,9 +16,17 @@ from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, require
 def test_random_call_sequences(seed):
     counts = fuzz.run([require(PLANT), require(CONTROLLER)], calls=100_000, seed=seed)
     total = sum(v for k, v in counts.items() if k.startswith("fmi2"))
-    print(f"seed {seed}: {total} calls, {counts['successful steps']} successful steps, no inconsistency")
+    print(
+        f"seed {seed}: {total} calls, {counts['successful steps']} successful steps, "
+        f"{counts['ME instances']} Model Exchange instances ({counts['ME derivatives checked']} "
+        f"derivatives, {counts['ME states checked']} states checked), no inconsistency"
+    )
     assert total >= 100_000
     assert counts["successful steps"] > 1000 and counts["fmi2DeSerializeFMUstate"] > 100
+    # Model Exchange (the plant's): instances, and the calls that succeeded with their values checked.
+    assert counts["ME instances"] > 50 and counts["fmi2GetDerivatives"] > 1000
+    assert counts["ME derivatives checked"] > 200 and counts["ME states checked"] > 150
+    assert counts["ME times read back"] > 5
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -9,7 +9,7 @@
 #![allow(clippy::missing_safety_doc)]
 
 use crate::fmu_state::{decode, encode, Snapshot, SNAPSHOT_MAGIC};
-use crate::instance::{Instance, Mode, INSTANCE_MAGIC};
+use crate::instance::{Instance, Interface, Mode, INSTANCE_MAGIC};
 use crate::model::Model;
 use crate::refuse;
 use crate::status::{Failure, FmiResult, Status};
@@ -88,6 +88,18 @@ pub unsafe fn call<M: Model>(
             Status::Fatal.code()
         }
     }
+}
+
+/// Refuses a call that belongs to another interface than the instance's.
+pub fn require<M: Model>(inst: &Instance<M>, interface: Interface) -> FmiResult<()> {
+    if inst.interface != interface {
+        refuse!(
+            "this is a {:?} function, but the instance was made for {:?}",
+            interface,
+            inst.interface
+        );
+    }
+    Ok(())
 }
 
 pub unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> FmiResult<&'a [T]> {

@@ -67,7 +67,9 @@ pub enum Edition {
     Fmi3,
 }
 
-/// Which states each call is allowed in (the tables of FMI 2.0 §3.2.3 and §4.2.4).
+/// Which states each call is allowed in (the tables of FMI 2.0 §3.2.3 and §4.2.4). A call of one
+/// interface in a state both share (Instantiated, Initialization Mode, Terminated, Error) is
+/// refused for an instance of the other by [`crate::capi::require`].
 pub mod masks {
     use super::Mode::*;
     const ME: u32 = EventMode as u32 | ContinuousTimeMode as u32;
@@ -88,6 +90,10 @@ pub mod masks {
         | Error as u32
         | ME;
     pub const SET: u32 = Instantiated as u32 | InitializationMode as u32 | StepComplete as u32 | ME;
+    /// fmi2SetInteger, fmi2SetBoolean, fmi2SetString: discrete variables, which Model Exchange
+    /// sets in Event Mode at the latest (not in Continuous-Time Mode).
+    pub const SET_DISCRETE: u32 =
+        Instantiated as u32 | InitializationMode as u32 | StepComplete as u32 | EventMode as u32;
     pub const OUTPUT_DERIVATIVES: u32 =
         StepComplete as u32 | StepFailed as u32 | Terminated as u32 | Error as u32;
     pub const DO_STEP: u32 = StepComplete as u32;
@@ -342,7 +348,8 @@ impl<M: Model> Instance<M> {
                 .resolve(vr, kind, addressing)
                 .map_err(Failure::error)?;
             if let Target::Elements(def, elements) = &target {
-                wants_output |= def.causality == Causality::Output;
+                // Locals are computed with the outputs (the derivatives of Model Exchange).
+                wants_output |= matches!(def.causality, Causality::Output | Causality::Local);
                 total += elements.len();
             } else {
                 total += 1;
@@ -352,7 +359,8 @@ impl<M: Model> Instance<M> {
             refuse!("nValues = {n_values}, but the value references hold {total} values");
         }
         // Outputs are computed on demand; reading parameters or inputs never needs that (so
-        // they stay readable while another parameter is invalid).
+        // they stay readable while another parameter is invalid). Terminated reads the solution
+        // at the final time: the last step's or the last states set, not the ones before.
         let computing = matches!(
             self.core.mode,
             Mode::InitializationMode
@@ -360,6 +368,7 @@ impl<M: Model> Instance<M> {
                 | Mode::EventMode
                 | Mode::ContinuousTimeMode
                 | Mode::ClockActivationMode
+                | Mode::Terminated
         );
         if wants_output && computing {
             self.refresh_outputs()?;

@@ -188,7 +188,8 @@ class Fuzzer(fuzz.Fuzzer):
         out = (ctype * max(1, n))()
         status = self.lib.f[f"fmi3Get{kind}"](inst.c, vrs(refs), len(refs), out, n)
         by_vr = {v.valueReference: v for v in self.vars.values()}
-        wants_output = any(by_vr[v].causality == "output" for v in refs if v in by_vr)
+        # Locals (the derivatives) are computed with the outputs.
+        wants_output = any(by_vr[v].causality in ("output", "local") for v in refs if v in by_vr)
         uncomputable = wants_output and inst.mode == "InitializationMode" and bool(inst.bad_params)
         if self.expect(f"fmi3Get{kind}", status, OK, inst, bad_args=(bad and bool(refs)) or uncomputable):
             if kind == "Float64":

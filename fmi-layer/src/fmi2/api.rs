@@ -11,7 +11,7 @@
 //! detected.
 #![allow(clippy::missing_safety_doc, non_upper_case_globals)]
 
-use crate::capi::{self, c_str, call, slice, slice_mut};
+use crate::capi::{self, c_str, call, require, slice, slice_mut};
 use crate::fmi2::ffi::*;
 use crate::instance::{masks, Instance, Interface, Mode};
 use crate::logger::Logger;
@@ -245,7 +245,7 @@ pub unsafe fn set_integer<M: Model>(
     n: usize,
     value: *const fmi2Integer,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SetInteger", masks::SET, |inst| {
+    call::<M>(c, "fmi2SetInteger", masks::SET_DISCRETE, |inst| {
         let v = slice(value, n, "value[]")?;
         inst.set(Kind::Integer, slice(vr, n, "vr[]")?, n, |i| v[i] as f64)
     })
@@ -257,7 +257,7 @@ pub unsafe fn set_boolean<M: Model>(
     n: usize,
     value: *const fmi2Boolean,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SetBoolean", masks::SET, |inst| {
+    call::<M>(c, "fmi2SetBoolean", masks::SET_DISCRETE, |inst| {
         let v = slice(value, n, "value[]")?;
         inst.set(Kind::Boolean, slice(vr, n, "vr[]")?, n, |i| {
             (v[i] != 0) as u8 as f64
@@ -271,7 +271,7 @@ pub unsafe fn set_string<M: Model>(
     n: usize,
     value: *const fmi2String,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2SetString", masks::SET, |_| {
+    call::<M>(c, "fmi2SetString", masks::SET_DISCRETE, |_| {
         let vrs = slice(vr, n, "vr[]")?;
         slice(value, n, "value[]")?;
         match vrs.first() {
@@ -366,7 +366,8 @@ pub unsafe fn get_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Status,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetStatus", masks::STATUS, |_| {
+    call::<M>(c, "fmi2GetStatus", masks::STATUS, |inst| {
+        require(inst, Interface::CoSimulation)?;
         if value.is_null() {
             refuse!("value is NULL");
         }
@@ -384,6 +385,7 @@ pub unsafe fn get_real_status<M: Model>(
     value: *mut fmi2Real,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetRealStatus", masks::STATUS, |inst| {
+        require(inst, Interface::CoSimulation)?;
         if value.is_null() {
             refuse!("value is NULL");
         }
@@ -405,7 +407,8 @@ pub unsafe fn get_integer_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Integer,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetIntegerStatus", masks::STATUS, |_| {
+    call::<M>(c, "fmi2GetIntegerStatus", masks::STATUS, |inst| {
+        require(inst, Interface::CoSimulation)?;
         if value.is_null() {
             refuse!("value is NULL");
         }
@@ -423,7 +426,8 @@ pub unsafe fn get_boolean_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2Boolean,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetBooleanStatus", masks::STATUS, |_| {
+    call::<M>(c, "fmi2GetBooleanStatus", masks::STATUS, |inst| {
+        require(inst, Interface::CoSimulation)?;
         if value.is_null() {
             refuse!("value is NULL");
         }
@@ -446,7 +450,8 @@ pub unsafe fn get_string_status<M: Model>(
     kind: fmi2StatusKind,
     value: *mut fmi2String,
 ) -> fmi2Status {
-    call::<M>(c, "fmi2GetStringStatus", masks::STATUS, |_| {
+    call::<M>(c, "fmi2GetStringStatus", masks::STATUS, |inst| {
+        require(inst, Interface::CoSimulation)?;
         if value.is_null() {
             refuse!("value is NULL");
         }
@@ -461,7 +466,8 @@ pub unsafe fn get_string_status<M: Model>(
 
 // ---------------------------------------------------------------------------------------------
 // Model Exchange (FMI 2.0 §3.2). A model with no continuous states refuses fmi2ModelExchange at
-// instantiation, so these are never in an allowed state for it.
+// instantiation; a Co-Simulation instance never enters Event or Continuous-Time Mode, and the
+// functions allowed in a state it shares are refused for it by `require`.
 
 pub unsafe fn set_time<M: Model>(c: fmi2Component, t: fmi2Real) -> fmi2Status {
     call::<M>(c, "fmi2SetTime", masks::SET_TIME, |inst| inst.set_time(t))
@@ -483,6 +489,7 @@ pub unsafe fn get_derivatives<M: Model>(
     nx: usize,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetDerivatives", masks::GET_DERIVATIVES, |inst| {
+        require(inst, Interface::ModelExchange)?;
         inst.derivatives(slice_mut(dx, nx, "derivatives[]")?)
     })
 }
@@ -493,6 +500,7 @@ pub unsafe fn get_continuous_states<M: Model>(
     nx: usize,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetContinuousStates", masks::GET_STATES, |inst| {
+        require(inst, Interface::ModelExchange)?;
         inst.continuous_states(slice_mut(x, nx, "x[]")?)
     })
 }
@@ -506,7 +514,10 @@ pub unsafe fn get_nominals_of_continuous_states<M: Model>(
         c,
         "fmi2GetNominalsOfContinuousStates",
         masks::GET_NOMINALS,
-        |inst| inst.nominals(slice_mut(x, nx, "x_nominal[]")?),
+        |inst| {
+            require(inst, Interface::ModelExchange)?;
+            inst.nominals(slice_mut(x, nx, "x_nominal[]")?)
+        },
     )
 }
 
@@ -517,6 +528,7 @@ pub unsafe fn get_event_indicators<M: Model>(
     ni: usize,
 ) -> fmi2Status {
     call::<M>(c, "fmi2GetEventIndicators", masks::GET_STATES, |inst| {
+        require(inst, Interface::ModelExchange)?;
         inst.event_indicators(slice_mut(z, ni, "eventIndicators[]")?)
     })
 }

@@ -14,7 +14,7 @@
 #![allow(clippy::missing_safety_doc, clippy::too_many_arguments)]
 
 use super::ffi::*;
-use crate::capi::{self, c_str, call, slice, slice_mut};
+use crate::capi::{self, c_str, call, require, slice, slice_mut};
 use crate::instance::{Edition, Instance, Interface, Mode};
 use crate::logger::Logger;
 use crate::model::Model;
@@ -110,18 +110,6 @@ static VERSION: &CStr = c"3.0";
 
 pub fn get_version() -> *const c_char {
     VERSION.as_ptr()
-}
-
-/// Refuses a call that belongs to another interface than the instance's.
-fn require(inst: &Instance<impl Model>, interface: Interface) -> FmiResult<()> {
-    if inst.interface != interface {
-        refuse!(
-            "this is a {:?} function, but the instance was made for {:?}",
-            interface,
-            inst.interface
-        );
-    }
-    Ok(())
 }
 
 /// Writes `value` through an out-pointer, refusing NULL.
