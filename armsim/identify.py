@@ -38,6 +38,8 @@ ROTOR_BASE = ("N2_J_m2", "N2_J_m3", "N2_b_v2", "N2_b_v3")
 # The unconstrained set, whose off-diagonal couplings h_ij determine l1 and l2 from the data.
 FREE_BASE = ("h11", "h22", "h33", "h12", "h13", "h23", "gamma1", "gamma2", "gamma3", "mu1", "mu2", "mu3")
 ELECTRICAL = ("L_a", "R_a", "K_g_N")
+# Motor mode: K_m,k / K_g,k of motors 1 and 2 (motor 3's is 3 minus them: the mean is 1).
+SCALES = ("c1", "c2")
 
 
 @dataclass(frozen=True)
@@ -261,6 +263,33 @@ def fit_armatures(rec: Record, width: int, iterations: int = 4) -> list[Fit]:
     return fits
 
 
+def _joint_rows(b: np.ndarray, k: int) -> np.ndarray:
+    """b on joint k's rows only (the rows go window by window, joints 1, 2, 3)."""
+    out = np.zeros_like(b)
+    out[k::3] = b[k::3]
+    return out
+
+
+def with_scales(a: np.ndarray, b: np.ndarray, motor: bool):
+    """Motor mode: the joint torques are c_k N K_g,k ∫ i_k dt with unknown c_k = K_m,k / K_g,k;
+    with their mean fixed at 1 (c3 = 3 − c1 − c2) the rows stay linear:
+    A β − c1 (B1 − B3) − c2 (B2 − B3) = 3 B3, B_k the right-hand side on joint k's rows."""
+    if not motor:
+        return a, b
+    b1, b2, b3 = (_joint_rows(b, k) for k in range(3))
+    return np.column_stack([a, -(b1 - b3), -(b2 - b3)]), 3 * b3
+
+
+def torque_scales(fit: Fit) -> np.ndarray:
+    c1, c2 = fit.value("c1"), fit.value("c2")
+    return np.array([c1, c2, 3 - c1 - c2])
+
+
+def scaled(b: np.ndarray, scales: np.ndarray) -> np.ndarray:
+    """The right-hand side with joint k's rows times scales[k]."""
+    return sum(scales[k] * _joint_rows(b, k) for k in range(3))
+
+
 class IdentificationError(ValueError):
     """The plant or the data cannot give the model; the message says what to change."""
 
@@ -436,68 +465,63 @@ def identify(
     fit_run, check_run = runs
     lengths, g, gear = stated(s, "l", 3), stated(s, "g"), stated(s, "N_gear")
     notes = []
-    electrical, torque_constant = None, 1.0
+    electrical, torque_constant, scale_names = None, 1.0, ()
     if motor:
         electrical = fit_armatures(fit_run, window)
         k_g = np.array([fit.value("K_g_N") for fit in electrical]) / gear
-        torque_constant = gear * k_g  # K_m = K_g assumed, per motor
-        notes.append(
-            "K_m = K_g assumed (an ideal DC motor, SI units): with currents, voltages and angles the data "
-            "fix only the ratio of the torque constant to the arm's inertias and dissipation"
-        )
+        torque_constant, scale_names = gear * k_g, SCALES
+    base_names = ARM_BASE + (ROTOR_BASE if motor else ()) + scale_names
     a, b = mechanical_system(fit_run, window, motor, torque_constant, electrical)
-    names = FREE_BASE + (ROTOR_BASE if motor else ())
-    free = least_squares(a, b, names)
-    mechanical = least_squares(constrained(a, lengths, g, motor), b, ARM_BASE + (ROTOR_BASE if motor else ()))
-    a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
-    predicted = constrained(a_v, lengths, g, motor) @ mechanical.values
-    validation_residual = float(np.linalg.norm(predicted - b_v) / np.linalg.norm(b_v))
-    # Lengths the data determine: h13 = l1 σ3, h23 = l2 σ3 with σ3 = γ3 / g.
+    mechanical = least_squares(*with_scales(constrained(a, lengths, g, motor), b, motor), base_names)
+    scales = torque_scales(mechanical) if motor else np.ones(3)
+    # The unconstrained fit, for the lengths the data determine: h13 = l1 σ3, h23 = l2 σ3.
+    free = least_squares(a, scaled(b, scales), FREE_BASE + (ROTOR_BASE if motor else ()))
     sigma3, sigma3_std = free.value("gamma3") / g, free.std[FREE_BASE.index("gamma3")] / g
     fitted = {}
     for k, coupling in ((1, "h13"), (2, "h23")):
         h_value, h_std = free.value(coupling), free.std[FREE_BASE.index(coupling)]
         fitted[f"l{k}"] = (h_value / sigma3, _ratio_std(h_value, h_std, sigma3, sigma3_std))
-    base = {name: mechanical.value(name) for name in mechanical.names}
-    parameters = realize(base, lengths)
-    mu = [base[f"mu{k}"] for k in (1, 2, 3)]
-    if min(mu) < 0:
-        notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
-    parameters["mu"] = [max(0.0, m) for m in mu]
-    parameters["l"] = [float(x) for x in lengths]
+    a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
+    arm_values = mechanical.values[: len(base_names) - len(scale_names)]
+    predicted = constrained(a_v, lengths, g, motor) @ arm_values
+    b_v = scaled(b_v, scales)
+    validation_residual = float(np.linalg.norm(predicted - b_v) / np.linalg.norm(b_v))
+    base = {name: mechanical.value(name) for name in ARM_BASE + (ROTOR_BASE if motor else ())}
+    motors = {}
     if motor:
+        notes.append(
+            "the motors' mean K_m / K_g = 1 is assumed (an ideal DC motor, SI units): currents, voltages "
+            "and angles fix each motor's ratio to the mean "
+            f"({', '.join(f'{c:.5f}' for c in scales)}) but not the mean's against the arm's inertias"
+        )
         # One motor type in the controller's model: the motors' mean; joint 1's rotor, merged
         # into h11 and μ1, is taken to be that mean too.
         j_m = (base["N2_J_m2"] + base["N2_J_m3"]) / 2 / gear**2
-        b_v = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
-        base = {**base, "h11": base["h11"] - gear**2 * j_m, "mu1": base["mu1"] - gear**2 * b_v}
-        mean = {name: float(np.mean([fit.value(name) for fit in electrical])) for name in ELECTRICAL}
-        motors = dict(
-            L_a=mean["L_a"], R_a=mean["R_a"], K_g=float(k_g.mean()), K_m=float(k_g.mean()), J_m=j_m, b_v=b_v
-        )
-        spread = {
-            name: float(np.ptp([fit.value(name) for fit in electrical]) / abs(mean[name]))
-            for name in ELECTRICAL
-        }
+        b_v_mean = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
+        if j_m <= 0:
+            raise IdentificationError(
+                f"the fitted rotor inertia N² J_m = {gear**2 * j_m:.3g} is not positive: "
+                "excite longer or faster"
+            )
+        base.update(h11=base["h11"] - gear**2 * j_m, mu1=base["mu1"] - gear**2 * b_v_mean)
+        per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
+        per_motor["K_g"], per_motor["K_m"] = k_g, scales * k_g
+        motors = {name: float(per_motor[name].mean()) for name in ("L_a", "R_a", "K_g", "K_m")}
+        motors.update(J_m=j_m, b_v=b_v_mean)
+        spread = {name: float(np.ptp(v) / abs(v.mean())) for name, v in per_motor.items() if name != "K_g_N"}
         if max(spread.values()) > 1e-3:
             notes.append(
                 "the motors differ ("
                 + ", ".join(f"{n} by {100 * v:.2g} %" for n, v in spread.items())
                 + "): the controller's model has one motor type, so it is given their mean"
             )
-        if j_m <= 0:
-            raise IdentificationError(
-                f"the fitted rotor inertia N² J_m = {gear**2 * j_m:.3g} is not positive: "
-                "excite longer or faster"
-            )
     parameters = realize(base, lengths)
     mu = [base[f"mu{k}"] for k in (1, 2, 3)]
     if min(mu) < 0:
         notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
     parameters["mu"] = [max(0.0, m) for m in mu]
     parameters["l"] = [float(x) for x in lengths]
-    if motor:
-        parameters.update(motors)
+    parameters.update(motors)
     return Identification(
         parameters, mechanical, free, electrical, validation_residual, fitted, list(lengths), notes
     )

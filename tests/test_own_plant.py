@@ -16,7 +16,7 @@ from support import PLANT, ROOT, require
 
 from armsim.__main__ import main as armsim
 from armsim.cosim import closed_loop, joint_matrix
-from armsim.identify import identify
+from armsim.identify import identify, torque_scales
 from armsim.plant import PlantError, PlantSpec, resolve
 from armsim.run import simulate, tracking_error
 from armsim.scenario import ScenarioError, load
@@ -214,7 +214,9 @@ def test_motor_mode_identification_fits_the_motor_constants(tmp_path):
         assert fit.parameters[name] == pytest.approx(motors[name], rel=2e-4), name
     # L_a from the current's fast transient (L/R = 0.73 ms against the 0.5 ms step).
     assert fit.parameters["L_a"] == pytest.approx(motors["L_a"], rel=2e-3)
-    assert any("K_m = K_g assumed" in n for n in fit.notes)
+    assert any("mean K_m / K_g = 1 is assumed" in n for n in fit.notes)
+    # Each motor's K_m / K_g, fitted: 1 for these ideal motors.
+    assert np.allclose(torque_scales(fit.mechanical), 1, atol=2e-4)
 
 
 def test_motor_mode_without_currents_says_what_cannot_be_identified(renamed, tmp_path):
