@@ -20,7 +20,7 @@ from armsim.cosim import (
     joint_matrix,
     open_loop,
 )
-from armsim.fmu import edition, start_values
+from armsim.fmu import start_values
 from armsim.plant import interface_of
 from armsim.scenario import Scenario
 
@@ -42,8 +42,11 @@ def native_cannot(s: Scenario) -> str | None:
     if not NATIVE_MASTER.exists():
         return f"{NATIVE_MASTER} is not built (cargo build --release -p fmu-master)"
     spec = s.plant_spec
-    if interface_of(spec) == "ModelExchange" and edition(spec.fmu) != 2:
-        return "the native master integrates FMI 2.0 Model Exchange plants only"
+    md = read_model_description(str(spec.fmu))
+    interface = md.coSimulation if interface_of(spec) == "CoSimulation" else md.modelExchange
+    if getattr(interface, "needsExecutionTool", False):
+        # pythonfmu's plants, whose binary needs the Python interpreter around it.
+        return f"{spec.fmu.name} needs an execution tool (needsExecutionTool), which arm-master is not"
     return None
 
 

@@ -158,10 +158,15 @@ def test_the_native_backend_says_why_it_cannot(foreign, tmp_path, monkeypatch):
     import armsim.run
 
     s = load(scenario(tmp_path, "native", "torque", {"fmu": str(foreign)}, {}, names=FOREIGN_NAMES))
-    monkeypatch.setattr(armsim.run, "NATIVE_MASTER", tmp_path / "absent")
-    with pytest.raises(ValueError, match="--backend native: .*not built"):
+    # pythonfmu's plants need the Python interpreter around them (needsExecutionTool).
+    with pytest.raises(ValueError, match="--backend native: ForeignArm.fmu needs an execution tool"):
         armsim.run.resolve_backend("native", s)
     assert armsim.run.resolve_backend("auto", s) == "fmpy"
+    monkeypatch.setattr(armsim.run, "NATIVE_MASTER", tmp_path / "absent")
+    default = load(ROOT / "scenarios" / "default.toml")
+    with pytest.raises(ValueError, match="--backend native: .*not built"):
+        armsim.run.resolve_backend("native", default)
+    assert armsim.run.resolve_backend("auto", default) == "fmpy"
 
 
 def told_and_identified(tmp_path, s: Path, truth: dict, **options) -> dict:

@@ -3,14 +3,22 @@
 //! of outputs read for recording. `arm-master` (src/main.rs) adds the options, recording and
 //! output files; the in-process closed-loop benchmark (benches/closed_loop.rs) drives the same
 //! loop.
+//!
+//! The plant may be of another make: Model Exchange only (src/me.rs integrates it between the
+//! communication points), and with its own names and units (src/plant.rs binds them to the
+//! coupling's).
 
+pub mod me;
+pub mod plant;
 pub mod table;
 
 use fmi::fmi2::import::Fmi2Import;
-use fmi::fmi2::instance::{CoSimulation as _, Common as _, InstanceCS as Instance2};
+use fmi::fmi2::instance::{
+    CoSimulation as _, Common as _, InstanceCS as Instance2, InstanceME as Instance2Me,
+};
 use fmi::fmi3::import::Fmi3Import;
-use fmi::fmi3::instance::InstanceCS as Instance3;
-use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model as _, GetSet as _};
+use fmi::fmi3::instance::{InstanceCS as Instance3, InstanceME as Instance3Me};
+use fmi::fmi3::{CoSimulation as _, Common as _, Fmi3Model as _, GetSet as _, ModelExchange as _};
 use fmi::schema::fmi3::{AbstractVariableTrait, ArrayableVariableTrait, Variable};
 use fmi::traits::FmiImport;
 use std::collections::HashMap;
@@ -24,6 +32,8 @@ pub struct Element {
     pub kind: &'static str,
     pub index: usize,
     pub size: usize,
+    /// "input", "output", "parameter" or "other".
+    pub causality: &'static str,
 }
 
 /// The variables' elements by name.
@@ -35,13 +45,42 @@ enum Import {
     Fmi3(Fmi3Import),
 }
 
-/// A Co-Simulation instance of either edition (FMI 3.0 without Event Mode). One per FMU, made at
-/// instantiation and never moved on the hot path, so its size does not matter.
+/// An instance of either edition: Co-Simulation (FMI 3.0 without Event Mode) or Model Exchange.
+/// One per FMU, made at instantiation and never moved on the hot path, so its size does not
+/// matter.
 #[allow(clippy::large_enum_variant)]
 enum Instance {
     Fmi2(Instance2),
     Fmi3(Instance3),
+    Fmi2Me(Instance2Me),
+    Fmi3Me(Instance3Me),
 }
+
+/// `$fmi2` with `$i` an FMI 2.0 instance of either interface, `$fmi3` with an FMI 3.0 one.
+macro_rules! editions {
+    ($instance:expr, $i:ident => $fmi2:expr, $fmi3:expr) => {
+        match $instance {
+            Instance::Fmi2($i) => $fmi2,
+            Instance::Fmi2Me($i) => $fmi2,
+            Instance::Fmi3($i) => $fmi3,
+            Instance::Fmi3Me($i) => $fmi3,
+        }
+    };
+}
+
+/// Which of its interfaces an FMU runs through.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Interface {
+    /// Co-Simulation where the FMU offers it, else Model Exchange.
+    #[default]
+    Auto,
+    CoSimulation,
+    ModelExchange,
+}
+
+/// The tolerance of a Model Exchange plant's integration unless the setup gives one (ArmPlant's
+/// `rel_tol` default).
+pub const DEFAULT_REL_TOL: f64 = 1e-9;
 
 /// The values of a list of elements, read or set in one call: the distinct value references
 /// (FMI 3.0: whole arrays), how many values they hold, and which of them each element is.
@@ -73,9 +112,23 @@ fn text<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<(), String> {
 /// An instantiated FMU with its variables by name.
 pub struct Fmu {
     pub name: String,
+    /// modelDescription.xml's modelName, for messages.
+    pub model: String,
     import: Import,
     instance: Instance,
+    /// CoSimulation or ModelExchange (never Auto).
+    interface: Interface,
+    /// The Model Exchange integration's tolerance.
+    rel_tol: f64,
+    /// The Model Exchange run, from initialization on.
+    me: Option<me::Run>,
     variables: Variables,
+    /// The variables as modelDescription.xml lists them (FMI 3.0 arrays by their own names), with
+    /// their causality.
+    pub described: Vec<(String, &'static str)>,
+    /// The units declared on Real variables (FMI 2.0: the `unit` attribute or the declared type's;
+    /// FMI 3.0: Float64 and its Float64Type), by variable name.
+    units: HashMap<String, String>,
     /// The outputs by element name in modelDescription order: what a row of the CSV records.
     pub outputs: Vec<String>,
 }
@@ -89,7 +142,7 @@ impl Recorder {
     pub fn new(fmu: &Fmu, names: &[String]) -> Result<Self, String> {
         let mut by_kind: Vec<(&'static str, Vec<String>, Vec<usize>)> = Vec::new();
         for (pos, name) in names.iter().enumerate() {
-            let kind = fmu.element(name)?.kind;
+            let kind = fmu.element_or_error(name)?.kind;
             if !matches!(kind, "Real" | "Integer" | "Boolean") {
                 return Err(format!(
                     "{}: cannot record {name}, a {kind} variable",
@@ -132,8 +185,9 @@ const PLATFORMS: [&str; 2] = ["binaries/linux64/", "binaries/x86_64-linux/"];
 
 /// Unpacks the FMU at `path` into a temporary folder, all but the other platforms' binaries
 /// (fmi::import extracts every file, and the Windows DLLs tripled the time a run spends
-/// unzipping), and imports it from there with the importer of its edition.
-fn import(path: &Path) -> Result<Import, String> {
+/// unzipping), and imports it from there with the importer of its edition. Also returns the
+/// text of its modelDescription.xml.
+fn import(path: &Path) -> Result<(Import, String), String> {
     let fail = |e: &dyn std::fmt::Display| format!("cannot load {}: {e}", path.display());
     let file = std::fs::File::open(path).map_err(|e| fail(&e))?;
     let mut archive = zip::ZipArchive::new(file).map_err(|e| fail(&e))?;
@@ -170,15 +224,94 @@ fn import(path: &Path) -> Result<Import, String> {
         // fmi-schema 0.8 spells the BaseUnit attributes A and K of the FMI 3.0 schema "a" and "k"
         // and refuses the standard's; this master uses no units, so it parses the description
         // without them.
-        let xml = without_element(&xml, "UnitDefinitions");
-        Fmi3Import::new(dir, &xml)
-            .map(Import::Fmi3)
+        let parsed = without_element(&xml, "UnitDefinitions");
+        Fmi3Import::new(dir, &parsed)
+            .map(|i| (Import::Fmi3(i), xml))
             .map_err(|e| fail(&e))
     } else {
         Fmi2Import::new(dir, &xml)
-            .map(Import::Fmi2)
+            .map(|i| (Import::Fmi2(i), xml.clone()))
             .map_err(|e| fail(&e))
     }
+}
+
+/// The units a modelDescription.xml of either edition declares on its Real variables, by
+/// variable name: FMI 2.0 `<ScalarVariable><Real unit=… declaredType=…>` with `<SimpleType><Real
+/// unit=…>`, FMI 3.0 `<Float64 unit=… declaredType=…>` with `<Float64Type unit=…>` (fmi-schema
+/// 0.8 exposes neither the FMI 2.0 variable's own unit nor FMI 3.0's, hence quick-xml).
+fn declared_units(xml: &str) -> Result<HashMap<String, String>, String> {
+    use quick_xml::events::{BytesStart, Event};
+    let bad = |e: &dyn std::fmt::Display| format!("modelDescription.xml: {e}");
+    let attribute = |e: &BytesStart, name: &str| -> Result<Option<String>, String> {
+        for a in e.attributes() {
+            let a = a.map_err(|x| bad(&x))?;
+            if a.key.as_ref() == name {
+                return Ok(Some(
+                    a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                        .map_err(|x| bad(&x))?
+                        .into_owned(),
+                ));
+            }
+        }
+        Ok(None)
+    };
+    let mut reader = quick_xml::Reader::from_str(xml);
+    // Declared types' units; variables with their own unit and declared type.
+    let mut types: HashMap<String, String> = HashMap::new();
+    let mut variables: Vec<(String, Option<String>, Option<String>)> = Vec::new();
+    let (mut simple_type, mut scalar): (Option<String>, Option<String>) = (None, None);
+    loop {
+        let event = reader.read_event().map_err(|e| bad(&e))?;
+        let (e, open) = match &event {
+            Event::Start(e) => (e, true),
+            Event::Empty(e) => (e, false),
+            Event::End(e) => {
+                match e.local_name().as_ref() {
+                    "SimpleType" => simple_type = None,
+                    "ScalarVariable" => scalar = None,
+                    _ => {}
+                }
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        match e.local_name().as_ref() {
+            "SimpleType" if open => simple_type = attribute(e, "name")?,
+            "ScalarVariable" if open => scalar = attribute(e, "name")?,
+            "Real" => match (&scalar, &simple_type) {
+                (Some(v), _) => variables.push((
+                    v.clone(),
+                    attribute(e, "unit")?,
+                    attribute(e, "declaredType")?,
+                )),
+                (None, Some(t)) => {
+                    if let Some(u) = attribute(e, "unit")? {
+                        types.insert(t.clone(), u);
+                    }
+                }
+                _ => {}
+            },
+            "Float64Type" | "Float32Type" => {
+                if let (Some(t), Some(u)) = (attribute(e, "name")?, attribute(e, "unit")?) {
+                    types.insert(t, u);
+                }
+            }
+            "Float64" | "Float32" => {
+                if let Some(v) = attribute(e, "name")? {
+                    variables.push((v, attribute(e, "unit")?, attribute(e, "declaredType")?));
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(variables
+        .into_iter()
+        .filter_map(|(v, unit, declared)| {
+            unit.or_else(|| declared.and_then(|t| types.get(&t).cloned()))
+                .map(|u| (v, u))
+        })
+        .collect())
 }
 
 /// `xml` without its first `<tag>…</tag>` element, if it has one.
@@ -190,10 +323,25 @@ fn without_element(xml: &str, tag: &str) -> String {
     }
 }
 
-/// The elements and outputs of an FMI 2.0 description.
-fn fmi2_variables(import: &Fmi2Import) -> (Variables, Vec<String>) {
+/// Why a Model Exchange plant with event indicators is refused.
+fn with_event_indicators(model: &str, n: usize) -> String {
+    format!(
+        "{model} has {n} event indicators: arm-master's Model Exchange integration does not \
+         locate state events, so it refuses such a plant (use its Co-Simulation interface if it \
+         has one)"
+    )
+}
+
+/// The elements and outputs of an FMI 2.0 description, and its variables with their causality.
+fn fmi2_variables(import: &Fmi2Import) -> (Variables, Vec<String>, Vec<(String, &'static str)>) {
     use fmi::schema::fmi2::{Causality, ScalarVariableElement as E};
     let all = &import.model_description().model_variables.variables;
+    let causality = |c: &Causality| match c {
+        Causality::Input => "input",
+        Causality::Output => "output",
+        Causality::Parameter => "parameter",
+        _ => "other",
+    };
     let variables = all
         .iter()
         .map(|v| {
@@ -208,6 +356,7 @@ fn fmi2_variables(import: &Fmi2Import) -> (Variables, Vec<String>) {
                 kind,
                 index: 0,
                 size: 1,
+                causality: causality(&v.causality),
             };
             (v.name.clone(), element)
         })
@@ -217,14 +366,22 @@ fn fmi2_variables(import: &Fmi2Import) -> (Variables, Vec<String>) {
         .filter(|v| v.causality == Causality::Output)
         .map(|v| v.name.clone())
         .collect();
-    (variables, outputs)
+    let described = all
+        .iter()
+        .map(|v| (v.name.clone(), causality(&v.causality)))
+        .collect();
+    (variables, outputs, described)
 }
 
 /// The elements (`q[1]` … `q[3]` of an array `q`, and the arrays by their own names) and the
-/// outputs by element of an FMI 3.0 description.
-fn fmi3_variables(import: &Fmi3Import) -> Result<(Variables, Vec<String>), String> {
+/// outputs by element of an FMI 3.0 description, and its variables with their causality.
+type Described = (Variables, Vec<String>, Vec<(String, &'static str)>);
+
+fn fmi3_variables(import: &Fmi3Import) -> Result<Described, String> {
+    use fmi::schema::fmi3::Causality;
     let mut variables = Variables::new();
     let mut outputs = Vec::new();
+    let mut described = Vec::new();
     for v in &import.model_description().model_variables.variables {
         let (var, kind, dims): (&dyn AbstractVariableTrait, _, _) = match v {
             Variable::Float64(x) => (x, "Real", x.dimensions()),
@@ -239,6 +396,13 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<(Variables, Vec<String>), Strin
             _ => return Err(format!("{}: a matrix, not a vector", var.name())),
         };
         let vr = var.value_reference();
+        let causality = match var.causality() {
+            Causality::Input => "input",
+            Causality::Output => "output",
+            Causality::Parameter => "parameter",
+            _ => "other",
+        };
+        described.push((var.name().to_string(), causality));
         let elements: Vec<String> = if dims.is_empty() {
             vec![var.name().to_string()]
         } else {
@@ -255,6 +419,7 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<(Variables, Vec<String>), Strin
                     kind,
                     index,
                     size,
+                    causality,
                 },
             );
         }
@@ -265,28 +430,109 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<(Variables, Vec<String>), Strin
                 kind,
                 index: 0,
                 size,
+                causality,
             },
         );
     }
-    Ok((variables, outputs))
+    Ok((variables, outputs, described))
 }
 
 impl Fmu {
     /// Loads the FMU at `path` (either edition) and instantiates it for Co-Simulation as `name`.
     pub fn open(path: &Path, name: &str) -> Result<Fmu, String> {
-        let import = import(path)?;
-        let (variables, outputs) = match &import {
+        Self::open_as(path, name, Interface::CoSimulation, DEFAULT_REL_TOL)
+    }
+
+    /// Loads the FMU at `path` (either edition) and instantiates it as `name` through
+    /// `interface` (Auto: Co-Simulation where it has it, else Model Exchange). An interface the
+    /// FMU does not offer is an error that says which it offers. A Model Exchange instance is
+    /// integrated at `rel_tol` (src/me.rs); FMI 2.0 Model Exchange with event indicators is
+    /// refused (state events are not located).
+    pub fn open_as(
+        path: &Path,
+        name: &str,
+        interface: Interface,
+        rel_tol: f64,
+    ) -> Result<Fmu, String> {
+        let (import, xml) = import(path)?;
+        let at = |e: String| format!("{}: {e}", path.display());
+        let (variables, outputs, described) = match &import {
             Import::Fmi2(i) => fmi2_variables(i),
-            Import::Fmi3(i) => fmi3_variables(i).map_err(|e| format!("{}: {e}", path.display()))?,
+            Import::Fmi3(i) => fmi3_variables(i).map_err(at)?,
         };
-        let instance = Self::instantiate(&import, name)?;
+        let (model, cs, me, indicators) = match &import {
+            Import::Fmi2(i) => {
+                let md = i.model_description();
+                let (cs, me) = (md.co_simulation.is_some(), md.model_exchange.is_some());
+                (md.model_name.clone(), cs, me, md.num_event_indicators())
+            }
+            Import::Fmi3(i) => {
+                let md = i.model_description();
+                let (cs, me) = (md.co_simulation.is_some(), md.model_exchange.is_some());
+                (md.model_name.clone(), cs, me, 0)
+            }
+        };
+        let offers = match (cs, me) {
+            (true, true) => "Co-Simulation and Model Exchange",
+            (true, false) => "only Co-Simulation",
+            (false, true) => "only Model Exchange",
+            (false, false) => "neither Co-Simulation nor Model Exchange",
+        };
+        // The plant's interface is arm-master's option.
+        let refused = |asked: &str, flag: &str| {
+            let flag = if name == "plant" {
+                format!(" (--plant-interface {flag})")
+            } else {
+                String::new()
+            };
+            at(format!(
+                "{asked} asked for{flag}, but {model} offers {offers}"
+            ))
+        };
+        let interface = match interface {
+            Interface::Auto if cs => Interface::CoSimulation,
+            Interface::Auto if me => Interface::ModelExchange,
+            Interface::Auto => return Err(at(format!("{model} offers {offers}"))),
+            Interface::CoSimulation if !cs => return Err(refused("Co-Simulation", "cs")),
+            Interface::ModelExchange if !me => return Err(refused("Model Exchange", "me")),
+            chosen => chosen,
+        };
+        if interface == Interface::ModelExchange && indicators > 0 {
+            return Err(at(with_event_indicators(&model, indicators)));
+        }
+        let units = declared_units(&xml).map_err(at)?;
+        let instance = Self::instantiate(&import, name, interface)?;
         Ok(Fmu {
             name: name.into(),
+            model,
             import,
             instance,
+            interface,
+            rel_tol,
+            me: None,
             variables,
+            described,
+            units,
             outputs,
         })
+    }
+
+    /// The unit declared on a variable or element (`q[2]`: FMI 3.0's array `q`).
+    pub fn unit(&self, name: &str) -> Option<&str> {
+        let array = || {
+            name.rsplit_once('[')
+                .filter(|_| self.edition() == 3)
+                .map(|(base, _)| base)
+        };
+        self.units
+            .get(name)
+            .or_else(|| array().and_then(|base| self.units.get(base)))
+            .map(|s| s.as_str())
+    }
+
+    /// Co-Simulation or Model Exchange.
+    pub fn interface(&self) -> Interface {
+        self.interface
     }
 
     /// The FMI edition: 2 or 3.
@@ -297,9 +543,18 @@ impl Fmu {
         }
     }
 
-    fn instantiate(import: &Import, name: &str) -> Result<Instance, String> {
+    fn instantiate(import: &Import, name: &str, interface: Interface) -> Result<Instance, String> {
         let fail = |e: &dyn std::fmt::Display| format!("instantiate {name}: {e}");
+        let me = interface == Interface::ModelExchange;
         match import {
+            Import::Fmi2(i) if me => i
+                .instantiate_me(name, false, true)
+                .map(Instance::Fmi2Me)
+                .map_err(|e| fail(&e)),
+            Import::Fmi3(i) if me => i
+                .instantiate_me(name, false, true)
+                .map(Instance::Fmi3Me)
+                .map_err(|e| fail(&e)),
             Import::Fmi2(i) => i
                 .instantiate_cs(name, false, true)
                 .map(Instance::Fmi2)
@@ -313,16 +568,27 @@ impl Fmu {
 
     /// Replaces the instance by a fresh one (not yet initialized).
     pub fn reinstantiate(&mut self) -> Result<(), String> {
-        self.instance = Self::instantiate(&self.import, &self.name)?;
+        self.me = None;
+        self.instance = Self::instantiate(&self.import, &self.name, self.interface)?;
         Ok(())
     }
 
-    /// The experiment from t = 0, the parameters by name, and the initialization.
+    /// The experiment from t = 0, the parameters by name, and the initialization. In Model
+    /// Exchange the tolerance is the integration's, and the run starts (src/me.rs: the event
+    /// iteration, Continuous-Time Mode, the initial states).
     pub fn initialize(&mut self, params: &[(String, String)]) -> Result<(), String> {
         let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
-        if let Instance::Fmi2(i) = &mut self.instance {
-            i.setup_experiment(None, 0.0, None)
-                .map_err(|e| fail("setup", &e))?;
+        let tolerance = self.rel_tol;
+        match &mut self.instance {
+            Instance::Fmi2(i) => {
+                i.setup_experiment(None, 0.0, None)
+                    .map_err(|e| fail("setup", &e))?;
+            }
+            Instance::Fmi2Me(i) => {
+                i.setup_experiment(Some(tolerance), 0.0, None)
+                    .map_err(|e| fail("setup", &e))?;
+            }
+            _ => {}
         }
         for (n, v) in params {
             self.set(n, v)?;
@@ -330,21 +596,48 @@ impl Fmu {
         let name = self.name.clone();
         let entered = match &mut self.instance {
             Instance::Fmi2(i) => text(i.enter_initialization_mode()),
+            Instance::Fmi2Me(i) => text(i.enter_initialization_mode()),
             Instance::Fmi3(i) => text(i.enter_initialization_mode(None, 0.0, None)),
+            Instance::Fmi3Me(i) => text(i.enter_initialization_mode(Some(tolerance), 0.0, None)),
         };
         entered.map_err(|e| fail(&name, &e))?;
-        let exited = match &mut self.instance {
-            Instance::Fmi2(i) => text(i.exit_initialization_mode()),
-            Instance::Fmi3(i) => text(i.exit_initialization_mode()),
+        let exited = editions!(&mut self.instance, i =>
+            text(i.exit_initialization_mode()),
+            text(i.exit_initialization_mode()));
+        exited.map_err(|e| fail(&format!("{name} (check the log above)"), &e))?;
+        let states = match &self.import {
+            Import::Fmi2(i) => i.model_description().num_states(),
+            Import::Fmi3(_) => 0,
         };
-        exited.map_err(|e| fail(&format!("{name} (check the log above)"), &e))
+        let me_fail = |e: String| format!("{name} (Model Exchange) at t = 0: {e}");
+        self.me = match &mut self.instance {
+            Instance::Fmi2Me(i) => Some(me::Run::start(i, states, tolerance).map_err(me_fail)?),
+            Instance::Fmi3Me(i) => {
+                let count = |r: Result<usize, fmi::fmi3::Fmi3Error>, what: &str| {
+                    r.map_err(|e| me_fail(format!("fmi3GetNumberOf{what}: {e}")))
+                };
+                let indicators = count(i.get_number_of_event_indicators(), "EventIndicators")?;
+                if indicators > 0 {
+                    return Err(me_fail(with_event_indicators(&self.model, indicators)));
+                }
+                let states = count(i.get_number_of_continuous_states(), "ContinuousStates")?;
+                Some(me::Run::start(i, states, tolerance).map_err(me_fail)?)
+            }
+            _ => None,
+        };
+        Ok(())
     }
 
     pub fn has(&self, name: &str) -> bool {
         self.variables.contains_key(name)
     }
 
-    fn element(&self, name: &str) -> Result<&Element, String> {
+    /// The element `name` (`q[2]`, or a scalar), if the FMU has it.
+    pub fn element(&self, name: &str) -> Option<&Element> {
+        self.variables.get(name)
+    }
+
+    fn element_or_error(&self, name: &str) -> Result<&Element, String> {
         self.variables
             .get(name)
             .ok_or_else(|| format!("{} has no variable '{name}'", self.name))
@@ -357,7 +650,7 @@ impl Fmu {
         let mut n = 0;
         let mut picks = Vec::with_capacity(names.len());
         for name in names {
-            let e = self.element(name)?;
+            let e = self.element_or_error(name)?;
             let at = match vrs.iter().position(|&vr| vr == e.vr) {
                 Some(j) => offsets[j],
                 None => {
@@ -383,10 +676,14 @@ impl Fmu {
     /// Reads the values of a selection of `kind` into its buffer.
     fn read(&mut self, kind: &str, s: &mut Selection) -> Result<(), String> {
         let fail = |e: &dyn std::fmt::Display| format!("{} get: {e}", self.name);
-        match (&mut self.instance, kind) {
-            (Instance::Fmi2(i), "Real") => text(i.get_real(&s.vrs, &mut s.reals)),
-            (Instance::Fmi2(i), "Integer") => text(i.get_integer(&s.vrs, &mut s.integers)),
-            (Instance::Fmi2(i), _) => {
+        match kind {
+            "Real" => editions!(&mut self.instance, i =>
+                text(i.get_real(&s.vrs, &mut s.reals)),
+                text(i.get_float64(&s.vrs, &mut s.reals))),
+            "Integer" => editions!(&mut self.instance, i =>
+                text(i.get_integer(&s.vrs, &mut s.integers)),
+                text(i.get_int32(&s.vrs, &mut s.integers))),
+            _ => editions!(&mut self.instance, i => {
                 // fmi2Boolean is an int: read into the integer buffer, then convert.
                 let r = text(i.get_boolean(&s.vrs, &mut s.integers));
                 s.booleans
@@ -394,10 +691,7 @@ impl Fmu {
                     .zip(&s.integers)
                     .for_each(|(o, &x)| *o = x != 0);
                 r
-            }
-            (Instance::Fmi3(i), "Real") => text(i.get_float64(&s.vrs, &mut s.reals)),
-            (Instance::Fmi3(i), "Integer") => text(i.get_int32(&s.vrs, &mut s.integers)),
-            (Instance::Fmi3(i), _) => text(i.get_boolean(&s.vrs, &mut s.booleans)),
+            }, text(i.get_boolean(&s.vrs, &mut s.booleans))),
         }
         .map_err(|e| fail(&e))
     }
@@ -424,17 +718,27 @@ impl Fmu {
             ));
         }
         let fail = |e: &dyn std::fmt::Display| format!("{} set: {e}", self.name);
-        match &mut self.instance {
-            Instance::Fmi2(i) => text(i.set_real(&s.vrs, values)),
-            Instance::Fmi3(i) => text(i.set_float64(&s.vrs, values)),
-        }
+        editions!(&mut self.instance, i =>
+            text(i.set_real(&s.vrs, values)),
+            text(i.set_float64(&s.vrs, values)))
         .map_err(|e| fail(&e))
     }
 
-    /// fmi2DoStep or fmi3DoStep(t, h).
+    /// fmi2DoStep or fmi3DoStep(t, h); in Model Exchange the integration from t to t + h with
+    /// the inputs held (src/me.rs).
     pub fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         let fail = |e: &dyn std::fmt::Display| format!("{} doStep at t = {t}: {e}", self.name);
+        let me_fail = |e: String| format!("{} (Model Exchange) from t = {t}: {e}", self.name);
+        let not_started = || format!("{}: not initialized", self.name);
         match &mut self.instance {
+            Instance::Fmi2Me(i) => {
+                let run = self.me.as_mut().ok_or_else(not_started)?;
+                return run.step(i, t, h).map_err(me_fail);
+            }
+            Instance::Fmi3Me(i) => {
+                let run = self.me.as_mut().ok_or_else(not_started)?;
+                return run.step(i, t, h).map_err(me_fail);
+            }
             Instance::Fmi2(i) => text(i.do_step(t, h, true)),
             Instance::Fmi3(i) => {
                 let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
@@ -454,36 +758,36 @@ impl Fmu {
 
     /// Sets one element by name from its text (FMI 3.0: its array read, changed and set).
     pub fn set(&mut self, name: &str, value: &str) -> Result<(), String> {
-        let e = self.element(name)?.clone();
+        let e = self.element_or_error(name)?.clone();
         let bad =
             |e: &dyn std::fmt::Display| format!("{}: cannot set {name} = {value}: {e}", self.name);
         let mut s = self.select(&[name.to_string()])?;
         let number = || value.parse::<f64>().map_err(|x| bad(&x));
-        match (e.kind, &mut self.instance) {
-            ("Real", Instance::Fmi2(i)) => text(i.set_real(&[e.vr], &[number()?])),
-            ("Integer", Instance::Fmi2(i)) => {
-                text(i.set_integer(&[e.vr], &[value.parse::<i32>().map_err(|x| bad(&x))?]))
-            }
-            ("Boolean", Instance::Fmi2(i)) => {
-                let b = matches!(value, "1" | "true" | "True");
-                text(i.set_boolean(&[e.vr], &[b as i32]))
-            }
-            ("Real", Instance::Fmi3(i)) => {
+        let integer = || value.parse::<i32>().map_err(|x| bad(&x));
+        let boolean = matches!(value, "1" | "true" | "True");
+        match e.kind {
+            "Real" => editions!(&mut self.instance, i =>
+            text(i.set_real(&[e.vr], &[number()?])),
+            {
                 text(i.get_float64(&[e.vr], &mut s.reals)).map_err(|x| bad(&x))?;
                 s.reals[e.index] = number()?;
                 text(i.set_float64(&[e.vr], &s.reals))
-            }
-            ("Integer", Instance::Fmi3(i)) => {
+            }),
+            "Integer" => editions!(&mut self.instance, i =>
+            text(i.set_integer(&[e.vr], &[integer()?])),
+            {
                 text(i.get_int32(&[e.vr], &mut s.integers)).map_err(|x| bad(&x))?;
-                s.integers[e.index] = value.parse::<i32>().map_err(|x| bad(&x))?;
+                s.integers[e.index] = integer()?;
                 text(i.set_int32(&[e.vr], &s.integers))
-            }
-            ("Boolean", Instance::Fmi3(i)) => {
+            }),
+            "Boolean" => editions!(&mut self.instance, i =>
+            text(i.set_boolean(&[e.vr], &[boolean as i32])),
+            {
                 text(i.get_boolean(&[e.vr], &mut s.booleans)).map_err(|x| bad(&x))?;
-                s.booleans[e.index] = matches!(value, "1" | "true" | "True");
+                s.booleans[e.index] = boolean;
                 text(i.set_boolean(&[e.vr], &s.booleans))
-            }
-            (k, _) => return Err(format!("{}: {name} is a {k} variable", self.name)),
+            }),
+            k => return Err(format!("{}: {name} is a {k} variable", self.name)),
         }
         .map_err(|x| bad(&x))
     }
@@ -516,7 +820,7 @@ impl Exchange {
 }
 
 /// How the pair is set up: the mode of arm-interface/coupling.toml ("motor" or "torque"), the
-/// exchange, and parameters by name.
+/// exchange, parameters by name, and how the plant is run and named.
 #[derive(Clone, Debug, Default)]
 pub struct Setup {
     pub mode: String,
@@ -524,8 +828,21 @@ pub struct Setup {
     /// The communication step, told to a controller that has `sample_time` (the step its
     /// sampled design assumes before the first fmi2DoStep) unless `controller_params` set it.
     pub step: Option<f64>,
+    /// By the plant's names, or by the coupling's where the plant's names are bound to them.
     pub plant_params: Vec<(String, String)>,
     pub controller_params: Vec<(String, String)>,
+    /// The plant's interface (Auto: Co-Simulation where it has it, else Model Exchange).
+    pub plant_interface: Interface,
+    /// The tolerance of a Model Exchange plant's integration (None: [`DEFAULT_REL_TOL`]).
+    pub plant_rel_tol: Option<f64>,
+    /// The plant's names of the coupling's plant-side names (src/plant.rs): a key (`q_meas`,
+    /// `V`, `actuator_mode`, …) and three names for a vector, one for a scalar.
+    pub plant_names: Vec<(String, Vec<String>)>,
+}
+
+/// `None` where every factor is 1 (the values pass unchanged, not even multiplied).
+fn factors(f: Vec<f64>) -> Option<Vec<f64>> {
+    f.iter().any(|&x| x != 1.0).then_some(f)
 }
 
 /// The plant, the controller, and what docs/interface.md's coupling connects between them.
@@ -533,51 +850,129 @@ pub struct Coupling {
     pub plant: Fmu,
     pub controller: Fmu,
     setup: Setup,
-    /// The parameters of the mode and the connections, before the user's.
+    /// The coupling's plant-side names bound to the plant's.
+    bindings: plant::Bindings,
+    /// The parameters of the mode and the connections, before the user's (the plant's by its own
+    /// names).
     plant_params: Vec<(String, String)>,
+    /// The user's plant parameters by the plant's names.
+    user_plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
     meas_out: Selection,
     meas_in: Selection,
     cmd_out: Selection,
     cmd_in: Selection,
+    /// Unit factors (plant value per coupling value) of the measurements and of the command,
+    /// where any differs from 1.
+    meas_factors: Option<Vec<f64>>,
+    cmd_factors: Option<Vec<f64>>,
+    /// The plant's angles for the abort check: its `q` where bound, else its `q_meas`.
+    angles: Selection,
+    angle_factors: Option<Vec<f64>>,
     y: Vec<f64>,
     u: Vec<f64>,
+    /// The command in the plant's units.
+    u_plant: Vec<f64>,
 }
 
 impl Coupling {
     /// Loads and initializes both FMUs, and makes the connections of arm-interface/coupling.toml
     /// in the setup's mode: the measurements from the plant to the controller, the command
-    /// back.
+    /// back. The plant runs through the setup's interface, and its variables are bound to the
+    /// coupling's names by the setup's `plant_names` (src/plant.rs).
     pub fn open(plant: &Path, controller: &Path, setup: Setup) -> Result<Self, String> {
-        let (plant, controller) = (
-            Fmu::open(plant, "plant")?,
-            Fmu::open(controller, "controller")?,
-        );
+        let rel_tol = setup.plant_rel_tol.unwrap_or(DEFAULT_REL_TOL);
+        let plant = Fmu::open_as(plant, "plant", setup.plant_interface, rel_tol)?;
+        let controller = Fmu::open(controller, "controller")?;
+        let coupling = setup.exchange.name();
+        let bindings = plant::resolve(&plant, &setup.plant_names, &setup.mode, coupling)?;
         let has = |fmu: &str, name: &str| match fmu {
-            "plant" => plant.has(name),
+            "plant" => bindings.get(name).is_some(),
             _ => controller.has(name),
         };
-        let coupling = setup.exchange.name();
         let wiring = table::wiring(&setup.mode, coupling, has, &setup.controller_params)?;
+        let on_plant = |names: &[String]| -> (Vec<String>, Vec<f64>) {
+            names.iter().map(|n| bindings.plant(n)).unzip()
+        };
+        let (meas_plant, meas_factors) = on_plant(&wiring.to_controller.0);
+        let (cmd_plant, cmd_factors) = on_plant(&wiring.to_plant.1);
+        let q = if bindings.get("q[1]").is_some() {
+            "q"
+        } else {
+            "q_meas"
+        };
+        let (angles, angle_factors) = on_plant(&names(q).collect::<Vec<_>>());
+        // The mode's parameters on a plant that has them (bound by its own name or mapped).
+        let plant_params = wiring
+            .plant_params
+            .iter()
+            .filter_map(|(n, v)| bindings.get(n).map(|b| (b.plant.clone(), v.clone())))
+            .collect();
+        let user_plant_params = setup
+            .plant_params
+            .iter()
+            .map(|(n, v)| match bindings.get(n) {
+                Some(b) if b.factor != 1.0 => v
+                    .parse::<f64>()
+                    .map(|x| (b.plant.clone(), (x * b.factor).to_string()))
+                    .map_err(|e| format!("--plant-param {n}={v}: {e}")),
+                Some(b) => Ok((b.plant.clone(), v.clone())),
+                None => Ok((n.clone(), v.clone())),
+            })
+            .collect::<Result<_, String>>()?;
         let (y, u) = (
             vec![0.0; wiring.to_controller.0.len()],
             vec![0.0; wiring.to_plant.0.len()],
         );
         let mut coupling = Coupling {
-            meas_out: plant.select(&wiring.to_controller.0)?,
+            meas_out: plant.select(&meas_plant)?,
             meas_in: controller.select(&wiring.to_controller.1)?,
             cmd_out: controller.select(&wiring.to_plant.0)?,
-            cmd_in: plant.select(&wiring.to_plant.1)?,
+            cmd_in: plant.select(&cmd_plant)?,
+            angles: plant.select(&angles)?,
+            meas_factors: factors(meas_factors),
+            cmd_factors: factors(cmd_factors),
+            angle_factors: factors(angle_factors),
             plant,
             controller,
             setup,
-            plant_params: wiring.plant_params,
+            bindings,
+            plant_params,
+            user_plant_params,
             controller_params: wiring.controller_params,
+            u_plant: u.clone(),
             y,
             u,
         };
         coupling.initialize()?;
         Ok(coupling)
+    }
+
+    /// The coupling's outputs bound to plant outputs of other names (`q_meas[1]` to
+    /// `arm.phi1`, …), for the record: (the coupling's name, the plant's, the unit factor), in
+    /// the order of the mode's signals. Those the plant has under the coupling's names are
+    /// among its own outputs already.
+    pub fn mapped_outputs(&self) -> Vec<(String, String, f64)> {
+        self.bindings
+            .iter()
+            .filter(|(c, b)| {
+                !self.plant.outputs.contains(c)
+                    && self
+                        .plant
+                        .element(&b.plant)
+                        .is_some_and(|e| e.causality == "output")
+            })
+            .map(|(c, b)| (c.clone(), b.plant.clone(), b.factor))
+            .collect()
+    }
+
+    /// The plant's angles in rad: its `q` where the plant offers (or maps) it, else its `q_meas`.
+    pub fn angles(&mut self, q: &mut [f64]) -> Result<(), String> {
+        self.plant.get_reals(&mut self.angles, q)?;
+        if let Some(f) = &self.angle_factors {
+            q.iter_mut().zip(f).for_each(|(x, f)| *x /= f);
+        }
+        Ok(())
     }
 
     /// Fresh instances of both FMUs, initialized as at `open`: the run starts over.
@@ -598,7 +993,7 @@ impl Coupling {
                 &mut self.plant,
                 &self.plant_params,
                 None,
-                &self.setup.plant_params,
+                &self.user_plant_params,
             ),
             (
                 &mut self.controller,
@@ -626,6 +1021,9 @@ impl Coupling {
     pub fn exchange(&mut self) -> Result<(), String> {
         let jacobi = self.setup.exchange == Exchange::Jacobi;
         self.plant.get_reals(&mut self.meas_out, &mut self.y)?;
+        if let Some(f) = &self.meas_factors {
+            self.y.iter_mut().zip(f).for_each(|(y, f)| *y /= f);
+        }
         if jacobi {
             self.read_command()?;
         }
@@ -633,14 +1031,23 @@ impl Coupling {
         if !jacobi {
             self.read_command()?;
         }
-        self.plant.set_reals(&self.cmd_in, &self.u)
+        match &self.cmd_factors {
+            None => self.plant.set_reals(&self.cmd_in, &self.u),
+            Some(f) => {
+                for ((p, u), f) in self.u_plant.iter_mut().zip(&self.u).zip(f) {
+                    *p = u * f;
+                }
+                self.plant.set_reals(&self.cmd_in, &self.u_plant)
+            }
+        }
     }
 
     fn read_command(&mut self) -> Result<(), String> {
         self.controller.get_reals(&mut self.cmd_out, &mut self.u)
     }
 
-    /// fmi2DoStep or fmi3DoStep(t, h) on the plant, then on the controller.
+    /// fmi2DoStep or fmi3DoStep(t, h) on the plant (a Model Exchange plant integrated from t to
+    /// t + h), then on the controller.
     pub fn step(&mut self, t: f64, h: f64) -> Result<(), String> {
         self.plant.do_step(t, h)?;
         self.controller.do_step(t, h)

@@ -2,23 +2,40 @@
 //! coupled in docs/interface.md's calling order, on the rust-fmi importer, and writes a CSV.
 //!
 //! ```text
-//! arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--step H]
-//!            [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E]
-//!            [--binary]
+//! arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque]
+//!            [--coupling sequential|jacobi] [--step H] [--stop-time T] [--out FILE.csv]
+//!            [--record-every N] [--progress] [--abort-error E] [--binary]
+//!            [--plant-interface cs|me] [--plant-rel-tol TOL] [--plant-name KEY=NAME[,NAME,NAME]]…
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
 //! Defaults: target/fmu/ArmPlant.fmu, target/fmu/SdreController.fmu (with `--fmi 3` the FMI 3.0
 //! editions in target/fmu/fmi3/; each FMU is loaded by the importer of its own edition, so a
 //! pair may mix them), motor mode, 1 ms, 3 s,
 //! results/native.csv, every step recorded. `--abort-error E` ends the run (exit status 0, the
-//! CSV up to that point) once max_k |q_k − q_ref,k| exceeds E or is not finite: a diverging
+//! CSV up to that point) once max_k |q_k − q_ref,k| exceeds E or is not finite (q the plant's
+//! `q` where it offers or maps it, else its `q_meas`): a diverging
 //! run would otherwise take the plant's integrator a very long time. `--binary` writes the same
 //! header line followed by the rows as little-endian f64 instead of text (exact, and an order of
 //! magnitude cheaper to write and to read). A row holds every output of both FMUs (the
 //! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
 //! digits.
+//!
+//! A plant of another make (src/me.rs, src/plant.rs):
+//! - `--plant-interface cs|me`: Co-Simulation, or Model Exchange integrated by the master between
+//!   the communication points with the inputs held (adaptive Dormand–Prince 5(4), relative and
+//!   absolute tolerance `--plant-rel-tol`, default 1e-9; time events stop the integration; a
+//!   plant with event indicators is refused). Default: cs where the plant offers it, else me;
+//!   an interface the plant lacks is an error. FMI 2.0 and FMI 3.0 plants.
+//! - `--plant-name KEY=NAME1,NAME2,NAME3` (a vector) or `KEY=NAME` (a scalar), repeatable: the
+//!   plant's names of the coupling's KEY, one of q_meas, qd_meas, i, V, tau, actuator_mode, q, qd.
+//!   An unmapped key is the plant's own name where it has it; the mode's needs (q_meas, qd_meas and
+//!   V or tau) must be there. A declared unit must be the coupling's (rad, rad/s, A, V, N.m) or
+//!   deg, deg/s, which are converted. The plant's outputs are recorded under its own names, in
+//!   its units, followed by the mapped coupling outputs (q_meas[k], qd_meas[k], i[k], q[k],
+//!   qd[k]) under the coupling's names, in the coupling's units, where the plant has no output of
+//!   that name.
 
-use fmu_master::{names, Coupling, Exchange, Recorder, Setup};
+use fmu_master::{names, plant, Coupling, Exchange, Interface, Recorder, Setup};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::exit;
@@ -37,6 +54,9 @@ struct Options {
     progress: bool,
     abort_error: Option<f64>,
     binary: bool,
+    plant_interface: Interface,
+    plant_rel_tol: Option<f64>,
+    plant_names: Vec<(String, Vec<String>)>,
     plant_params: Vec<(String, String)>,
     controller_params: Vec<(String, String)>,
 }
@@ -45,7 +65,10 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--coupling sequential|jacobi] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]..."
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] \
+         [--plant-interface cs|me] [--plant-rel-tol TOL] [--plant-name KEY=NAME1,NAME2,NAME3 | KEY=NAME]... \
+         [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]...\n\
+         --plant-name KEY: q_meas, qd_meas, i, V, tau, actuator_mode, q, qd (the coupling's plant-side names)"
     );
     exit(2)
 }
@@ -64,6 +87,9 @@ fn parse_args() -> Options {
         progress: false,
         abort_error: None,
         binary: false,
+        plant_interface: Interface::Auto,
+        plant_rel_tol: None,
+        plant_names: Vec::new(),
         plant_params: Vec::new(),
         controller_params: Vec::new(),
     };
@@ -112,6 +138,24 @@ fn parse_args() -> Options {
             "--progress" => o.progress = true,
             "--abort-error" => o.abort_error = Some(number(value())),
             "--binary" => o.binary = true,
+            "--plant-interface" => {
+                o.plant_interface = match value().as_str() {
+                    "cs" => Interface::CoSimulation,
+                    "me" => Interface::ModelExchange,
+                    i => usage(&format!("--plant-interface {i}: use cs or me")),
+                }
+            }
+            "--plant-rel-tol" => {
+                let tol = number(value());
+                if !(tol > 0.0 && tol.is_finite()) {
+                    usage("--plant-rel-tol must be > 0");
+                }
+                o.plant_rel_tol = Some(tol);
+            }
+            "--plant-name" => match plant::parse(&value()) {
+                Ok(mapping) => o.plant_names.push(mapping),
+                Err(e) => usage(&e),
+            },
             "--plant-param" => o.plant_params.push(pair(value())),
             "--controller-param" => o.controller_params.push(pair(value())),
             "-h" | "--help" => usage("help requested"),
@@ -131,6 +175,9 @@ fn run(o: &Options) -> Result<(), String> {
         step: Some(o.step),
         plant_params: o.plant_params.clone(),
         controller_params: o.controller_params.clone(),
+        plant_interface: o.plant_interface,
+        plant_rel_tol: o.plant_rel_tol,
+        plant_names: o.plant_names.clone(),
     };
     let dir = PathBuf::from(if o.fmi == 3 {
         "target/fmu/fmi3"
@@ -147,7 +194,10 @@ fn run(o: &Options) -> Result<(), String> {
     let (rec_plant, rec_ctrl) = (pair.plant.outputs.clone(), pair.controller.outputs.clone());
     let mut plant_recorder = Recorder::new(&pair.plant, &rec_plant)?;
     let mut ctrl_recorder = Recorder::new(&pair.controller, &rec_ctrl)?;
-    let mut q_vr = pair.plant.select(&names("q").collect::<Vec<_>>())?;
+    // The coupling's outputs the plant has under other names, in the coupling's units.
+    let mapped = pair.mapped_outputs();
+    let rec_mapped: Vec<String> = mapped.iter().map(|(_, p, _)| p.clone()).collect();
+    let mut mapped_recorder = Recorder::new(&pair.plant, &rec_mapped)?;
     let mut q_ref_vr = pair
         .controller
         .select(&names("q_ref").collect::<Vec<_>>())?;
@@ -160,6 +210,7 @@ fn run(o: &Options) -> Result<(), String> {
     let mut csv = std::io::BufWriter::new(file);
     let header: Vec<String> = std::iter::once("time".to_string())
         .chain(rec_plant.iter().cloned())
+        .chain(mapped.iter().map(|(c, _, _)| c.clone()))
         .chain(rec_ctrl.iter().map(|n| format!("ctrl.{n}")))
         .collect();
     writeln!(csv, "{}", header.join(",")).map_err(|e| fail("write", &e))?;
@@ -167,13 +218,14 @@ fn run(o: &Options) -> Result<(), String> {
     let steps = (o.stop_time / o.step).round() as u64;
     let mut progress = Progress::new();
     let (mut rp, mut rc) = (vec![0.0; rec_plant.len()], vec![0.0; rec_ctrl.len()]);
+    let mut rm = vec![0.0; mapped.len()];
     let started = Instant::now();
     for k in 0..=steps {
         let t = k as f64 * o.step;
         pair.exchange()?;
         let mut aborted = false;
         if let Some(bound) = o.abort_error {
-            pair.plant.get_reals(&mut q_vr, &mut q)?;
+            pair.angles(&mut q)?;
             pair.controller.get_reals(&mut q_ref_vr, &mut q_ref)?;
             let error = (0..3).map(|j| (q[j] - q_ref[j]).abs()).fold(0.0, f64::max);
             if error > bound || q.iter().any(|x| !x.is_finite()) {
@@ -183,9 +235,16 @@ fn run(o: &Options) -> Result<(), String> {
         }
         if k % o.record_every == 0 || k == steps || aborted {
             plant_recorder.read(&mut pair.plant, &mut rp)?;
+            mapped_recorder.read(&mut pair.plant, &mut rm)?;
+            for (x, (_, _, f)) in rm.iter_mut().zip(&mapped) {
+                if *f != 1.0 {
+                    *x /= f;
+                }
+            }
             ctrl_recorder.read(&mut pair.controller, &mut rc)?;
             let row = std::iter::once(t)
                 .chain(rp.iter().copied())
+                .chain(rm.iter().copied())
                 .chain(rc.iter().copied());
             if o.binary {
                 for x in row {

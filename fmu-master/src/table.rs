@@ -24,6 +24,8 @@ struct ModeParameters {
 struct Connection {
     from: String,
     to: String,
+    #[serde(default)]
+    unit: String,
     modes: Vec<String>,
     couplings: Option<Vec<String>>,
     #[serde(default)]
@@ -59,6 +61,106 @@ pub struct Wiring {
     pub controller_params: Vec<(String, String)>,
 }
 
+fn table() -> Result<Table, String> {
+    toml::from_str(TABLE).map_err(|e| format!("coupling.toml: {e}"))
+}
+
+fn mode_parameters<'a>(table: &'a Table, mode: &str) -> Result<&'a ModeParameters, String> {
+    let modes = table.modes.keys().cloned().collect::<Vec<_>>().join(", ");
+    table
+        .modes
+        .get(mode)
+        .ok_or_else(|| format!("mode {mode}: use one of {modes}"))
+}
+
+impl Connection {
+    fn in_run(&self, mode: &str, coupling: &str) -> bool {
+        let in_coupling = self
+            .couplings
+            .as_ref()
+            .is_none_or(|cs| cs.iter().any(|x| x == coupling));
+        self.modes.iter().any(|m| m == mode) && in_coupling
+    }
+
+    /// (fmu, name) of both ends.
+    fn ends(&self) -> [(&str, &str); 2] {
+        [&self.from, &self.to].map(|end| end.split_once('.').unwrap_or(("", end)))
+    }
+}
+
+/// A name on the plant's side of the loop, as the coupling calls it: the plant end of a
+/// connection (a vector, `key[1..3]`), a mode parameter (a scalar), or the true angles and
+/// speeds `q` and `qd`, which the loop does not connect but the abort check and the record use.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Signal {
+    pub key: String,
+    /// The coupling's unit ("" for a parameter).
+    pub unit: String,
+    /// What it must be on the plant: "output", "input" or "parameter".
+    pub causality: &'static str,
+    /// The mode's loop cannot run without it.
+    pub required: bool,
+    pub scalar: bool,
+}
+
+/// The plant's true state, by the coupling's names, and its units.
+const TRUE_STATE: [(&str, &str); 2] = [("q", "rad"), ("qd", "rad/s")];
+
+/// The plant-side signals of `mode` in `coupling` (armsim/plant.py's `signals`): the plant ends of
+/// the connections (optional ones included), the mode's plant parameters, then `q` and `qd`.
+pub fn signals(mode: &str, coupling: &str) -> Result<Vec<Signal>, String> {
+    let table = table()?;
+    let params = mode_parameters(&table, mode)?;
+    let mut out = Vec::new();
+    for c in table.connection.iter().filter(|c| c.in_run(mode, coupling)) {
+        let [(source, output), (target, input)] = c.ends();
+        let (key, causality) = match (source, target) {
+            ("plant", _) => (output, "output"),
+            (_, "plant") => (input, "input"),
+            _ => continue,
+        };
+        out.push(Signal {
+            key: key.to_string(),
+            unit: c.unit.clone(),
+            causality,
+            required: !c.optional,
+            scalar: false,
+        });
+    }
+    for key in params.plant.keys() {
+        out.push(Signal {
+            key: key.clone(),
+            unit: String::new(),
+            causality: "parameter",
+            required: false,
+            scalar: true,
+        });
+    }
+    for (key, unit) in TRUE_STATE {
+        out.push(Signal {
+            key: key.to_string(),
+            unit: unit.to_string(),
+            causality: "output",
+            required: false,
+            scalar: false,
+        });
+    }
+    Ok(out)
+}
+
+/// Every plant-side name of the coupling, in any mode (in the order of the modes' signals).
+pub fn plant_keys() -> Result<Vec<String>, String> {
+    let mut keys: Vec<String> = Vec::new();
+    for mode in table()?.modes.keys() {
+        for s in signals(mode, "sequential")? {
+            if !keys.contains(&s.key) {
+                keys.push(s.key);
+            }
+        }
+    }
+    Ok(keys)
+}
+
 /// The wiring of `mode` in the `coupling` (the table's "sequential" or "jacobi"). `has(fmu,
 /// name)` tells whether the FMU ("plant" or "controller") has a variable; `controller_params` are
 /// the user's, which an optional connection's `unless` is checked against.
@@ -68,27 +170,15 @@ pub fn wiring(
     has: impl Fn(&str, &str) -> bool,
     controller_params: &[(String, String)],
 ) -> Result<Wiring, String> {
-    let table: Table = toml::from_str(TABLE).map_err(|e| format!("coupling.toml: {e}"))?;
-    let modes = table.modes.keys().cloned().collect::<Vec<_>>().join(", ");
-    let params = table
-        .modes
-        .get(mode)
-        .ok_or_else(|| format!("mode {mode}: use one of {modes}"))?;
+    let table = table()?;
+    let params = mode_parameters(&table, mode)?;
     let mut w = Wiring {
         plant_params: pairs(&params.plant),
         controller_params: pairs(&params.controller),
         ..Wiring::default()
     };
-    for c in &table.connection {
-        let in_coupling = c
-            .couplings
-            .as_ref()
-            .is_none_or(|cs| cs.iter().any(|x| x == coupling));
-        if !c.modes.iter().any(|m| m == mode) || !in_coupling {
-            continue;
-        }
-        let ends = [&c.from, &c.to].map(|end| end.split_once('.').unwrap_or(("", end)));
-        let [(source, output), (target, input)] = ends;
+    for c in table.connection.iter().filter(|c| c.in_run(mode, coupling)) {
+        let [(source, output), (target, input)] = c.ends();
         if c.optional {
             let offered =
                 has(source, &format!("{output}[1]")) && has(target, &format!("{input}[1]"));
@@ -151,5 +241,53 @@ mod tests {
         assert_eq!(w.controller_params, [("output_mode".into(), "1".into())]);
         let e = wiring("current", "sequential", |_, _| true, &[]).unwrap_err();
         assert_eq!(e, "mode current: use one of motor, torque");
+    }
+
+    #[test]
+    fn the_plant_side_signals_of_each_mode() {
+        let keys = |mode, coupling| -> Vec<(String, &str, bool)> {
+            signals(mode, coupling)
+                .unwrap()
+                .into_iter()
+                .map(|s| (s.key, s.causality, s.required))
+                .collect()
+        };
+        let s = |k: &str, c, r| (k.to_string(), c, r);
+        let (tail, meas) = (
+            [
+                s("actuator_mode", "parameter", false),
+                s("q", "output", false),
+                s("qd", "output", false),
+            ],
+            [s("q_meas", "output", true), s("qd_meas", "output", true)],
+        );
+        let motor = [
+            &meas[..],
+            &[s("i", "output", false), s("V", "input", true)],
+            &tail,
+        ]
+        .concat();
+        assert_eq!(keys("motor", "sequential"), motor);
+        let jacobi = [&meas[..], &[s("V", "input", true)], &tail].concat();
+        assert_eq!(keys("motor", "jacobi"), jacobi);
+        let torque = [&meas[..], &[s("tau", "input", true)], &tail].concat();
+        assert_eq!(keys("torque", "sequential"), torque);
+        let units: Vec<String> = signals("motor", "sequential")
+            .unwrap()
+            .into_iter()
+            .map(|s| s.unit)
+            .collect();
+        assert_eq!(units, ["rad", "rad/s", "A", "V", "", "rad", "rad/s"]);
+        let all = [
+            "q_meas",
+            "qd_meas",
+            "i",
+            "V",
+            "actuator_mode",
+            "q",
+            "qd",
+            "tau",
+        ];
+        assert_eq!(plant_keys().unwrap(), all);
     }
 }
