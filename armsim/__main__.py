@@ -107,6 +107,7 @@ def _identify(args) -> int:
             validation=args.validation,
             seed=args.seed,
             signals=args.signals,
+            amplitude=args.amplitude,
             progress=not args.quiet,
         )
     except IdentificationError as e:
@@ -262,6 +263,12 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=12.0, help="the fit run's length [s] (12)")
     p.add_argument("--validation", type=float, default=6.0, help="the validation run's length [s] (6)")
     p.add_argument("--seed", type=int, default=1, help="the excitation's phases (1)")
+    p.add_argument(
+        "--amplitude",
+        type=float,
+        default=1.0,
+        help="scales the excitation (0.8, 0.9, 1.0 rad per joint in all) for joints or motors allowing less",
+    )
     p.add_argument(
         "--signals",
         choices=("state", "measured"),

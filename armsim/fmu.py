@@ -7,6 +7,7 @@ instead, as the independent check of what fmpy does."""
 
 from __future__ import annotations
 
+import functools
 import shutil
 import sys
 from collections.abc import Callable
@@ -38,9 +39,22 @@ def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
+def description(path) -> object:
+    """fmpy's reading of an FMU's modelDescription.xml, parsed once per file (and again when the
+    file changes): a sweep's runs and a loop's checks read the same file many times, ~9 ms each.
+    Shared: read it, never change it."""
+    stat = Path(path).stat()
+    return _description(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _description(path: str, _mtime: int, _size: int):
+    return read_model_description(path)
+
+
 def edition(path: Path) -> int:
     """The FMI edition of an FMU file: 2 or 3."""
-    return int(read_model_description(str(path)).fmiVersion.split(".")[0])
+    return int(description(path).fmiVersion.split(".")[0])
 
 
 def open_fmu(path: Path, name: str = "instance", **options) -> Fmu:
@@ -52,7 +66,7 @@ def start_values(path: Path) -> dict[str, str]:
     """The start values of an FMU's variables by element name (`m[2]`), as the text of
     modelDescription.xml, for either edition (an FMI 3.0 array's start is a list)."""
     out = {}
-    for v in read_model_description(str(path)).modelVariables:
+    for v in description(path).modelVariables:
         if v.start is None:
             continue
         if not v.dimensions:
@@ -84,7 +98,7 @@ class Fmu:
     ):
         if not Path(path).exists():
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
-        self.md = read_model_description(str(path))
+        self.md = description(path)
         self.variables = self._variables()
         self.dir = unzip_dir or extract(str(path))
         self._owns_dir = unzip_dir is None

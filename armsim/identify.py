@@ -406,9 +406,16 @@ class Identification:
     fitted_lengths: dict  # l1, l2 from the unconstrained fit
     stated_lengths: list
     notes: list = field(default_factory=list)
+    excursion: list = field(default_factory=list)  # the fit run's largest |q − start| per joint [rad]
+    peaks: dict = field(default_factory=dict)  # its largest |τ|, |V|, |i| (what the mode offers)
 
     def report(self) -> list[str]:
-        lines = []
+        lines = [
+            "  excitation: joints within "
+            + ", ".join(f"{x:.3g}" for x in self.excursion)
+            + " rad of the start; peak "
+            + ", ".join(f"|{name}| {value:.3g} {unit}" for name, (value, unit) in self.peaks.items())
+        ]
         armatures = [(f"armature {k}", fit) for k, fit in enumerate(self.electrical or [], start=1)]
         fits = [("arm", self.mechanical), *armatures]
         for label, fit in fits:
@@ -448,8 +455,11 @@ def identify(
     seed: int = 1,
     signals: str = "state",
     progress: bool = False,
+    amplitude: float = 1.0,
 ) -> Identification:
-    """Identifies the controller's nominal model from the scenario's plant (module docstring)."""
+    """Identifies the controller's nominal model from the scenario's plant (module docstring).
+    `amplitude` scales the excitation's (0.8, 0.9, 1.0 rad per joint in all), for an arm whose
+    joints or motors allow less."""
     if s.loop != "closed":
         raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
     if signals not in SIGNALS:
@@ -460,7 +470,8 @@ def identify(
     for n, (length, base_hz) in enumerate(((duration, 0.23), (validation, 0.19))):
         if progress:
             print(f"  {'fit' if n == 0 else 'validation'} run: {length:g} s at {step:g} s", file=sys.stderr)
-        excitation = Excitation.design(centre, seed + n, base_hz=base_hz)
+        amplitudes = tuple(amplitude * a for a in (0.8, 0.9, 1.0))
+        excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
         runs.append(experiment(s, excitation, length, step, signals, progress))
     fit_run, check_run = runs
     lengths, g, gear = stated(s, "l", 3), stated(s, "g"), stated(s, "N_gear")
@@ -522,8 +533,20 @@ def identify(
     parameters["mu"] = [max(0.0, m) for m in mu]
     parameters["l"] = [float(x) for x in lengths]
     parameters.update(motors)
+    excursion = [float(x) for x in np.abs(fit_run.q - np.asarray(centre)).max(axis=0)]
+    signals_used = {"tau": (fit_run.tau, "N.m"), "V": (fit_run.V, "V"), "i": (fit_run.i, "A")}
+    peaks = {k: (float(np.abs(v).max()), unit) for k, (v, unit) in signals_used.items() if v is not None}
     return Identification(
-        parameters, mechanical, free, electrical, validation_residual, fitted, list(lengths), notes
+        parameters,
+        mechanical,
+        free,
+        electrical,
+        validation_residual,
+        fitted,
+        list(lengths),
+        notes,
+        excursion,
+        peaks,
     )
 
 

@@ -17,10 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fmpy import read_model_description
-
 from armsim.coupling import mode_parameters, wiring
-from armsim.fmu import Fmu, edition, open_fmu, vec
+from armsim.fmu import Fmu, description, edition, open_fmu, vec
 from armsim.paths import PLANT
 
 INTERFACES = ("auto", "CoSimulation", "ModelExchange")
@@ -89,7 +87,7 @@ def resolve(spec: PlantSpec, mode: str, coupling: str = "sequential", md=None) -
     """The bindings of every coupling element the plant offers, checked: a mapped name must exist
     with the right causality and a unit the master converts, and what the mode requires must be
     there. Raises PlantError naming the key and listing the plant's close variables."""
-    md = md or read_model_description(str(spec.fmu))
+    md = md or description(spec.fmu)
     variables = {}
     for v in md.modelVariables:
         if v.dimensions:  # an FMI 3.0 array: its elements
@@ -167,9 +165,9 @@ def _factor(where: str, key: str, unit: str, v) -> float:
 def interface_of(spec: PlantSpec) -> str:
     """The interface the plant runs through: Co-Simulation where offered (unless the spec asks for
     Model Exchange), else Model Exchange; an interface the plant lacks is an error."""
-    md = read_model_description(str(spec.fmu))
+    md = description(spec.fmu)
     kinds = (("CoSimulation", md.coSimulation), ("ModelExchange", md.modelExchange))
-    offered = [name for name, description in kinds if description is not None]
+    offered = [name for name, it in kinds if it is not None]
     if spec.interface not in INTERFACES:
         raise PlantError(f"[plant] interface = {spec.interface!r}: choose CoSimulation or ModelExchange")
     if spec.interface == "auto":

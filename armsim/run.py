@@ -9,7 +9,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from fmpy import read_model_description
 
 from armsim.cosim import (
     CONTROLLER,
@@ -20,7 +19,7 @@ from armsim.cosim import (
     joint_matrix,
     open_loop,
 )
-from armsim.fmu import start_values
+from armsim.fmu import description, start_values
 from armsim.plant import interface_of
 from armsim.scenario import Scenario
 
@@ -35,14 +34,15 @@ class SimulationError(RuntimeError):
     """An FMU or the native master refused or failed the run (the FMU's logger says why)."""
 
 
-def native_cannot(s: Scenario) -> str | None:
-    """Why the native master cannot run the scenario (None when it can)."""
+def native_cannot(s: Scenario, master: Path = NATIVE_MASTER) -> str | None:
+    """Why the native master (the executable `master`) cannot run the scenario (None when it
+    can)."""
     if s.loop == "open":
         return "the native master runs closed loops only"
-    if not NATIVE_MASTER.exists():
-        return f"{NATIVE_MASTER} is not built (cargo build --release -p fmu-master)"
+    if not Path(master).exists():
+        return f"{master} is not built (cargo build --release -p fmu-master)"
     spec = s.plant_spec
-    md = read_model_description(str(spec.fmu))
+    md = description(spec.fmu)
     interface = md.coSimulation if interface_of(spec) == "CoSimulation" else md.modelExchange
     if getattr(interface, "needsExecutionTool", False):
         # pythonfmu's plants, whose binary needs the Python interpreter around it.
@@ -50,12 +50,12 @@ def native_cannot(s: Scenario) -> str | None:
     return None
 
 
-def resolve_backend(backend: str, s: Scenario) -> str:
+def resolve_backend(backend: str, s: Scenario, master: Path = NATIVE_MASTER) -> str:
     """auto: the native master when it can run the scenario (built, a closed loop), else fmpy; an
     explicit native that cannot says why."""
     if backend == "auto":
-        return "fmpy" if native_cannot(s) else "native"
-    if backend == "native" and (why := native_cannot(s)):
+        return "fmpy" if native_cannot(s, master) else "native"
+    if backend == "native" and (why := native_cannot(s, master)):
         raise ValueError(f"{s.name}: --backend native: {why}; use --backend fmpy")
     return backend
 
@@ -72,7 +72,7 @@ def simulate(
     `backend`: "fmpy" (armsim.cosim's master), "native" (arm-master) or "auto". `limits`:
     closed_loop's abort_error and time_limit."""
     plant = {**s.plant, **(plant_params or {})}
-    backend = resolve_backend(backend, s)
+    backend = resolve_backend(backend, s, fmus.get("master", NATIVE_MASTER))
     spec = s.plant_spec
     common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
     common.update(plant_names=spec.names, plant_interface=spec.interface, plant_rel_tol=spec.rel_tol)
@@ -101,15 +101,11 @@ ACTUAL = "_actual"
 def perturbed(plant_fmu: str = str(PLANT)) -> tuple[str, ...]:
     """The base names of the constants the plant's uncertainty perturbs (its `*_actual`
     outputs), in the plant's order; none for a plant without them."""
-    outputs = (
-        v.name.split("[")[0]
-        for v in read_model_description(plant_fmu).modelVariables
-        if v.causality == "output"
-    )
+    outputs = (v.name.split("[")[0] for v in description(plant_fmu).modelVariables if v.causality == "output")
     return tuple(dict.fromkeys(n.removesuffix(ACTUAL) for n in outputs if n.endswith(ACTUAL)))
 
 
-def nominal_constants(s: Scenario, plant_fmu: Path | None = None) -> dict[str, float]:
+def nominal_constants(s: Scenario, plant_fmu: Path | None = None, controller_fmu: Path = CONTROLLER) -> dict:
     """The scenario's nominal plant constants by FMI name (the modelDescription's defaults unless
     the scenario sets them): the motor constants of the limits and the perturbed parameters. A
     plant without the motor constants (a foreign arm) is held against the controller's."""
@@ -118,9 +114,10 @@ def nominal_constants(s: Scenario, plant_fmu: Path | None = None) -> dict[str, f
     drawn = perturbed(str(plant_fmu))
     names = [*(n for n in starts if n.split("[")[0] in drawn)]
     out = {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
-    told = {**start_values(CONTROLLER), **{k: str(v) for k, v in s.controller.items()}}
+    missing = [name for name in MOTOR_CONSTANTS if name not in s.plant and name not in starts]
+    told = {**start_values(controller_fmu), **s.controller} if missing else {}
     for name in MOTOR_CONSTANTS:
-        out[name] = float(s.plant.get(name, starts.get(name, told[name])))
+        out[name] = float(s.plant.get(name, starts[name] if name in starts else told[name]))
     return out
 
 
@@ -409,7 +406,7 @@ def run(
     plant_fmu = plant_fmu or s.plant_spec.fmu
     fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
     r = simulate(s, progress=progress, backend=backend, **fmus)
-    motors = nominal_constants(s, plant_fmu)
+    motors = nominal_constants(s, plant_fmu, controller_fmu)
     m = merit(s, r, motors)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / f"{s.name}.csv"

@@ -16,11 +16,10 @@ import tomllib
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 
-from fmpy import read_model_description
-
 from armsim.cosim import CONTROLLER, PLANT
 from armsim.coupling import COUPLINGS
 from armsim.coupling import table as coupling_table
+from armsim.fmu import description
 from armsim.plant import INTERFACES, PlantError, PlantSpec, closest, interface_of, resolve
 
 FORMAT = 1
@@ -345,7 +344,7 @@ class ParameterTable:
     def __init__(self, fmu: Path):
         if not Path(fmu).exists():
             raise FileNotFoundError(f"{fmu} not found: build the FMUs with `cargo run -p fmu-pack`")
-        md = read_model_description(str(fmu))
+        md = description(fmu)
         self.model = md.modelName
         self.arrays: dict[str, list] = {}
         # Start values by FMI name, typed (the FMU's defaults for what a scenario leaves out).

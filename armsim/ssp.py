@@ -19,10 +19,9 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from fmpy import read_model_description
-
 from armsim.cosim import CONTROLLER
 from armsim.coupling import Wiring, mode_parameters, wiring
+from armsim.fmu import description
 from armsim.plant import Binding, resolve
 from armsim.scenario import Scenario
 
@@ -87,9 +86,7 @@ def system_structure(s: Scenario, name: str) -> bytes:
     wires = _wiring(s)
     sources = {"plant": s.plant_spec.fmu, "controller": CONTROLLER}
     bindings = _bindings(s)
-    variables = {
-        fmu: {v.name: v for v in read_model_description(str(p)).modelVariables} for fmu, p in sources.items()
-    }
+    variables = {fmu: {v.name: v for v in description(p).modelVariables} for fmu, p in sources.items()}
     values = parameters(s)
     root = ET.Element(_tag("ssd:SystemStructureDescription"), {"version": "1.0", "name": name})
     system = _el(

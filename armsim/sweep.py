@@ -139,7 +139,7 @@ def run_one(
         # integrator slows down on an exploding trajectory.
         limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
         r = simulate(s, plant_params=overrides, backend=backend, limits=limits, **fmus)
-        m = merit(s, r, nominal_constants(s, fmus["plant_fmu"]))
+        m = merit(s, r, nominal_constants(s, fmus["plant_fmu"], fmus["controller_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
         # The plant's parameters in use (its `*_actual` outputs), in the table for every run.

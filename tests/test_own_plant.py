@@ -154,7 +154,7 @@ def test_wrong_names_units_and_modes_are_refused_with_the_closest_names(foreign,
     assert "not a coupling name" in names_error(foreign, {**FOREIGN_NAMES, "angles": "x"})
 
 
-def test_the_native_backend_says_why_it_cannot(foreign, tmp_path, monkeypatch):
+def test_the_native_backend_says_why_it_cannot(foreign, tmp_path):
     import armsim.run
 
     s = load(scenario(tmp_path, "native", "torque", {"fmu": str(foreign)}, {}, names=FOREIGN_NAMES))
@@ -162,11 +162,10 @@ def test_the_native_backend_says_why_it_cannot(foreign, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="--backend native: ForeignArm.fmu needs an execution tool"):
         armsim.run.resolve_backend("native", s)
     assert armsim.run.resolve_backend("auto", s) == "fmpy"
-    monkeypatch.setattr(armsim.run, "NATIVE_MASTER", tmp_path / "absent")
-    default = load(ROOT / "scenarios" / "default.toml")
-    with pytest.raises(ValueError, match="--backend native: .*not built"):
-        armsim.run.resolve_backend("native", default)
-    assert armsim.run.resolve_backend("auto", default) == "fmpy"
+    default, absent = load(ROOT / "scenarios" / "default.toml"), tmp_path / "absent"
+    with pytest.raises(ValueError, match="--backend native: .*absent is not built"):
+        armsim.run.resolve_backend("native", default, absent)
+    assert armsim.run.resolve_backend("auto", default, absent) == "fmpy"
 
 
 def told_and_identified(tmp_path, s: Path, truth: dict, **options) -> dict:

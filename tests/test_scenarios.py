@@ -46,7 +46,9 @@ def write(tmp_path, text, name="case.toml"):
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_scenario_file_loads(path):
     s = sc.load(path)
-    assert s.title and s.thesis["section"] and s.thesis["reports"], "the comparison page needs these"
+    assert s.title
+    if s.plant_spec.is_default:  # the thesis's experiments, on the comparison page
+        assert s.thesis["section"] and s.thesis["reports"], "the comparison page needs these"
 
 
 def test_every_thesis_experiment_has_a_scenario():
@@ -375,7 +377,7 @@ def test_a_sweep_on_a_running_scheduler_whose_worker_has_no_checkout(tmp_path):
             [*dask, "worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard"], **common
         )
         p = armsim("sweep", "scenarios/default.toml", "--runs", 2, "--scheduler", address, "--out", tmp_path)
-        assert p.returncode == 0, p.stderr
+        assert p.returncode == 0, p.stdout + p.stderr
         assert "2 ok, 0 diverged, 0 failed" in p.stdout and "on 1 workers" in p.stdout
     finally:
         for process in (worker, scheduler):
