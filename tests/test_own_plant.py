@@ -4,6 +4,7 @@ tests/third_party with its own names, degrees and link parameters) through `run`
 `sweep` and `ssp`, and the errors for wrong names, units and interfaces."""
 
 import math
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -285,36 +286,17 @@ def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, c
 
 def test_armsim_installs_as_a_package(tmp_path):
     """`pip install .` gives `import armsim` outside the checkout, with the coupling table, and the
-    `armsim` console script."""
-    target = tmp_path / "site"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--no-deps",
-            "--no-build-isolation",
-            "--target",
-            str(target),
-            str(ROOT),
-        ],
-        check=True,
-        cwd=tmp_path,
-    )
-    assert (target / "armsim" / "coupling.toml").read_text() == (
-        ROOT / "arm-interface" / "coupling.toml"
-    ).read_text()
+    `armsim` console script (built from a copy: setuptools writes build/ into its source)."""
+    source, target = tmp_path / "source", tmp_path / "site"
+    shutil.copytree(ROOT / "armsim", source / "armsim", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "pyproject.toml", source)
+    pip = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation"]
+    subprocess.run([*pip, "--target", str(target), str(source)], check=True, cwd=tmp_path)
+    table = (ROOT / "arm-interface" / "coupling.toml").read_text()
+    assert (target / "armsim" / "coupling.toml").read_text() == table
     check = "import armsim.coupling as c, armsim; print(armsim.__file__); print(len(c.table().connections))"
-    run = subprocess.run(
-        [sys.executable, "-c", check],
-        cwd=tmp_path,
-        env={"PYTHONPATH": str(target)},
-        capture_output=True,
-        text=True,
-    )
+    env = {"PYTHONPATH": str(target)}
+    run = subprocess.run([sys.executable, "-c", check], cwd=tmp_path, env=env, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert str(target) in run.stdout and run.stdout.split()[-1] == "5"
-    script = (target / "bin" / "armsim").read_text()
-    assert "armsim.__main__" in script
+    assert "armsim.__main__" in (target / "bin" / "armsim").read_text()
