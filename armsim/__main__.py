@@ -108,6 +108,7 @@ def _identify(args) -> int:
             seed=args.seed,
             signals=args.signals,
             amplitude=args.amplitude,
+            controller_fmu=_controller_fmu(args) or CONTROLLER,
             progress=not args.quiet,
         )
     except IdentificationError as e:
@@ -126,7 +127,7 @@ def _ssp(args) -> int:
 
     s = _load(args.scenario, args)
     name = args.name or ("ArmLoop" if s.name == "default" else s.name)
-    print(f"wrote {_relative(write(s, args.out_dir, name))}")
+    print(f"wrote {_relative(write(s, args.out_dir, name, _controller_fmu(args) or CONTROLLER))}")
     return 0
 
 

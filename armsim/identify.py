@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -351,16 +352,22 @@ def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
 SIGNALS = ("state", "measured")
 
 
-def stated(s: Scenario, name: str, n: int | None = None):
+def stated(s: Scenario, name: str, n: int | None = None, controller_fmu: Path = CONTROLLER):
     """The controller's parameter as the scenario states it, else SdreController's default."""
-    defaults = start_values(CONTROLLER)
+    defaults = start_values(controller_fmu)
     if n is None:
         return float(s.controller.get(name, defaults[name]))
     return np.array([float(s.controller.get(e, defaults[e])) for e in vec(name, n)])
 
 
 def experiment(
-    s: Scenario, excitation: Excitation, duration: float, step: float, signals: str, progress: bool
+    s: Scenario,
+    excitation: Excitation,
+    duration: float,
+    step: float,
+    signals: str,
+    progress: bool,
+    controller_fmu: Path = CONTROLLER,
 ):
     """Runs the scenario's plant along the excitation, tracked by the scenario's controller, and
     returns what the fit reads."""
@@ -378,6 +385,7 @@ def experiment(
         plant_rel_tol=spec.rel_tol,
         reference_in=excitation,
         progress=progress,
+        controller_fmu=controller_fmu,
     )
     q_name, qd_name = (angles(r), speeds(r)) if signals == "state" else ("q_meas", "qd_meas")
     rec = Record(r["time"], joint_matrix(r, q_name), joint_matrix(r, qd_name))
@@ -456,6 +464,7 @@ def identify(
     signals: str = "state",
     progress: bool = False,
     amplitude: float = 1.0,
+    controller_fmu: Path = CONTROLLER,
 ) -> Identification:
     """Identifies the controller's nominal model from the scenario's plant (module docstring).
     `amplitude` scales the excitation's (0.8, 0.9, 1.0 rad per joint in all), for an arm whose
@@ -472,9 +481,13 @@ def identify(
             print(f"  {'fit' if n == 0 else 'validation'} run: {length:g} s at {step:g} s", file=sys.stderr)
         amplitudes = tuple(amplitude * a for a in (0.8, 0.9, 1.0))
         excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
-        runs.append(experiment(s, excitation, length, step, signals, progress))
+        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu))
     fit_run, check_run = runs
-    lengths, g, gear = stated(s, "l", 3), stated(s, "g"), stated(s, "N_gear")
+    lengths, g, gear = (
+        stated(s, "l", 3, controller_fmu),
+        stated(s, "g", controller_fmu=controller_fmu),
+        stated(s, "N_gear", controller_fmu=controller_fmu),
+    )
     notes = []
     electrical, torque_constant, scale_names = None, 1.0, ()
     if motor:
@@ -485,6 +498,11 @@ def identify(
     a, b = mechanical_system(fit_run, window, motor, torque_constant, electrical)
     mechanical = least_squares(*with_scales(constrained(a, lengths, g, motor), b, motor), base_names)
     scales = torque_scales(mechanical) if motor else np.ones(3)
+    if motor:  # the residual against the joint impulses, as in torque mode (not against 3 B3)
+        arm = mechanical.values[: -len(SCALES)]
+        impulses = scaled(b, scales)
+        fitted_impulses = constrained(a, lengths, g, motor) @ arm
+        mechanical.residual = float(np.linalg.norm(fitted_impulses - impulses) / np.linalg.norm(impulses))
     # The unconstrained fit, for the lengths the data determine: h13 = l1 σ3, h23 = l2 σ3.
     free = least_squares(a, scaled(b, scales), FREE_BASE + (ROTOR_BASE if motor else ()))
     sigma3, sigma3_std = free.value("gamma3") / g, free.std[FREE_BASE.index("gamma3")] / g

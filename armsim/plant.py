@@ -114,7 +114,7 @@ def resolve(spec: PlantSpec, mode: str, coupling: str = "sequential", md=None) -
                     )
                 continue
         else:
-            names = [mapped] if isinstance(mapped, str) else list(mapped)
+            names = [mapped] if isinstance(mapped, str) else list(mapped) if isinstance(mapped, list) else []
             if len(names) != len(coupling_names) or not all(isinstance(n, str) for n in names):
                 shape = "a string" if scalar else "a list of three names"
                 raise PlantError(f"{where} {key}: expected {shape}, got {mapped!r}")
@@ -200,6 +200,10 @@ def open_plant(spec: PlantSpec, mode: str, coupling: str = "sequential", echo: b
     return Mapped(instance, bindings)
 
 
+# The record's prefix for a plant output whose name the coupling gives to another value.
+RAW = "plant."
+
+
 class Mapped:
     """An instance addressed by the coupling's names: `reader` and `writer` translate the names
     and convert the units; the plant's own names still work. Its record (`outputs`) is the plant's
@@ -233,15 +237,28 @@ class Mapped:
             return write
         return lambda values: write([value * f for value, f in zip(values, factors, strict=True)])
 
+    def _translated(self) -> list[str]:
+        """The coupling's outputs the plant offers under another name or in another unit."""
+        return [
+            c
+            for c, b in self.bindings.items()
+            if self.variables[c].causality == "output" and (b.plant_name != c or b.factor != 1.0)
+        ]
+
     def outputs(self) -> list[str]:
-        own = self.inner.outputs()
-        mapped = [c for c in self.bindings if self.variables[c].causality == "output"]
-        return own + [c for c in mapped if c not in own]
+        """The plant's outputs by its own names, then the translated coupling outputs by the
+        coupling's; a plant output whose name a translated one takes (`q_meas[1]` in deg) is
+        recorded as `plant.q_meas[1]`."""
+        translated = self._translated()
+        own = [RAW + n if n in translated else n for n in self.inner.outputs()]
+        return own + translated
 
     def recorder(self, names: list[str]) -> Callable[[], list]:
-        own = [n for n in names if n not in self.bindings or n in self.inner.variables]
-        mapped = [n for n in names if n not in own]
-        read_own, read_mapped = self.inner.recorder(own), self.reader(mapped) if mapped else (lambda: [])
+        translated = set(self._translated())
+        mapped = [n for n in names if n in translated]
+        own = [n for n in names if n not in translated]
+        raw = [n.removeprefix(RAW) if n.removeprefix(RAW) in translated else n for n in own]
+        read_own, read_mapped = self.inner.recorder(raw), self.reader(mapped) if mapped else (lambda: [])
         at = {n: i for i, n in enumerate(names)}
         where_own, where_mapped = [at[n] for n in own], [at[n] for n in mapped]
 
@@ -281,7 +298,11 @@ class ModelExchangeFmu(Fmu):
     from t to t + h with fmpy's CVode (BDF, relative tolerance `rel_tol`, absolute tolerance
     `rel_tol` · the states' nominals), the inputs held as the master set them. CVode restarts at
     every communication point, where the inputs jump. Time events, state events and step events
-    are handled with the event iteration of the standard (FMI 2.0 §3.2.3)."""
+    are handled with the event iteration of the standard (FMI 2.0 §3.2.3). A plant with event
+    indicators or discrete inputs is also given an event at every communication point: it waits
+    in Event Mode for the point's inputs (discrete ones may only be set there) and iterates at the
+    start of the step, so a relation the inputs' jump flips is updated; a plant with neither
+    (ArmPlant) stays in Continuous-Time Mode."""
 
     def __init__(self, path: Path, name: str = "plant", *, rel_tol: float = 1e-9, **options):
         self.rel_tol = rel_tol
@@ -296,9 +317,11 @@ class ModelExchangeFmu(Fmu):
         from fmpy.sundials import CVodeSolver
 
         super().initialize(params, start_time, tolerance or self.rel_tol)
-        self._event_iteration()
-        self.fmu.enterContinuousTimeMode()
         md = self.md
+        self.events_at_points = self._needs_events_at_points()
+        self._event_iteration()
+        if not self.events_at_points:  # else in Event Mode until the step: the inputs come first
+            self.fmu.enterContinuousTimeMode()
         self.solver = CVodeSolver(
             nx=md.numberOfContinuousStates,
             nz=md.numberOfEventIndicators,
@@ -315,6 +338,11 @@ class ModelExchangeFmu(Fmu):
         )
         return self
 
+    def _needs_events_at_points(self) -> bool:
+        """Whether the plant has event indicators or discrete inputs (class docstring)."""
+        discrete = any(v.causality == "input" and v.variability == "discrete" for v in self.md.modelVariables)
+        return self.md.numberOfEventIndicators > 0 or discrete
+
     def _event_iteration(self):
         more = True
         while more:
@@ -326,6 +354,9 @@ class ModelExchangeFmu(Fmu):
     def do_step(self, t: float, h: float):
         """Integrates over [t, t + h] with the inputs as set (CVode restarted: they changed)."""
         end = t + h
+        if self.events_at_points:  # the inputs of the point, set in Event Mode
+            self._event_iteration()
+            self.fmu.enterContinuousTimeMode()
         self.solver.reset(t)
         time = t
         while time < end and not math.isclose(time, end, rel_tol=1e-14, abs_tol=1e-14 * h):
@@ -343,3 +374,5 @@ class ModelExchangeFmu(Fmu):
                 self.solver.reset(time)
         self.fmu.setTime(end)
         self.time = end
+        if self.events_at_points:
+            self.fmu.enterEventMode()

@@ -461,9 +461,34 @@ def _plant_spec(check: _Checker, path: Path, data: dict, plant_fmu: Path | None,
         chosen = PLANT
     if not chosen.exists():
         where = "--plant" if plant_fmu is not None else "[plant] fmu"
-        built = " (build it with `cargo run -p fmu-pack`)" if chosen == PLANT else ""
+        built = (
+            " (build it with `cargo run -p fmu-pack`)"
+            if chosen == PLANT
+            else " (the worked example's: build it with scripts/example-plant.sh)"
+            if "examples" in chosen.parts
+            else ""
+        )
         check.fail(where, f"{chosen}: no such file{built}")
     return PlantSpec(chosen, names, interface, rel_tol)
+
+
+def _check_perturb(check: _Checker, spec: PlantSpec, sweep: dict):
+    """[sweep] perturb names Real parameters of a plant that does not draw its own uncertainty
+    (ArmPlant does: `uncertainty`), and such a plant draws once per run."""
+    if not sweep["perturb"]:
+        return
+    parameters = ParameterTable(spec.fmu).arrays
+    if "uncertainty_seed" in parameters:
+        check.fail("[sweep] perturb", f"{spec.fmu.name} draws its own uncertainty: set [sweep] uncertainty")
+    if sweep["uncertainty_mode"] != "once":
+        check.fail("[sweep] uncertainty_mode", "the master draws a foreign plant's parameters once per run")
+    reals = [n for n, v in parameters.items() if v[0].causality == "parameter" and v[0].type == "Real"]
+    for name in sweep["perturb"]:
+        if name not in reals:
+            check.fail(
+                "[sweep] perturb",
+                f"{spec.fmu.name} has no Real parameter {name!r} (closest first: {closest(name, reals)})",
+            )
 
 
 def _merged_controller(data: dict, controller_file: Path | None) -> dict:
@@ -540,14 +565,7 @@ def load(
     if "uncertainty_mode" not in given and "uncertainty_mode" in plant:
         sweep["uncertainty_mode"] = ("once", "every_step")[plant["uncertainty_mode"] != 0]
     thesis = check.table("thesis", THESIS, data.get("thesis", {}))
-    parameters = ParameterTable(spec.fmu).arrays
-    for name in sweep["perturb"]:
-        if name not in parameters or parameters[name][0].causality != "parameter":
-            own = [n for n, v in parameters.items() if v[0].causality == "parameter"]
-            check.fail(
-                "[sweep] perturb",
-                f"{spec.fmu.name} has no parameter {name!r} (closest first: {closest(name, own)})",
-            )
+    _check_perturb(check, spec, sweep)
     observer = sim["loop"] == "closed" and controller.get("use_observer", defaults.get("use_observer"))
     if plot["panels"] is not None:
         if not plot["panels"]:

@@ -79,12 +79,12 @@ def parameters(s: Scenario) -> dict[str, dict]:
     }
 
 
-def system_structure(s: Scenario, name: str) -> bytes:
+def system_structure(s: Scenario, name: str, controller_fmu: Path = CONTROLLER) -> bytes:
     """SystemStructure.ssd of the scenario `s`."""
     if s.loop != "closed":
         raise ValueError(f"{s.name} is an open-loop scenario: an SSP holds the closed loop")
     wires = _wiring(s)
-    sources = {"plant": s.plant_spec.fmu, "controller": CONTROLLER}
+    sources = {"plant": s.plant_spec.fmu, "controller": controller_fmu}
     bindings = _bindings(s)
     variables = {fmu: {v.name: v for v in description(p).modelVariables} for fmu, p in sources.items()}
     values = parameters(s)
@@ -177,15 +177,15 @@ def _plant_unit(variable, coupling_unit: str, binding: Binding) -> str:
     return variable.unit or variable.declaredType.unit
 
 
-def write(s: Scenario, out_dir: Path, name: str) -> Path:
+def write(s: Scenario, out_dir: Path, name: str, controller_fmu: Path = CONTROLLER) -> Path:
     """Writes `<name>.ssp` into `out_dir` and returns its path."""
-    for path in (s.plant_spec.fmu, CONTROLLER):
+    for path in (s.plant_spec.fmu, controller_fmu):
         if not path.exists():
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{name}.ssp"
     with zipfile.ZipFile(path, "w") as z:
-        z.writestr("SystemStructure.ssd", system_structure(s, name), zipfile.ZIP_DEFLATED)
-        for fmu in (s.plant_spec.fmu, CONTROLLER):  # already compressed
+        z.writestr("SystemStructure.ssd", system_structure(s, name, controller_fmu), zipfile.ZIP_DEFLATED)
+        for fmu in (s.plant_spec.fmu, controller_fmu):  # already compressed
             z.write(fmu, f"resources/{fmu.name}", zipfile.ZIP_STORED)
     return path

@@ -80,15 +80,21 @@ def drawn_column(name: str) -> str:
     return f"{base}{ACTUAL}{bracket}{index}"
 
 
+def has_noise(s: Scenario) -> bool:
+    """Whether the plant draws measurement noise itself (ArmPlant's `noise_seed`)."""
+    return "noise_seed" in start_values(s.plant_spec.fmu)
+
+
 def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     sw = s.sweep
-    if not draws_itself(s):
-        return master_draw(s, seed)
-    out = {
-        "uncertainty": sw.uncertainty,
-        "uncertainty_mode": 0 if sw.uncertainty_mode == "once" else 1,
-        "uncertainty_seed": seed,
-    }
+    if draws_itself(s):
+        out = {
+            "uncertainty": sw.uncertainty,
+            "uncertainty_mode": 0 if sw.uncertainty_mode == "once" else 1,
+            "uncertainty_seed": seed,
+        }
+    else:
+        out = master_draw(s, seed)
     if noise:
         out.update({"noise_q_std": sw.noise_q_std, "noise_qd_std": sw.noise_qd_std, "noise_seed": seed})
     return out
@@ -326,10 +332,21 @@ def main(args) -> int:
     seeds = list(range(first, first + runs))
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
     backend = resolve_backend(args.backend, s)
+    plant = s.plant_spec.fmu.name
+    if noise and not has_noise(s):
+        print(f"error: --noise: {plant} draws no measurement noise (it has no noise_seed)", file=sys.stderr)
+        return 2
     if not draws_itself(s) and not s.sweep.perturb:
+        if not noise:
+            print(
+                f"error: {plant} draws no uncertainty itself and [sweep] perturb names none of its"
+                " parameters: every run would be the same; list them in [sweep] perturb",
+                file=sys.stderr,
+            )
+            return 2
         print(
-            f"  note: {s.plant_spec.fmu.name} draws no uncertainty itself and [sweep] perturb names no"
-            " parameter: only the noise seeds vary (list the plant's parameters in [sweep] perturb)"
+            f"  note: {plant} draws no uncertainty itself and [sweep] perturb is empty:"
+            " only the noise seeds vary"
         )
     print(
         f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}),"

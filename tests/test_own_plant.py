@@ -16,9 +16,9 @@ from foreign import DEGREES, RENAMED, build_python_plant, names_of, repackage
 from support import PLANT, ROOT, require
 
 from armsim.__main__ import main as armsim
-from armsim.cosim import closed_loop, joint_matrix
+from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
 from armsim.identify import identify, torque_scales
-from armsim.plant import PlantError, PlantSpec, resolve
+from armsim.plant import ModelExchangeFmu, PlantError, PlantSpec, interface_of, resolve
 from armsim.run import simulate, tracking_error
 from armsim.scenario import ScenarioError, load
 
@@ -103,8 +103,19 @@ def test_model_exchange_matches_co_simulation_over_the_default_scenario(me_only)
     print(f"default scenario, ArmPlant as Model Exchange (CVode, rtol 1e-9) vs its CS: {diff:.2e} rad")
     assert diff <= 1e-8
     assert tracking_error(me)[-1] < 1e-8, "the loop must reach its goal"
-    # A plant offering both runs as Model Exchange only when asked.
-    assert load(ROOT / "scenarios" / "default.toml").plant_spec.interface == "auto"
+    # A plant offering both runs as Co-Simulation unless asked; one offering ME only, as ME.
+    assert interface_of(load(ROOT / "scenarios" / "default.toml").plant_spec) == "CoSimulation"
+    assert interface_of(PlantSpec(me_only)) == "ModelExchange"
+
+
+def test_a_model_exchange_plant_with_events_at_the_points_runs_the_same_loop(me_only, monkeypatch):
+    """The event handling a plant with event indicators or discrete inputs gets at every point
+    (Event Mode for the inputs, the event iteration at the step's start), on ArmPlant, whose state
+    machine refuses a call out of place: the same loop as without it."""
+    plain = closed_loop(stop_time=0.5, plant_fmu=me_only)
+    monkeypatch.setattr(ModelExchangeFmu, "_needs_events_at_points", lambda self: True)
+    evented = closed_loop(stop_time=0.5, plant_fmu=me_only)
+    assert np.abs(joint_matrix(plain, "q") - joint_matrix(evented, "q")).max() <= 1e-12
 
 
 def test_degrees_are_converted_both_ways_and_the_record_keeps_both(foreign):
@@ -119,6 +130,22 @@ def test_degrees_are_converted_both_ways_and_the_record_keeps_both(foreign):
     assert np.allclose(r["arm.joint3.w"], np.degrees(r["qd_meas[3]"]), rtol=1e-14, atol=1e-14)
     # The controller saw radians: its estimate follows the plant's angle.
     assert np.abs(r["ctrl.q_hat[1]"][-1] - r["q_meas[1]"][-1]) < 1e-3
+
+
+def test_a_plant_with_the_coupling_s_names_in_degrees_records_both(tmp_path):
+    """ArmPlant's files declaring its angles in deg (the binary still computes rad, so this checks
+    the arithmetic): the coupling's q_meas is the plant's value / (180/π), the plant's own is kept
+    as plant.q_meas, and both masters record the same columns, bit for bit."""
+    units = {f"q_meas[{k}]": "deg" for k in (1, 2, 3)}
+    plant = repackage(require(PLANT), tmp_path / "Degrees.fmu", units=units)
+    full_state = {"use_observer": False, **{f"measured[{k}]": True for k in range(1, 7)}}
+    common = {"mode": "torque", "stop_time": 0.2, "plant_fmu": plant}
+    r = closed_loop(controller_params=full_state, **common)
+    assert np.array_equal(r["q_meas[2]"], r["plant.q_meas[2]"] / (180 / math.pi))
+    assert np.array_equal(r["ctrl.q_hat[2]"], r["q_meas[2]"]), "the controller gets radians"
+    native = closed_loop(controller_params=full_state, master=NATIVE_MASTER, **common)
+    assert set(native) == set(r)
+    assert all(np.array_equal(native[k], r[k]) for k in r)
 
 
 def names_error(fmu, names, mode="torque") -> str:
@@ -153,6 +180,21 @@ def test_wrong_names_units_and_modes_are_refused_with_the_closest_names(foreign,
     with pytest.raises(ScenarioError, match="offers only CoSimulation"):
         load(path)
     assert "not a coupling name" in names_error(foreign, {**FOREIGN_NAMES, "angles": "x"})
+    assert "expected a list of three names" in names_error(foreign, {**FOREIGN_NAMES, "q_meas": 5})
+
+
+def test_sweep_settings_a_foreign_plant_cannot_take_are_refused(foreign, tmp_path, capsys):
+    plain = scenario(tmp_path, "plain", "torque", {"fmu": str(foreign)}, {}, names=FOREIGN_NAMES)
+    # Nothing would vary between the runs: no perturb list, and the plant draws no noise.
+    assert armsim(["sweep", str(plain), "--runs", "2"]) == 2
+    assert "every run would be the same" in capsys.readouterr().err
+    assert armsim(["sweep", str(plain), "--runs", "2", "--noise-q-std", "1e-4"]) == 2
+    assert "draws no measurement noise" in capsys.readouterr().err
+    # ArmPlant draws its own uncertainty: perturb is for plants that do not.
+    path = scenario(tmp_path, "ours", "torque", {}, {})
+    path.write_text(path.read_text() + '[sweep]\nperturb = ["m"]\n')
+    with pytest.raises(ScenarioError, match="draws its own uncertainty"):
+        load(path)
 
 
 def test_the_native_backend_says_why_it_cannot(foreign, tmp_path):
@@ -207,7 +249,9 @@ def test_identification_of_the_foreign_arm_in_degrees_tracks_as_told(foreign, tm
     e = told_and_identified(tmp_path, s, FOREIGN_TRUTH, **QUICK)
     assert e["lengths"] > 100 * e["told"]
     assert e["identified"] <= 2 * e["told"]
-    assert e["fit"].parameters["l"] == FOREIGN_TRUTH["l"], "the stated lengths are kept"
+    # The data's own l1 and l2 (h13 g/γ3, h23 g/γ3) agree with the arm's.
+    for k in (1, 2):
+        assert e["fit"].fitted_lengths[f"l{k}"][0] == pytest.approx(FOREIGN_TRUTH["l"][k - 1], rel=1e-3)
 
 
 def test_motor_mode_identification_fits_the_motor_constants(tmp_path):
@@ -272,6 +316,9 @@ def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, c
     assert "link1.m_actual" in columns and len(rows) == 3
     drawn = [float(r.split(",")[columns.index("link1.m_actual")]) for r in rows[1:]]
     assert drawn[0] != drawn[1] and all(abs(d / 0.34 - 1) <= 0.2 for d in drawn)
+    # The draws reached the plant: the two runs' loops differ.
+    errors = [r.split(",")[columns.index("max_tracking_error")] for r in rows[1:]]
+    assert errors[0] != errors[1]
     # The SSP: the plant's own names on the connections, degrees converted on them.
     assert (
         armsim(["ssp", str(example), "--plant", str(foreign), "--out-dir", str(tmp_path), "--name", "Own"])

@@ -949,20 +949,35 @@ impl Coupling {
     }
 
     /// The coupling's outputs bound to plant outputs of other names (`q_meas[1]` to
-    /// `arm.phi1`, …), for the record: (the coupling's name, the plant's, the unit factor), in
-    /// the order of the mode's signals. Those the plant has under the coupling's names are
-    /// among its own outputs already.
+    /// `arm.phi1`, …) or in other units (`q_meas[1]` in deg), for the record: (the coupling's
+    /// name, the plant's, the unit factor), in the order of the mode's signals. Those the plant
+    /// has under the coupling's names and units are among its own outputs already; a plant
+    /// output whose name a translated one takes is recorded as `plant.<name>` (`record_names`).
     pub fn mapped_outputs(&self) -> Vec<(String, String, f64)> {
         self.bindings
             .iter()
             .filter(|(c, b)| {
-                !self.plant.outputs.contains(c)
+                (b.plant != **c || b.factor != 1.0)
                     && self
                         .plant
                         .element(&b.plant)
                         .is_some_and(|e| e.causality == "output")
             })
             .map(|(c, b)| (c.clone(), b.plant.clone(), b.factor))
+            .collect()
+    }
+
+    /// The record's names of the plant's own outputs: each as it is, but `plant.<name>` where a
+    /// translated coupling output takes the name (armsim's rule, armsim/plant.py).
+    pub fn record_names(&self) -> Vec<String> {
+        let translated = self.mapped_outputs();
+        self.plant
+            .outputs
+            .iter()
+            .map(|n| match translated.iter().any(|(c, _, _)| c == n) {
+                true => format!("plant.{n}"),
+                false => n.clone(),
+            })
             .collect()
     }
 

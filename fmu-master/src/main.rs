@@ -209,7 +209,7 @@ fn run(o: &Options) -> Result<(), String> {
     let file = std::fs::File::create(&o.out).map_err(|e| fail(&o.out.display().to_string(), &e))?;
     let mut csv = std::io::BufWriter::new(file);
     let header: Vec<String> = std::iter::once("time".to_string())
-        .chain(rec_plant.iter().cloned())
+        .chain(pair.record_names())
         .chain(mapped.iter().map(|(c, _, _)| c.clone()))
         .chain(rec_ctrl.iter().map(|n| format!("ctrl.{n}")))
         .collect();
