@@ -242,18 +242,6 @@ def test_identification_of_armplant_with_other_parameters_tracks_as_told(tmp_pat
     assert all(m > 0 for m in p["m"]) and all(0 < c < 1 for c in p["cm"]) and all(i > 0 for i in p["I"])
 
 
-def test_identification_of_the_foreign_arm_in_degrees_tracks_as_told(foreign, tmp_path):
-    s = scenario(
-        tmp_path, "foreign", "torque", {"fmu": str(foreign)}, {"l": FOREIGN_TRUTH["l"]}, FOREIGN_NAMES
-    )
-    e = told_and_identified(tmp_path, s, FOREIGN_TRUTH, **QUICK)
-    assert e["lengths"] > 100 * e["told"]
-    assert e["identified"] <= 2 * e["told"]
-    # The data's own l1 and l2 (h13 g/γ3, h23 g/γ3) agree with the arm's.
-    for k in (1, 2):
-        assert e["fit"].fitted_lengths[f"l{k}"][0] == pytest.approx(FOREIGN_TRUTH["l"][k - 1], rel=1e-3)
-
-
 def test_motor_mode_identification_fits_the_motor_constants(tmp_path):
     motors = {"K_m": 0.042, "K_g": 0.042, "R_a": 7.5, "L_a": 5.5e-3, "J_m": 3.3e-6, "b_v": 9e-7}
     s = scenario(tmp_path, "motor", "motor", {**OTHER_ARM, **motors}, {"l": [0.157] * 3})
@@ -279,12 +267,18 @@ def test_motor_mode_without_currents_says_what_cannot_be_identified(renamed, tmp
 
 
 def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, capsys):
-    """scenarios/own-plant.toml's three commands, on a copy of the example plant."""
+    """scenarios/own-plant.toml's three commands, on a copy of the example plant (a foreign arm with
+    its own names, in degrees), and the identification's bound there: within 2x of told."""
     example = ROOT / "scenarios" / "own-plant.toml"
     identified = tmp_path / "identified.toml"
     quick = ["--step", "5e-4", "--duration", "4", "--validation", "2", "--quiet"]
     assert armsim(["identify", str(example), "--plant", str(foreign), "--out", str(identified), *quick]) == 0
-    assert "condition number" in capsys.readouterr().out
+    report = capsys.readouterr().out
+    assert "condition number" in report
+    # The data's own l1 and l2 (h13 g/γ3, h23 g/γ3) agree with the arm's.
+    for k in (1, 2):
+        fitted = float(report.split(f"l{k}: stated")[1].split("the data say")[1].split()[0])
+        assert fitted == pytest.approx(FOREIGN_TRUTH["l"][k - 1], rel=1e-3)
     out = tmp_path / "run"
     assert (
         armsim(
@@ -303,8 +297,20 @@ def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, c
         == 0
     )
     text = capsys.readouterr().out
-    error = float(text.split("max tracking error |q - q_ref|")[1].split()[0])
-    assert error < 1e-4
+    identified_error = float(text.split("max tracking error |q - q_ref|")[1].split()[0])
+    # The bound: told only the lengths (the scenario), and told the arm's true parameters.
+    told = tmp_path / "told.toml"
+    told.write_text("[controller]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in FOREIGN_TRUTH.items()))
+    errors = {
+        label: float(tracking_error(simulate(load(example, plant_fmu=foreign, controller_file=c))).max())
+        for label, c in (("lengths", None), ("told", told))
+    }
+    print(
+        f"own-plant.toml: lengths {errors['lengths']:.3e}, told {errors['told']:.3e},"
+        f" identified {identified_error:.3e}"
+    )
+    assert errors["lengths"] > 100 * errors["told"]
+    assert identified_error <= 2 * errors["told"]
     header = (out / "own-plant.csv").read_text().splitlines()[0].split(",")
     assert "arm.joint1.phi" in header and "q_meas[1]" in header
     # The sweep: the master draws the [sweep] perturb parameters, recorded as columns.
