@@ -105,7 +105,8 @@ def resolve(spec: PlantSpec, mode: str, coupling: str = "sequential", md=None) -
         mapped = spec.names.get(key)
         if mapped is None:
             names = coupling_names  # the plant's own names are the coupling's (ArmPlant's are)
-            if not all(n in variables for n in names):
+            # ... with the key's causality: a plant's measured `V` outputs are not voltage inputs.
+            if not all(n in variables and variables[n].causality == causality for n in names):
                 if required:
                     raise PlantError(
                         f"{where} {key}: the {mode} mode's coupling needs it and {md.modelName} has "

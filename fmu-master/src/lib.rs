@@ -34,6 +34,9 @@ pub struct Element {
     pub size: usize,
     /// "input", "output", "parameter" or "other".
     pub causality: &'static str,
+    /// Discrete variability (a non-Real variable is discrete by the standard): an input so may be
+    /// set in Model Exchange's Event Mode only.
+    pub discrete: bool,
 }
 
 /// The variables' elements by name.
@@ -357,6 +360,8 @@ fn fmi2_variables(import: &Fmi2Import) -> (Variables, Vec<String>, Vec<(String, 
                 index: 0,
                 size: 1,
                 causality: causality(&v.causality),
+                discrete: kind != "Real"
+                    || v.variability == Some(fmi::schema::fmi2::Variability::Discrete),
             };
             (v.name.clone(), element)
         })
@@ -403,6 +408,8 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<Described, String> {
             _ => "other",
         };
         described.push((var.name().to_string(), causality));
+        let discrete = !kind.starts_with("Real")
+            || var.variability() == fmi::schema::fmi3::Variability::Discrete;
         let elements: Vec<String> = if dims.is_empty() {
             vec![var.name().to_string()]
         } else {
@@ -420,6 +427,7 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<Described, String> {
                     index,
                     size,
                     causality,
+                    discrete,
                 },
             );
         }
@@ -431,6 +439,7 @@ fn fmi3_variables(import: &Fmi3Import) -> Result<Described, String> {
                 index: 0,
                 size,
                 causality,
+                discrete,
             },
         );
     }
@@ -896,6 +905,17 @@ impl Coupling {
         };
         let (meas_plant, meas_factors) = on_plant(&wiring.to_controller.0);
         let (cmd_plant, cmd_factors) = on_plant(&wiring.to_plant.1);
+        if plant.interface == Interface::ModelExchange {
+            if let Some(n) = cmd_plant
+                .iter()
+                .find(|n| plant.element(n).is_some_and(|e| e.discrete))
+            {
+                return Err(format!(
+                    "plant {}: '{n}' is a discrete input, which Model Exchange sets in Event Mode                      only; arm-master sets the command in Continuous-Time Mode, so it refuses                      such a plant (use its Co-Simulation, or armsim's fmpy master)",
+                    plant.model
+                ));
+            }
+        }
         let q = if bindings.get("q[1]").is_some() {
             "q"
         } else {

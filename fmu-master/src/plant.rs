@@ -200,7 +200,14 @@ pub fn resolve(
         let given = names.iter().find(|(k, _)| k == key).map(|(_, n)| n);
         let plant_names = match given {
             None => {
-                if !coupling_names.iter().all(|n| plant.has(n)) {
+                // The plant's own names stand for the coupling's only with the key's causality
+                // (a plant's measured `V` outputs are not its voltage inputs).
+                let offered = |n: &String| {
+                    plant
+                        .element(n)
+                        .is_some_and(|e| e.causality == signal.causality)
+                };
+                if !coupling_names.iter().all(offered) {
                     if signal.required {
                         let usage = if signal.scalar {
                             "NAME"
@@ -231,8 +238,11 @@ pub fn resolve(
                         given.join(",")
                     ));
                 }
-                for name in given {
+                for (k, name) in given.iter().enumerate() {
                     let candidates = || closest(name, &of_causality(plant, signal.causality));
+                    if given[..k].contains(name) {
+                        return Err(format!("--plant-name {key}: '{name}' is given twice"));
+                    }
                     let Some(e) = plant.element(name) else {
                         return Err(format!(
                             "--plant-name {key}: plant {model} has no variable '{name}' (its \
@@ -240,6 +250,13 @@ pub fn resolve(
                             candidates()
                         ));
                     };
+                    if e.size > 1 && !name.ends_with(']') {
+                        return Err(format!(
+                            "--plant-name {key}: '{name}' is an array of {}: map its elements, \
+                             {name}[1],{name}[2],…",
+                            e.size
+                        ));
+                    }
                     if e.causality != signal.causality {
                         return Err(format!(
                             "--plant-name {key}: '{name}' is {} of plant {model}, not {} (its \
