@@ -357,3 +357,35 @@ def test_the_abort_check_uses_the_mapped_angles(tmp_path, plants, keys):
     assert "stopped at t = " in stderr and len(original["time"]) < 1001, stderr
     renamed, stderr, _ = master(tmp_path, plants["renamed"], *mapping(keys), "--abort-error", "0.01", **kw)
     assert np.array_equal(renamed["time"], original["time"]), stderr
+
+
+def discrete_commands(root):
+    """ME only, its torque inputs declared discrete."""
+    drop("CoSimulation")(root)
+    for k in (1, 2, 3):
+        variables(root)[f"tau[{k}]"].set("variability", "discrete")
+
+
+def test_a_model_exchange_plant_with_discrete_command_inputs_is_refused(tmp_path):
+    plant = repackage(PLANT, tmp_path / "Discrete.fmu", discrete_commands)
+    assert "'tau[1]' is a discrete input" in refused(tmp_path, plant, mode="torque")
+
+
+def test_a_name_given_twice_is_refused(tmp_path, plants):
+    flags = ["--plant-name", "tau=tau[1],tau[1],tau[3]"]
+    assert "'tau[1]' is given twice" in refused(tmp_path, plants["me_only"], *flags, mode="torque")
+
+
+def measured_voltages(root):
+    """The voltage inputs renamed drive<k>.v, and the applied voltages' outputs named V[k]: the
+    plant's own V are outputs, not the inputs the coupling needs."""
+    by_name = variables(root)
+    for k in (1, 2, 3):
+        by_name[f"V[{k}]"].set("name", f"drive{k}.v")
+        by_name[f"V_applied[{k}]"].set("name", f"V[{k}]")
+
+
+def test_the_plant_s_own_names_count_only_with_the_key_s_causality(tmp_path):
+    plant = repackage(PLANT, tmp_path / "MeasuredV.fmu", measured_voltages)
+    assert "has no 'V[1]'" in refused(tmp_path, plant, mode="motor")
+    assert "drive1.v" in refused(tmp_path, plant, mode="motor"), "the inputs, closest first"

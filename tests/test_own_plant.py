@@ -181,6 +181,14 @@ def test_wrong_names_units_and_modes_are_refused_with_the_closest_names(foreign,
         load(path)
     assert "not a coupling name" in names_error(foreign, {**FOREIGN_NAMES, "angles": "x"})
     assert "expected a list of three names" in names_error(foreign, {**FOREIGN_NAMES, "q_meas": 5})
+    # The plant's own `V` are the voltages it applied (outputs): not the inputs the coupling needs.
+    swap = {
+        **{f"V[{k}]": f"drive{k}.v" for k in (1, 2, 3)},
+        **{f"V_applied[{k}]": f"V[{k}]" for k in (1, 2, 3)},
+    }
+    measured = repackage(require(PLANT), tmp_path / "MeasuredV.fmu", rename=swap)
+    message = names_error(measured, {}, mode="motor")
+    assert "has no 'V[1]'" in message and "drive1.v" in message
 
 
 def test_sweep_settings_a_foreign_plant_cannot_take_are_refused(foreign, tmp_path, capsys):
