@@ -42,10 +42,11 @@ def repackage(
     rename: dict | None = None,
     model_exchange_only: bool = False,
     units: dict | None = None,
+    edit=None,
 ) -> Path:
     """A copy of the FMU `source` whose modelDescription.xml renames variables (old -> new),
-    drops <CoSimulation>, or declares `units` (name -> unit) on variables; the binaries are the
-    same, so only what the description says changes."""
+    drops <CoSimulation>, declares `units` (name -> unit) on variables, or is changed by
+    `edit(root)`; the binaries are the same, so only what the description says changes."""
     with zipfile.ZipFile(source) as z:
         files = {name: z.read(name) for name in z.namelist()}
     root = ET.fromstring(files["modelDescription.xml"])
@@ -67,6 +68,8 @@ def repackage(
         known = {u.get("name") for u in definitions}
         for unit in set(units.values()) - known:
             ET.SubElement(definitions, "Unit", name=unit)
+    if edit is not None:
+        edit(root)
     files["modelDescription.xml"] = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
     with zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as z:
         for name, data in files.items():

@@ -7,8 +7,8 @@ import math
 import subprocess
 import time
 import xml.etree.ElementTree as ET
-import zipfile
 
+import foreign
 import numpy as np
 import pytest
 from support import CONTROLLER, PLANT, PLANT3, ROOT, require, vec
@@ -38,16 +38,8 @@ def element_names(key):
 
 
 def repackage(source, target, edit):
-    """`source` with its modelDescription.xml changed by `edit(root)`; every other entry as is."""
-    with zipfile.ZipFile(require(source)) as zin, zipfile.ZipFile(target, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                root = ET.fromstring(data)
-                edit(root)
-                data = ET.tostring(root, encoding="utf-8", xml_declaration=True)
-            zout.writestr(item, data)
-    return target
+    """`source` with its modelDescription.xml changed by `edit(root)` (tests/foreign.py)."""
+    return foreign.repackage(require(source), target, edit=edit)
 
 
 def variables(root):
