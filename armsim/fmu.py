@@ -17,6 +17,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi3 import (
+    FMU3Model,
     FMU3ScheduledExecution,
     FMU3Slave,
     fmi3Float64,
@@ -271,11 +272,16 @@ class Fmu3(Fmu):
     def _instantiate(
         self, guid: str, name: str, logging_on: bool, interface="CoSimulation", event_mode_used=False
     ):
-        kind = {"CoSimulation": FMU3Slave, "ScheduledExecution": FMU3ScheduledExecution}[interface]
+        kind = {
+            "CoSimulation": FMU3Slave,
+            "ScheduledExecution": FMU3ScheduledExecution,
+            "ModelExchange": FMU3Model,
+        }[interface]
+        description = self.md.modelExchange if interface == "ModelExchange" else self.md.coSimulation
         fmu = kind(
             guid=guid,
             unzipDirectory=self.dir,
-            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            modelIdentifier=description.modelIdentifier,
             instanceName=name,
         )
         options = {"eventModeUsed": True} if event_mode_used else {}

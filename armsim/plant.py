@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from armsim.coupling import mode_parameters, wiring
-from armsim.fmu import Fmu, description, edition, open_fmu, vec
+from armsim.fmu import Fmu, Fmu3, description, edition, open_fmu, vec
 from armsim.paths import PLANT
 
 INTERFACES = ("auto", "CoSimulation", "ModelExchange")
@@ -188,12 +188,8 @@ def open_plant(spec: PlantSpec, mode: str, coupling: str = "sequential", echo: b
     interface = interface_of(spec)
     bindings = resolve(spec, mode, coupling)
     if interface == "ModelExchange":
-        if edition(spec.fmu) != 2:
-            raise PlantError(
-                f"{spec.fmu}: an FMI 3.0 Model Exchange plant is not supported by armsim's master; "
-                "use its Co-Simulation or its FMI 2.0 edition"
-            )
-        instance = ModelExchangeFmu(spec.fmu, "plant", echo=echo, rel_tol=spec.rel_tol)
+        kind = ModelExchangeFmu3 if edition(spec.fmu) == 3 else ModelExchangeFmu
+        instance = kind(spec.fmu, "plant", echo=echo, rel_tol=spec.rel_tol)
     else:
         instance = open_fmu(spec.fmu, "plant", echo=echo)
     if all(b.plant_name == c and b.factor == 1.0 for c, b in bindings.items()):
@@ -328,7 +324,7 @@ class ModelExchangeFmu(Fmu):
             nz=md.numberOfEventIndicators,
             get_x=self.fmu.getContinuousStates,
             set_x=self.fmu.setContinuousStates,
-            get_dx=self.fmu.getDerivatives,
+            get_dx=self._derivatives(),
             get_z=self.fmu.getEventIndicators,
             get_nominals=self.fmu.getNominalsOfContinuousStates,
             set_time=self.fmu.setTime,
@@ -344,10 +340,17 @@ class ModelExchangeFmu(Fmu):
         discrete = any(v.causality == "input" and v.variability == "discrete" for v in self.md.modelVariables)
         return self.md.numberOfEventIndicators > 0 or discrete
 
+    def _derivatives(self):
+        return self.fmu.getDerivatives
+
+    def _discrete_states(self):
+        """fmi2NewDiscreteStates' flags: (more, terminate, nominals, values, defined, next)."""
+        return self.fmu.newDiscreteStates()
+
     def _event_iteration(self):
         more = True
         while more:
-            more, terminate, _, _, defined, at = self.fmu.newDiscreteStates()
+            more, terminate, _, _, defined, at = self._discrete_states()
             if terminate:
                 raise RuntimeError(f"{self.md.modelName} asked to terminate at t = {self.time:g} s")
         self.next_event = at if defined else math.inf
@@ -377,3 +380,16 @@ class ModelExchangeFmu(Fmu):
         self.time = end
         if self.events_at_points:
             self.fmu.enterEventMode()
+
+
+class ModelExchangeFmu3(ModelExchangeFmu, Fmu3):
+    """The same for an FMI 3.0 Model Exchange FMU (its arrays by element names, as Fmu3)."""
+
+    def _instantiate(self, guid: str, name: str, logging_on: bool):
+        return Fmu3._instantiate(self, guid, name, logging_on, interface="ModelExchange")
+
+    def _derivatives(self):
+        return self.fmu.getContinuousStateDerivatives
+
+    def _discrete_states(self):
+        return self.fmu.updateDiscreteStates()

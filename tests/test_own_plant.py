@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from foreign import DEGREES, RENAMED, build_python_plant, names_of, repackage
-from support import PLANT, ROOT, require
+from support import CONTROLLER3, PLANT, PLANT3, ROOT, require
 
 from armsim.__main__ import main as armsim
 from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
@@ -103,6 +103,10 @@ def test_model_exchange_matches_co_simulation_over_the_default_scenario(me_only)
     print(f"default scenario, ArmPlant as Model Exchange (CVode, rtol 1e-9) vs its CS: {diff:.2e} rad")
     assert diff <= 1e-8
     assert tracking_error(me)[-1] < 1e-8, "the loop must reach its goal"
+    # The FMI 3.0 edition, asked to run as Model Exchange (its arrays by element names).
+    fmi3 = dict(stop_time=1.0, plant_fmu=PLANT3, controller_fmu=CONTROLLER3)
+    cs3, me3 = closed_loop(**fmi3), closed_loop(**fmi3, plant_interface="ModelExchange")
+    assert np.abs(joint_matrix(cs3, "q") - joint_matrix(me3, "q")).max() <= 1e-8
     # A plant offering both runs as Co-Simulation unless asked; one offering ME only, as ME.
     assert interface_of(load(ROOT / "scenarios" / "default.toml").plant_spec) == "CoSimulation"
     assert interface_of(PlantSpec(me_only)) == "ModelExchange"
