@@ -268,7 +268,7 @@ def main(argv=None) -> int:
         "--amplitude",
         type=float,
         default=1.0,
-        help="scales the excitation (0.8, 0.9, 1.0 rad per joint in all) for joints or motors allowing less",
+        help="scales the excitation's amplitudes (docs/model.md 14) for joints or motors allowing less",
     )
     p.add_argument(
         "--signals",

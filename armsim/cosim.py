@@ -21,7 +21,7 @@ import numpy as np
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
 from armsim.fmu import Fmu, edition, open_fmu, vec
 from armsim.paths import CONTROLLER, CONTROLLER3, EDITIONS, NATIVE_MASTER, PLANT, PLANT3, ROOT  # noqa: F401
-from armsim.plant import PlantSpec, open_plant
+from armsim.plant import DEFAULT_REL_TOL, PlantSpec, open_plant
 from armsim.progress import ProgressLine
 
 CONTROLLER_PREFIX = "ctrl."
@@ -110,7 +110,7 @@ def closed_loop(
     coupling: str = "sequential",
     plant_names: dict | None = None,
     plant_interface: str = "auto",
-    plant_rel_tol: float = 1e-9,
+    plant_rel_tol: float = DEFAULT_REL_TOL,
     reference_in=None,
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant and of
@@ -337,7 +337,7 @@ def native_plant_flags(plant: PlantSpec) -> list[str]:
     flags = []
     if plant.interface != "auto":
         flags += ["--plant-interface", {"CoSimulation": "cs", "ModelExchange": "me"}[plant.interface]]
-    if plant.rel_tol != 1e-9:
+    if plant.rel_tol != DEFAULT_REL_TOL:  # (arm-master's default is the same)
         flags += ["--plant-rel-tol", repr(plant.rel_tol)]
     for key, names in plant.names.items():
         flags += ["--plant-name", f"{key}={names if isinstance(names, str) else ','.join(names)}"]
@@ -347,6 +347,11 @@ def native_plant_flags(plant: PlantSpec) -> list[str]:
 def angles(names) -> str:
     """The angles the figures use: the plant's `q` where it offers (or maps) them, else `q_meas`."""
     return "q" if all(n in names for n in vec("q")) else "q_meas"
+
+
+def speeds(names) -> str:
+    """The speeds the figures use: `qd` where the plant offers (or maps) them, else `qd_meas`."""
+    return "qd" if all(n in names for n in vec("qd")) else "qd_meas"
 
 
 def open_loop(
@@ -359,7 +364,7 @@ def open_loop(
     progress: bool = False,
     plant_names: dict | None = None,
     plant_interface: str = "auto",
-    plant_rel_tol: float = 1e-9,
+    plant_rel_tol: float = DEFAULT_REL_TOL,
 ) -> dict[str, np.ndarray]:
     """The plant alone with zero input (thesis Figure 17; in motor mode the motors are shorted,
     V = 0). Returns every plant output at every communication point, as `closed_loop` does (a

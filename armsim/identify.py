@@ -25,9 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix
+from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix, speeds
 from armsim.fmu import start_values, vec
-from armsim.run import speeds
 from armsim.scenario import Scenario
 
 S = np.tril(np.ones((3, 3)))
@@ -43,6 +42,10 @@ ELECTRICAL = ("L_a", "R_a", "K_g_N")
 SCALES = ("c1", "c2")
 
 
+# Each joint's excitation amplitude in all [rad] (identify's `amplitude` scales them).
+AMPLITUDES = (0.8, 0.9, 1.0)
+
+
 @dataclass(frozen=True)
 class Excitation:
     """q_ref(t) = q_c + w(t) Σ_i A_ji sin(ω_ji t + ψ_ji) per joint j, w a quintic fade-in over
@@ -55,7 +58,7 @@ class Excitation:
     ramp: float = 1.0
 
     @staticmethod
-    def design(centre, seed: int, amplitude=(0.8, 0.9, 1.0), base_hz=0.23, harmonics=(1, 2.3, 4.1, 6.7)):
+    def design(centre, seed: int, amplitude=AMPLITUDES, base_hz=0.23, harmonics=(1, 2.3, 4.1, 6.7)):
         """Four incommensurate frequencies per joint, different for each joint (the columns of the
         regressor then decorrelate), amplitudes falling as 1/f^0.7 so that the accelerations stay
         moderate, phases drawn from `seed`."""
@@ -467,8 +470,7 @@ def identify(
     controller_fmu: Path = CONTROLLER,
 ) -> Identification:
     """Identifies the controller's nominal model from the scenario's plant (module docstring).
-    `amplitude` scales the excitation's (0.8, 0.9, 1.0 rad per joint in all), for an arm whose
-    joints or motors allow less."""
+    `amplitude` scales the excitation's AMPLITUDES, for an arm whose joints or motors allow less."""
     if s.loop != "closed":
         raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
     if signals not in SIGNALS:
@@ -479,7 +481,7 @@ def identify(
     for n, (length, base_hz) in enumerate(((duration, 0.23), (validation, 0.19))):
         if progress:
             print(f"  {'fit' if n == 0 else 'validation'} run: {length:g} s at {step:g} s", file=sys.stderr)
-        amplitudes = tuple(amplitude * a for a in (0.8, 0.9, 1.0))
+        amplitudes = tuple(amplitude * a for a in AMPLITUDES)
         excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
         runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu))
     fit_run, check_run = runs
@@ -496,13 +498,18 @@ def identify(
         torque_constant, scale_names = gear * k_g, SCALES
     base_names = ARM_BASE + (ROTOR_BASE if motor else ()) + scale_names
     a, b = mechanical_system(fit_run, window, motor, torque_constant, electrical)
-    mechanical = least_squares(*with_scales(constrained(a, lengths, g, motor), b, motor), base_names)
+    a_arm = constrained(a, lengths, g, motor)
+    mechanical = least_squares(*with_scales(a_arm, b, motor), base_names)
     scales = torque_scales(mechanical) if motor else np.ones(3)
-    if motor:  # the residual against the joint impulses, as in torque mode (not against 3 B3)
-        arm = mechanical.values[: -len(SCALES)]
-        impulses = scaled(b, scales)
-        fitted_impulses = constrained(a, lengths, g, motor) @ arm
-        mechanical.residual = float(np.linalg.norm(fitted_impulses - impulses) / np.linalg.norm(impulses))
+    arm_values = mechanical.values[: len(base_names) - len(scale_names)]
+
+    def residual(rows: np.ndarray, impulses: np.ndarray) -> float:
+        """|A β − b| / |b| against the joint impulses (scaled by the motors' ratios)."""
+        impulses = scaled(impulses, scales)
+        return float(np.linalg.norm(rows @ arm_values - impulses) / np.linalg.norm(impulses))
+
+    if motor:  # as in torque mode, not against the scale fit's right-hand side 3 B3
+        mechanical.residual = residual(a_arm, b)
     # The unconstrained fit, for the lengths the data determine: h13 = l1 σ3, h23 = l2 σ3.
     free = least_squares(a, scaled(b, scales), FREE_BASE + (ROTOR_BASE if motor else ()))
     sigma3, sigma3_std = free.value("gamma3") / g, free.std[FREE_BASE.index("gamma3")] / g
@@ -511,10 +518,7 @@ def identify(
         h_value, h_std = free.value(coupling), free.std[FREE_BASE.index(coupling)]
         fitted[f"l{k}"] = (h_value / sigma3, _ratio_std(h_value, h_std, sigma3, sigma3_std))
     a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
-    arm_values = mechanical.values[: len(base_names) - len(scale_names)]
-    predicted = constrained(a_v, lengths, g, motor) @ arm_values
-    b_v = scaled(b_v, scales)
-    validation_residual = float(np.linalg.norm(predicted - b_v) / np.linalg.norm(b_v))
+    validation_residual = residual(constrained(a_v, lengths, g, motor), b_v)
     base = {name: mechanical.value(name) for name in ARM_BASE + (ROTOR_BASE if motor else ())}
     motors = {}
     if motor:

@@ -22,6 +22,8 @@ from armsim.fmu import Fmu, Fmu3, description, edition, open_fmu, vec
 from armsim.paths import PLANT
 
 INTERFACES = ("auto", "CoSimulation", "ModelExchange")
+# The master's tolerance for a Model Exchange plant ([simulation] plant_rel_tol), ArmPlant's rel_tol.
+DEFAULT_REL_TOL = 1e-9
 # The plant-side signals the figures use beside the coupling's: the true state, where offered.
 FIGURE_SIGNALS = {"q": "rad", "qd": "rad/s"}
 # Units the master converts: (the coupling's unit, the plant's) -> plant value per coupling value.
@@ -43,7 +45,7 @@ class PlantSpec:
     fmu: Path = PLANT
     names: dict = field(default_factory=dict)
     interface: str = "auto"
-    rel_tol: float = 1e-9
+    rel_tol: float = DEFAULT_REL_TOL
 
     @property
     def is_default(self) -> bool:
@@ -301,7 +303,7 @@ class ModelExchangeFmu(Fmu):
     start of the step, so a relation the inputs' jump flips is updated; a plant with neither
     (ArmPlant) stays in Continuous-Time Mode."""
 
-    def __init__(self, path: Path, name: str = "plant", *, rel_tol: float = 1e-9, **options):
+    def __init__(self, path: Path, name: str = "plant", *, rel_tol: float = DEFAULT_REL_TOL, **options):
         self.rel_tol = rel_tol
         super().__init__(path, name, **options)
 

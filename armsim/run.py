@@ -18,6 +18,7 @@ from armsim.cosim import (
     closed_loop,
     joint_matrix,
     open_loop,
+    speeds,
 )
 from armsim.fmu import description, start_values
 from armsim.plant import interface_of
@@ -127,11 +128,6 @@ def _is_number(text: str) -> bool:
     except ValueError:
         return False
     return True
-
-
-def speeds(r: dict) -> str:
-    """The speeds the figures use: `qd` where the plant offers (or maps) them, else `qd_meas`."""
-    return "qd" if "qd[1]" in r else "qd_meas"
 
 
 def tracking_error(r: dict) -> np.ndarray:

@@ -20,7 +20,7 @@ from armsim.cosim import CONTROLLER, PLANT
 from armsim.coupling import COUPLINGS
 from armsim.coupling import table as coupling_table
 from armsim.fmu import description
-from armsim.plant import INTERFACES, PlantError, PlantSpec, closest, interface_of, resolve
+from armsim.plant import DEFAULT_REL_TOL, INTERFACES, PlantError, PlantSpec, closest, interface_of, resolve
 
 FORMAT = 1
 
@@ -120,7 +120,7 @@ SIMULATION = {
     "stop_time": Field("number", 3.0, doc="simulated time [s]", min=1e-9),
     "plant_rel_tol": Field(
         "number",
-        1e-9,
+        DEFAULT_REL_TOL,
         doc="relative tolerance of the master's integrator for a Model Exchange plant ([plant] interface)",
         min=1e-14,
         max=1e-2,

@@ -7,6 +7,7 @@ import math
 import shutil
 import subprocess
 import sys
+import types
 import zipfile
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from support import CONTROLLER3, PLANT, PLANT3, ROOT, require
 from armsim.__main__ import main as armsim
 from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
 from armsim.identify import identify, torque_scales
-from armsim.plant import ModelExchangeFmu, PlantError, PlantSpec, interface_of, resolve
+from armsim.plant import Binding, Mapped, ModelExchangeFmu, PlantError, PlantSpec, interface_of, resolve
 from armsim.run import simulate, tracking_error
 from armsim.scenario import ScenarioError, load
 
@@ -122,7 +123,7 @@ def test_a_model_exchange_plant_with_events_at_the_points_runs_the_same_loop(me_
     assert np.abs(joint_matrix(plain, "q") - joint_matrix(evented, "q")).max() <= 1e-12
 
 
-def test_degrees_are_converted_both_ways_and_the_record_keeps_both(foreign):
+def test_degrees_are_converted_to_radians_and_the_record_keeps_both(foreign):
     r = closed_loop(
         controller_params={"l[1]": 0.16, "l[2]": 0.15, "l[3]": 0.13},
         mode="torque",
@@ -150,6 +151,27 @@ def test_a_plant_with_the_coupling_s_names_in_degrees_records_both(tmp_path):
     native = closed_loop(controller_params=full_state, master=NATIVE_MASTER, **common)
     assert set(native) == set(r)
     assert all(np.array_equal(native[k], r[k]) for k in r)
+
+
+def test_a_value_set_on_a_plant_in_degrees_is_converted_from_radians():
+    """The other direction (no input of this coupling is in degrees, so on a stand-in plant): what
+    the master writes in the coupling's unit reaches the plant times the factor, and reads back."""
+
+    class Plant:
+        variables = {"phi": types.SimpleNamespace(causality="input")}
+        md = None
+        given: list = []
+
+        def writer(self, names):
+            return lambda values: self.given.extend(zip(names, values, strict=True))
+
+        def reader(self, names):
+            return lambda: [value for _, value in self.given[-len(names) :]]
+
+    plant = Mapped(Plant(), {"q_meas[1]": Binding("phi", 180 / math.pi)})
+    plant.writer(["q_meas[1]"])([math.pi / 6])
+    assert plant.inner.given == [("phi", pytest.approx(30.0, rel=1e-15))]
+    assert plant.reader(["q_meas[1]"])() == [pytest.approx(math.pi / 6, rel=1e-15)]
 
 
 def names_error(fmu, names, mode="torque") -> str:
