@@ -112,6 +112,7 @@ pub fn config(v: &Values) -> Result<Config, String> {
         t_dist: v.array(T_DIST),
         command_delay: v.integer(COMMAND_DELAY) == 1,
         gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
+        gain_tolerance: v.real(GAIN_TOLERANCE),
     })
 }
 
@@ -138,6 +139,7 @@ impl SdreControllerFmu {
         v.set_array(QDD_REF, c.reference.qdd.into());
         v.set_real(RICCATI_RESIDUAL, c.riccati_residual);
         v.integer[GAIN_FALLBACKS.slot] = c.gain_fallbacks as i32;
+        v.integer[GAIN_UPDATES.slot] = c.gain_updates as i32;
         v.set_boolean(CONTROLLABLE, c.controllable);
         v.set_boolean(OBSERVABLE, c.observable);
     }

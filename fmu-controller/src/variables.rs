@@ -4,6 +4,7 @@
 
 use arm_interface::{INPUT, OUTPUT as OUT, PARAMETER as PAR};
 use fmi_layer::{Dep, Start, Variability::Discrete};
+use sdre_control::regulator::defaults;
 
 /// The commands depend on every input (measurements and the external reference).
 const COMMAND_DEPS: &[Dep] = &[
@@ -43,19 +44,21 @@ arm_interface::arm_variables! {
     QD_REF: Real[3] as OUT { name: "qd_ref", description: "Reference speed of joint {k} in use", unit: Some("rad/s"), depends: &[Dep::Same(QD_REF_IN)], initial_depends: ALL }
     QDD_REF: Real[3] as OUT { name: "qdd_ref", description: "Reference acceleration of joint {k} in use", unit: Some("rad/s2"), depends: &[Dep::Same(QDD_REF_IN)], initial_depends: ALL }
     RICCATI_RESIDUAL: Real[1] as OUT { name: "riccati_residual", description: "Relative residual of the last controller Riccati solve", depends: GAIN_DEPS, initial_depends: ALL }
+    GAIN_UPDATES: Integer[1] as OUT { name: "gain_updates", description: "Gain updates (controller and observer) made since the start (gain_tolerance decides when)", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     GAIN_FALLBACKS: Integer[1] as OUT { name: "gain_fallbacks", description: "Gain updates (controller and observer) that kept the previous gain", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     CONTROLLABLE: Boolean[1] as OUT { name: "controllable", description: "Result of the last controllability check of (A(x), B(x))", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     OBSERVABLE: Boolean[1] as OUT { name: "observable", description: "Result of the last observability check of (A(x_hat), C) (true when the observer is off)", variability: Discrete, depends: GAIN_DEPS, initial_depends: ALL }
     D_HAT: Real[3] as OUT { name: "d_hat", description: "Estimated disturbance torque on joint {k}, subtracted by the law (estimate_disturbance; 0 otherwise)", unit: Some("N.m"), depends: GAIN_DEPS, initial_depends: ALL }
 
     OUTPUT_MODE: Integer[1] as PAR { name: "output_mode", description: "0 = drive DC motors (V; nominal model with the motors), 1 = drive joint torques (tau; bare arm)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/interface.md" }
-    Q_WEIGHT: Real[6] as PAR { name: "Q", description: "State weight {k} (order theta1, theta1', theta2, theta2', theta3, theta3')", start: Start::Reals(&[2000.0, 1.0, 315.0, 1.0, 215.0, 1.0]), min: Some(0.0), source: "thesis 6.47 (Table 5)" }
-    R_WEIGHT: Real[3] as PAR { name: "R", description: "Input weight of joint {k} (> 0)", start: Start::Real(0.05), min: Some(0.0), source: "thesis 6.48 (Table 5)" }
-    GAIN_UPDATE_EVERY: Integer[1] as PAR { name: "gain_update_every", description: "Recompute the SDRE gains every n communication steps", start: Start::Integer(1), min: Some(1.0) }
-    USE_OBSERVER: Boolean[1] as PAR { name: "use_observer", description: "Estimate the state with the SDRE observer (false: use the measurements directly; all six must be measured)", start: Start::Boolean(true) }
-    MEASURED: Boolean[6] as PAR { name: "measured", description: "Whether state {k} is measured (thesis order; default positions only)", start: Start::Booleans(&[true, false, true, false, true, false]), source: "docs/model.md 8 (encoder case)" }
-    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&[1.0, 1e5, 1.0, 1e5, 1.0, 1e5]), min: Some(0.0), source: "docs/model.md 8 and 12 (retuned with the disturbance estimate; the thesis scenarios use 1e4)" }
-    R_OBS: Real[6] as PAR { name: "R_obs", description: "Observer measurement weight of state {k} (> 0; ignored if unmeasured)", start: Start::Real(1e-4), min: Some(0.0), source: "docs/model.md 8" }
+    Q_WEIGHT: Real[6] as PAR { name: "Q", description: "State weight {k} (order theta1, theta1', theta2, theta2', theta3, theta3')", start: Start::Reals(&defaults::Q_WEIGHT), min: Some(0.0), source: "thesis 6.47 (Table 5)" }
+    R_WEIGHT: Real[3] as PAR { name: "R", description: "Input weight of joint {k} (> 0)", start: Start::Real(defaults::R_WEIGHT), min: Some(0.0), source: "thesis 6.48 (Table 5)" }
+    GAIN_UPDATE_EVERY: Integer[1] as PAR { name: "gain_update_every", description: "Recompute the SDRE gains every n communication steps", start: Start::Integer(defaults::GAIN_UPDATE_EVERY as i32), min: Some(1.0) }
+    GAIN_TOLERANCE: Real[1] as PAR { name: "gain_tolerance", description: "Recompute a gain (at the points gain_update_every allows) only when keeping it would change its feedback by more than this fraction of the torque command (controller) or of the estimate (observer); 0 = at every point", start: Start::Real(defaults::GAIN_TOLERANCE), min: Some(0.0), source: "docs/model.md 16" }
+    USE_OBSERVER: Boolean[1] as PAR { name: "use_observer", description: "Estimate the state with the SDRE observer (false: use the measurements directly; all six must be measured)", start: Start::Boolean(defaults::USE_OBSERVER) }
+    MEASURED: Boolean[6] as PAR { name: "measured", description: "Whether state {k} is measured (thesis order; default positions only)", start: Start::Booleans(&defaults::MEASURED), source: "docs/model.md 8 (encoder case)" }
+    Q_OBS: Real[6] as PAR { name: "Q_obs", description: "Observer weight of state {k} (speed weights must dominate)", start: Start::Reals(&defaults::Q_OBS), min: Some(0.0), source: "docs/model.md 8 and 12 (retuned with the disturbance estimate; the thesis scenarios use 1e4)" }
+    R_OBS: Real[6] as PAR { name: "R_obs", description: "Observer measurement weight of state {k} (> 0; ignored if unmeasured)", start: Start::Real(defaults::R_OBS), min: Some(0.0), source: "docs/model.md 8" }
     X_HAT0: Real[6] as PAR { name: "x_hat0", description: "Initial estimate of state {k} (thesis order)", start: Start::Real(0.0) }
     REFERENCE_MODE: Integer[1] as PAR { name: "reference_mode", description: "0 = internal quintic, 1 = external inputs q_ref_in, qd_ref_in, qdd_ref_in", start: Start::Integer(0), min: Some(0.0), max: Some(1.0) }
     Q_START: Real[3] as PAR { name: "q_start", description: "Quintic start angle of joint {k}", unit: Some("rad"), start: Start::Real(0.0) }
@@ -72,10 +75,10 @@ arm_interface::arm_variables! {
     TIP_GOAL_PHI: Real[1] as PAR { name: "tip_goal_phi", description: "Cartesian goal: tip orientation theta4", unit: Some("rad"), start: Start::Real(std::f64::consts::FRAC_PI_2) }
     ELBOW: Integer[1] as PAR { name: "elbow", description: "Elbow branch of the inverse kinematics: +1 or -1 (sign of theta2)", start: Start::Integer(1), min: Some(-1.0), max: Some(1.0) }
     DESIGN: Integer[1] as PAR { name: "design", description: "0 = sampled-data design for the communication step in use (discrete Riccati equations of the zero-order-hold model, predictor-corrector observer), 1 = continuous-time design (the thesis's)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/model.md 10" }
-    SAMPLE_TIME: Real[1] as PAR { name: "sample_time", description: "Step the sampled design assumes before the first fmi2DoStep (afterwards the last communicationStepSize; > 0)", unit: Some("s"), start: Start::Real(1e-3), min: Some(0.0), source: "docs/model.md 10" }
-    LIMIT_CURRENT: Boolean[1] as PAR { name: "limit_current", description: "Hold each voltage within the window that keeps the motor current within +-i_peak over the step (output_mode = 0)", start: Start::Boolean(true), source: "docs/model.md 11" }
-    CURRENT_MEASURED: Boolean[1] as PAR { name: "current_measured", description: "The master sets i_meas[1..3] to the plant's currents at every point: the current limit learns the motors from them (else it uses a wider worst-case window)", start: Start::Boolean(false), source: "docs/model.md 11" }
-    ESTIMATE_DISTURBANCE: Boolean[1] as PAR { name: "estimate_disturbance", description: "Estimate a constant joint-torque disturbance from the estimator's corrections and subtract it (offset-free under model error)", start: Start::Boolean(true), source: "docs/model.md 12" }
+    SAMPLE_TIME: Real[1] as PAR { name: "sample_time", description: "Step the sampled design assumes before the first fmi2DoStep (afterwards the last communicationStepSize; > 0)", unit: Some("s"), start: Start::Real(defaults::SAMPLE_TIME), min: Some(0.0), source: "docs/model.md 10" }
+    LIMIT_CURRENT: Boolean[1] as PAR { name: "limit_current", description: "Hold each voltage within the window that keeps the motor current within +-i_peak over the step (output_mode = 0)", start: Start::Boolean(defaults::LIMIT_CURRENT), source: "docs/model.md 11" }
+    CURRENT_MEASURED: Boolean[1] as PAR { name: "current_measured", description: "The master sets i_meas[1..3] to the plant's currents at every point: the current limit learns the motors from them (else it uses a wider worst-case window)", start: Start::Boolean(defaults::CURRENT_MEASURED), source: "docs/model.md 11" }
+    ESTIMATE_DISTURBANCE: Boolean[1] as PAR { name: "estimate_disturbance", description: "Estimate a constant joint-torque disturbance from the estimator's corrections and subtract it (offset-free under model error)", start: Start::Boolean(defaults::ESTIMATE_DISTURBANCE), source: "docs/model.md 12" }
     COMMAND_DELAY: Integer[1] as PAR { name: "command_delay", description: "Communication steps between a point's measurements and the plant's use of the command made from them: 0 = the command read at t_k is made from the measurements of t_k (a master that follows ModelStructure), 1 = from those of t_(k-1), predicted one step ahead (a Jacobi master, whose command reaches the plant a step late)", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/model.md 13" }
-    T_DIST: Real[3] as PAR { name: "T_dist", description: "Time constant of the disturbance estimate of joint {k} (> 0)", unit: Some("s"), start: Start::Real(0.02), min: Some(0.0), source: "docs/model.md 12" }
+    T_DIST: Real[3] as PAR { name: "T_dist", description: "Time constant of the disturbance estimate of joint {k} (> 0)", unit: Some("s"), start: Start::Real(defaults::T_DIST), min: Some(0.0), source: "docs/model.md 12" }
 }

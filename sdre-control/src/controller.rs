@@ -20,7 +20,10 @@
 
 use crate::riccati::{discrete, History, Matrix6, RiccatiError};
 use crate::sampled::{rank_test_matrix, tracking_error_pair};
-use crate::sdc::{on_speeds, spans_state_space, split, tracking_error_sdc, Gain, Vector6};
+use crate::sdc::{
+    assemble, on_speeds, spans_state_space, split, tracking_error_blocks, tracking_error_sdc, Gain,
+    Vector6,
+};
 use crate::trajectory::Reference;
 use arm_model::arm::{ArmDynamics, LinkAngles};
 use arm_model::params::MotorParams;
@@ -220,6 +223,22 @@ impl SdreController {
             .ok_or(GainFailure::Riccati(RiccatiError::Singular))?
             .solve(&(bt_p * a_d));
         Ok((gain, sol.p, sol.residual))
+    }
+
+    /// The closed loop A(x) − B(x) K that the gain `k` gives at `x` on the design's
+    /// continuous-time tracking-error SDC (with the sampled design's back-EMF damping): what
+    /// the gain policy compares (docs/model.md §16). None where M(q) is singular.
+    pub fn closed_loop(&self, x: &Vector6, k: &Gain) -> Option<Matrix6> {
+        let (q, qd) = split(x);
+        let (vel, m_inv) = tracking_error_blocks(&self.dynamics, self.back_emf.as_ref(), &q, &qd)?;
+        let mut f = assemble(&Matrix3::zeros(), &vel);
+        let b_k = m_inv * k;
+        for i in 0..3 {
+            for c in 0..6 {
+                f[(2 * i + 1, c)] -= b_k[(i, c)];
+            }
+        }
+        Some(f)
     }
 
     /// The joint torques for state `x`, the reference `r` at the point, `feedforward` the

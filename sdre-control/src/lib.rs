@@ -9,6 +9,7 @@
 pub mod controller;
 pub mod current_limit;
 pub mod disturbance;
+pub mod gain_policy;
 pub mod observer;
 pub mod regulator;
 pub mod riccati;

@@ -23,6 +23,7 @@
 use crate::controller::{voltage, Design, GainState, SdreController};
 use crate::current_limit::CurrentLimit;
 use crate::disturbance::DisturbanceEstimate;
+use crate::gain_policy::KeptGain;
 use crate::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
 use crate::sdc::{split, thesis_state, Gain, Vector6};
 use crate::trajectory::{Quintic, Reference};
@@ -73,6 +74,62 @@ pub struct Config {
     pub command_delay: bool,
     /// Gains recomputed at most every n points.
     pub gain_update_every: u64,
+    /// The error-controlled policy's bound (docs/model.md §16): a gain is recomputed when
+    /// keeping it would change its feedback term by more than this fraction of the command
+    /// (the controller) or of the estimate (the observer); 0 recomputes at every point.
+    pub gain_tolerance: f64,
+}
+
+/// The defaults of [`Config`]: the SdreController FMU's variable table takes its start values
+/// from here.
+pub mod defaults {
+    /// Thesis 6.47–6.48 (Table 5).
+    pub const Q_WEIGHT: [f64; 6] = [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0];
+    pub const R_WEIGHT: f64 = 0.05;
+    /// Positions only (docs/model.md §8, the encoder case).
+    pub const MEASURED: [bool; 6] = [true, false, true, false, true, false];
+    /// docs/model.md §8 and §12 (retuned with the disturbance estimate).
+    pub const Q_OBS: [f64; 6] = [1.0, 1e5, 1.0, 1e5, 1.0, 1e5];
+    pub const R_OBS: f64 = 1e-4;
+    pub const SAMPLE_TIME: f64 = 1e-3;
+    pub const USE_OBSERVER: bool = true;
+    pub const LIMIT_CURRENT: bool = true;
+    pub const CURRENT_MEASURED: bool = false;
+    pub const ESTIMATE_DISTURBANCE: bool = true;
+    /// docs/model.md §12.
+    pub const T_DIST: f64 = 0.02;
+    pub const GAIN_UPDATE_EVERY: u64 = 1;
+    /// docs/model.md §16.
+    pub const GAIN_TOLERANCE: f64 = 1e-7;
+}
+
+impl Config {
+    /// The defaults (module [`defaults`]: motor drive, the sampled design, the observer on
+    /// positions, the current limit and the disturbance estimate) for the nominal `plant` and
+    /// the `reference`.
+    pub fn new(plant: PlantParams, reference: ReferenceSource) -> Self {
+        Config {
+            plant,
+            drive_motors: true,
+            q_weight: defaults::Q_WEIGHT,
+            r_weight: [defaults::R_WEIGHT; 3],
+            design: Design::Sampled,
+            sample_time: defaults::SAMPLE_TIME,
+            use_observer: defaults::USE_OBSERVER,
+            measured: defaults::MEASURED,
+            q_obs: defaults::Q_OBS,
+            r_obs: [defaults::R_OBS; 6],
+            x_hat0: [0.0; 6],
+            reference,
+            limit_current: defaults::LIMIT_CURRENT,
+            current_measured: defaults::CURRENT_MEASURED,
+            estimate_disturbance: defaults::ESTIMATE_DISTURBANCE,
+            t_dist: [defaults::T_DIST; 3],
+            command_delay: false,
+            gain_update_every: defaults::GAIN_UPDATE_EVERY,
+            gain_tolerance: defaults::GAIN_TOLERANCE,
+        }
+    }
 }
 
 /// The measurements of one point.
@@ -105,6 +162,8 @@ pub struct Command {
     pub riccati_residual: f64,
     /// Gain updates (controller and observer) that kept the previous gain.
     pub gain_fallbacks: u32,
+    /// Successful gain updates (controller and observer) so far.
+    pub gain_updates: u32,
     pub controllable: bool,
     /// True without the observer.
     pub observable: bool,
@@ -115,6 +174,9 @@ pub struct Command {
 struct Gains {
     controller: GainState,
     observer: ObserverGain,
+    /// What the gain policy knows of each (docs/model.md §16).
+    controller_kept: KeptGain,
+    observer_kept: KeptGain,
 }
 
 impl Gains {
@@ -124,9 +186,12 @@ impl Gains {
         let Gains {
             controller,
             observer,
+            controller_kept,
+            observer_kept,
         } = source;
         self.controller.assign_from(controller);
         self.observer.assign_from(observer);
+        (self.controller_kept, self.observer_kept) = (*controller_kept, *observer_kept);
     }
 }
 
@@ -174,6 +239,7 @@ pub struct Regulator {
     step_reported: bool,
     notice: Option<String>,
     gain_update_every: u64,
+    gain_tolerance: f64,
     /// Steps completed.
     steps: u64,
     time: f64,
@@ -222,6 +288,12 @@ impl Regulator {
         let delayed = config.command_delay;
         if delayed && config.current_measured {
             return Err("command_delay = 1 with current_measured = true: the current limit learns from the current the point's own command drives, which a delayed command does not; set current_measured = false".into());
+        }
+        if !(config.gain_tolerance >= 0.0 && config.gain_tolerance.is_finite()) {
+            return Err(format!(
+                "gain_tolerance = {}: must be finite and >= 0 (0 recomputes the gains at every point)",
+                config.gain_tolerance
+            ));
         }
         for (k, t) in config.t_dist.iter().enumerate() {
             check(&format!("T_dist[{}]", k + 1), *t, Rule::Positive).map_err(|e| e.to_string())?;
@@ -286,6 +358,7 @@ impl Regulator {
             step_reported: false,
             notice: None,
             gain_update_every: config.gain_update_every.max(1),
+            gain_tolerance: config.gain_tolerance,
             steps: 0,
             time: start_time,
             committed: Box::default(),
@@ -318,25 +391,33 @@ impl Regulator {
             self.current.assign_from(&self.committed);
             self.in_sync = true;
         }
-        let update = self.steps.is_multiple_of(self.gain_update_every);
-        let (sampled, h) = (self.sampled(), self.step);
-        if update {
-            self.in_sync = false;
-        }
+        let scheduled = self.steps.is_multiple_of(self.gain_update_every);
+        let (sampled, h, tolerance) = (self.sampled(), self.step, self.gain_tolerance);
         // Failures are counted in the gain states; the previous gain stays in use.
         self.x_point = match &self.observer {
             Some(obs) => {
                 let prior = self.estimate.x_hat;
+                let gains = &mut *self.current;
+                let update = scheduled
+                    && (tolerance == 0.0
+                        || observer_stale(
+                            obs, gains, &prior, &self.y, &self.tau, sampled, h, tolerance,
+                        ));
                 if update {
-                    let gains = &mut self.current.observer;
-                    let _ = if sampled {
-                        obs.update_gain_sampled(&prior, gains, h)
+                    self.in_sync = false;
+                    let g = &mut gains.observer;
+                    let result = if sampled {
+                        obs.update_gain_sampled(&prior, g, h)
                     } else {
-                        obs.update_gain(&prior, gains)
+                        obs.update_gain(&prior, g)
                     };
+                    if result.is_ok() {
+                        let a = (tolerance > 0.0).then(|| obs.sdc(&prior)).flatten();
+                        gains.observer_kept.record(a, h);
+                    }
                 }
                 if sampled {
-                    obs.correct(&prior, &self.y, self.current.observer.gain.as_ref())
+                    obs.correct(&prior, &self.y, gains.observer.gain.as_ref())
                 } else {
                     prior
                 }
@@ -344,10 +425,23 @@ impl Regulator {
             None => self.y,
         };
         let x = self.x_point;
+        let references = self.reference();
+        let gains = &mut *self.current;
+        let update = scheduled
+            && (tolerance == 0.0
+                || controller_stale(&self.controller, gains, &x, references, h, tolerance));
         if update {
-            let _ = self
+            self.in_sync = false;
+            if self
                 .controller
-                .update_gain(&x, &mut self.current.controller, h);
+                .update_gain(&x, &mut gains.controller, h)
+                .is_ok()
+            {
+                let closed_loop = (tolerance > 0.0)
+                    .then(|| self.controller.closed_loop(&x, &gains.controller.gain?))
+                    .flatten();
+                gains.controller_kept.record(closed_loop, h);
+            }
         }
         self.disturbance_now = self.disturbance.map(|mut d| {
             let correction = self.speed_correction();
@@ -359,7 +453,6 @@ impl Regulator {
             d
         });
         let d_hat = self.disturbance_now.map(|d| d.d_hat);
-        let references = self.reference();
         (self.tau, self.volts) = match self.pending {
             Some(command) => command,
             None => {
@@ -385,6 +478,7 @@ impl Regulator {
             d_hat: d_hat.unwrap_or_default(),
             riccati_residual: g.controller.residual,
             gain_fallbacks: g.controller.fallbacks + g.observer.fallbacks,
+            gain_updates: g.controller_kept.updates + g.observer_kept.updates,
             controllable: g.controller.controllable,
             observable: !self.uses_observer() || g.observer.observable,
         }
@@ -569,4 +663,65 @@ impl Regulator {
         }
         self.step = h;
     }
+}
+
+/// Whether the observer's kept gain must be recomputed at the prediction `prior` with the
+/// measurement `y` (docs/model.md §16): the error of its correction, as the controller's gain
+/// turns it into torque, against the last point's torque command `tau`.
+#[allow(clippy::too_many_arguments)]
+fn observer_stale(
+    obs: &SdreObserver,
+    gains: &Gains,
+    prior: &Vector6,
+    y: &Vector6,
+    tau: &Vector3<f64>,
+    sampled: bool,
+    h: f64,
+    tolerance: f64,
+) -> bool {
+    let (Some(l), Some(k)) = (&gains.observer.gain, &gains.controller.gain) else {
+        return true;
+    };
+    // The correction the kept gain makes at this point (the continuous design's over the step,
+    // to first order).
+    let correction = obs.correct(prior, y, Some(l)) - prior;
+    let correction = if sampled { correction } else { correction * h };
+    // An error in the estimate stays for about the estimate's memory: 1/L_ii steps for the
+    // measured angle corrected least per step (L_d C = L's diagonal on the measured states).
+    let per_step = if sampled { 1.0 } else { h };
+    let memory = (0..6)
+        .filter(|i| l[(*i, *i)] != 0.0)
+        .map(|i| 1.0 / (l[(i, i)] * per_step).abs())
+        .fold(1.0, f64::max);
+    gains.observer_kept.stale(
+        obs.sdc(prior).as_ref(),
+        h,
+        (k * correction).norm() * memory,
+        tau.norm(),
+        tolerance,
+    )
+}
+
+/// Whether the controller's kept gain must be recomputed at `x` (docs/model.md §16): its
+/// feedback's error against the torque command.
+fn controller_stale(
+    controller: &SdreController,
+    gains: &Gains,
+    x: &Vector6,
+    (r, feedforward): (Reference, Reference),
+    h: f64,
+    tolerance: f64,
+) -> bool {
+    let Some(k) = &gains.controller.gain else {
+        return true;
+    };
+    let feedback = k * (x - thesis_state(&r.q, &r.qd));
+    let tau = controller.torque(x, &r, &feedforward, Some(k), None);
+    gains.controller_kept.stale(
+        controller.closed_loop(x, k).as_ref(),
+        h,
+        feedback.norm(),
+        tau.norm(),
+        tolerance,
+    )
 }
