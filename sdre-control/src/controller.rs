@@ -19,10 +19,9 @@
 //! on q̇ only through C and the gain, which the discretized model accounts for over the step.
 
 use crate::riccati::{discrete, History, Matrix6, RiccatiError};
-use crate::sampled::{rank_test_matrix, tracking_error_pair};
+use crate::sampled::{pair_from_blocks, rank_test_matrix};
 use crate::sdc::{
-    assemble, on_speeds, spans_state_space, split, tracking_error_blocks, tracking_error_sdc, Gain,
-    Vector6,
+    assemble, on_speeds, spans_state_space, split, tracking_error_blocks, Gain, SdcBlocks, Vector6,
 };
 use crate::trajectory::Reference;
 use arm_model::arm::{ArmDynamics, LinkAngles};
@@ -136,20 +135,32 @@ impl SdreController {
         state: &mut GainState,
         h: f64,
     ) -> Result<(), GainFailure> {
-        let result = match self.design {
-            Design::Continuous => {
-                self.try_gain(x, &mut state.history)
+        self.update_gain_with(self.sdc_blocks(x).as_ref(), state, h)
+    }
+
+    /// [`Self::update_gain`] with the SDC's blocks at the state already formed
+    /// ([`Self::sdc_blocks`]; None where M(q) is singular).
+    pub fn update_gain_with(
+        &self,
+        blocks: Option<&SdcBlocks>,
+        state: &mut GainState,
+        h: f64,
+    ) -> Result<(), GainFailure> {
+        let result = match (blocks, self.design) {
+            (None, _) => Err(GainFailure::Riccati(RiccatiError::NonFinite)),
+            (Some(blocks), Design::Continuous) => {
+                self.try_gain(blocks, &mut state.history)
                     .map(|(gain, p, residual)| {
                         state.history.push(p);
                         (gain, residual)
                     })
             }
-            Design::Sampled => self.try_sampled_gain(x, h, &mut state.sampled_history).map(
-                |(gain, p, residual)| {
+            (Some(blocks), Design::Sampled) => self
+                .try_sampled_gain(blocks, h, &mut state.sampled_history)
+                .map(|(gain, p, residual)| {
                     state.sampled_history.push(p);
                     (gain, residual)
-                },
-            ),
+                }),
         };
         match result {
             Ok((gain, residual)) => {
@@ -168,12 +179,10 @@ impl SdreController {
 
     fn try_gain(
         &self,
-        x: &Vector6,
+        (vel, m_inv): &SdcBlocks,
         history: &mut History,
     ) -> Result<(Gain, Matrix6, f64), GainFailure> {
-        let (q, qd) = split(x);
-        let (a, m_inv) = tracking_error_sdc(&self.dynamics, &q, &qd)
-            .ok_or(GainFailure::Riccati(RiccatiError::NonFinite))?;
+        let (a, m_inv) = (assemble(&Matrix3::zeros(), vel), *m_inv);
         let mut b = SMatrix::<f64, 6, 6>::zeros();
         for i in 0..3 {
             for j in 0..3 {
@@ -200,13 +209,11 @@ impl SdreController {
     /// The sampled design's gain for the step `h` (module documentation).
     fn try_sampled_gain(
         &self,
-        x: &Vector6,
+        (vel, m_inv): &SdcBlocks,
         h: f64,
         history: &mut discrete::History,
     ) -> Result<(Gain, Matrix6, f64), GainFailure> {
-        let (q, qd) = split(x);
-        let (a_d, b_d) = tracking_error_pair(&self.dynamics, self.back_emf.as_ref(), &q, &qd, h)
-            .ok_or(GainFailure::Riccati(RiccatiError::NonFinite))?;
+        let (a_d, b_d) = pair_from_blocks(vel, m_inv, h);
         let mut b = SMatrix::<f64, 6, 6>::zeros();
         b.fixed_columns_mut::<3>(0).copy_from(&b_d);
         if !spans_state_space(&rank_test_matrix(&a_d, h), &b, 3) {
@@ -225,20 +232,26 @@ impl SdreController {
         Ok((gain, sol.p, sol.residual))
     }
 
-    /// The closed loop A(x) − B(x) K that the gain `k` gives at `x` on the design's
-    /// continuous-time tracking-error SDC (with the sampled design's back-EMF damping): what
-    /// the gain policy compares (docs/model.md §16). None where M(q) is singular.
-    pub fn closed_loop(&self, x: &Vector6, k: &Gain) -> Option<Matrix6> {
-        let (q, qd) = split(x);
-        let (vel, m_inv) = tracking_error_blocks(&self.dynamics, self.back_emf.as_ref(), &q, &qd)?;
-        let mut f = assemble(&Matrix3::zeros(), &vel);
+    /// The closed loop A − B K that the gain `k` gives on the design's continuous-time
+    /// tracking-error SDC with the `blocks` of [`Self::sdc_blocks`]: what the gain policy
+    /// compares (docs/model.md §16).
+    pub fn closed_loop(&self, (vel, m_inv): &SdcBlocks, k: &Gain) -> Matrix6 {
+        let mut f = assemble(&Matrix3::zeros(), vel);
         let b_k = m_inv * k;
         for i in 0..3 {
             for c in 0..6 {
                 f[(2 * i + 1, c)] -= b_k[(i, c)];
             }
         }
-        Some(f)
+        f
+    }
+
+    /// The blocks of the design's tracking-error SDC at `x` (V = −M⁻¹(C + D + D_emf), with the
+    /// sampled design's back-EMF damping, and M⁻¹): what a gain update and the gain policy
+    /// start from. None where M(q) is singular.
+    pub fn sdc_blocks(&self, x: &Vector6) -> Option<SdcBlocks> {
+        let (q, qd) = split(x);
+        tracking_error_blocks(&self.dynamics, self.back_emf.as_ref(), &q, &qd)
     }
 
     /// The joint torques for state `x`, the reference `r` at the point, `feedforward` the

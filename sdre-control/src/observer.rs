@@ -220,9 +220,18 @@ impl SdreObserver {
         x_hat: &Vector6,
         state: &mut ObserverGain,
     ) -> Result<(), ObserverFailure> {
+        self.update_gain_with(self.sdc(x_hat).as_ref(), state)
+    }
+
+    /// [`Self::update_gain`] with A(x̂) already formed ([`Self::sdc`]).
+    pub fn update_gain_with(
+        &self,
+        a: Option<&Matrix6>,
+        state: &mut ObserverGain,
+    ) -> Result<(), ObserverFailure> {
         // A(x̂) once, for the rank test and the Riccati equation.
-        let result = match self.sdc(x_hat) {
-            Some(a) if self.observable_with(&a) => state
+        let result = match a {
+            Some(a) if self.observable_with(a) => state
                 .history
                 .solve(&a.transpose(), &self.c_rinv_c, &self.q_obs)
                 .map(|sol| (sol.p, sol.p * self.c_rinv_c))
@@ -243,8 +252,18 @@ impl SdreObserver {
         state: &mut ObserverGain,
         h: f64,
     ) -> Result<(), ObserverFailure> {
+        self.update_gain_sampled_with(self.sdc(x_hat).as_ref(), state, h)
+    }
+
+    /// [`Self::update_gain_sampled`] with A(x̂) already formed ([`Self::sdc`]).
+    pub fn update_gain_sampled_with(
+        &self,
+        a: Option<&Matrix6>,
+        state: &mut ObserverGain,
+        h: f64,
+    ) -> Result<(), ObserverFailure> {
         let g = self.c_rinv_c * h;
-        let result = match self.sdc(x_hat).map(|a| exponential(&a, h)) {
+        let result = match a.map(|a| exponential(a, h)) {
             Some(a_d) if self.observable_with(&rank_test_matrix(&a_d, h)) => state
                 .sampled_history
                 .solve(&a_d.transpose(), &g, &(self.q_obs * h))

@@ -25,7 +25,8 @@ use crate::current_limit::CurrentLimit;
 use crate::disturbance::DisturbanceEstimate;
 use crate::gain_policy::KeptGain;
 use crate::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
-use crate::sdc::{split, thesis_state, Gain, Vector6};
+use crate::riccati::Matrix6;
+use crate::sdc::{split, thesis_state, Gain, SdcBlocks, Vector6};
 use crate::trajectory::{Quintic, Reference};
 use arm_model::arm::ArmDynamics;
 use arm_model::params::{check, MotorParams, PlantParams, Rule};
@@ -251,8 +252,10 @@ pub struct Regulator {
     /// synchronised). Not stored: a restored state synchronises once more.
     #[serde(skip)]
     in_sync: bool,
-    /// The command and measurement of the current point (held over the step).
+    /// The command and measurement of the current point (held over the step), and the torque
+    /// command of the last point (the gain policy's scale).
     tau: Vector3<f64>,
+    tau_last: Vector3<f64>,
     volts: Vector3<f64>,
     y: Vector6,
 }
@@ -365,6 +368,7 @@ impl Regulator {
             current: Box::default(),
             in_sync: true,
             tau: Vector3::zeros(),
+            tau_last: Vector3::zeros(),
             volts: Vector3::zeros(),
             y: Vector6::zeros(),
         })
@@ -398,22 +402,32 @@ impl Regulator {
             Some(obs) => {
                 let prior = self.estimate.x_hat;
                 let gains = &mut *self.current;
-                let update = scheduled
-                    && (tolerance == 0.0
+                if scheduled {
+                    // A(x̂⁻) once, for the policy and the update.
+                    let a = obs.sdc(&prior);
+                    let update = tolerance == 0.0
                         || observer_stale(
-                            obs, gains, &prior, &self.y, &self.tau, sampled, h, tolerance,
-                        ));
-                if update {
-                    self.in_sync = false;
-                    let g = &mut gains.observer;
-                    let result = if sampled {
-                        obs.update_gain_sampled(&prior, g, h)
-                    } else {
-                        obs.update_gain(&prior, g)
-                    };
-                    if result.is_ok() {
-                        let a = (tolerance > 0.0).then(|| obs.sdc(&prior)).flatten();
-                        gains.observer_kept.record(a, h);
+                            obs,
+                            gains,
+                            a.as_ref(),
+                            &prior,
+                            &self.y,
+                            &self.tau_last,
+                            sampled,
+                            h,
+                            tolerance,
+                        );
+                    if update {
+                        self.in_sync = false;
+                        let g = &mut gains.observer;
+                        let result = if sampled {
+                            obs.update_gain_sampled_with(a.as_ref(), g, h)
+                        } else {
+                            obs.update_gain_with(a.as_ref(), g)
+                        };
+                        if result.is_ok() {
+                            gains.observer_kept.record(a, h);
+                        }
                     }
                 }
                 if sampled {
@@ -427,20 +441,33 @@ impl Regulator {
         let x = self.x_point;
         let references = self.reference();
         let gains = &mut *self.current;
-        let update = scheduled
-            && (tolerance == 0.0
-                || controller_stale(&self.controller, gains, &x, references, h, tolerance));
-        if update {
-            self.in_sync = false;
-            if self
-                .controller
-                .update_gain(&x, &mut gains.controller, h)
-                .is_ok()
-            {
-                let closed_loop = (tolerance > 0.0)
-                    .then(|| self.controller.closed_loop(&x, &gains.controller.gain?))
-                    .flatten();
-                gains.controller_kept.record(closed_loop, h);
+        if scheduled {
+            // The SDC's blocks at x once, for the policy and the update.
+            let blocks = self.controller.sdc_blocks(&x);
+            let update = tolerance == 0.0
+                || controller_stale(
+                    &self.controller,
+                    gains,
+                    blocks.as_ref(),
+                    &x,
+                    &references.0,
+                    &self.tau_last,
+                    h,
+                    tolerance,
+                );
+            if update {
+                self.in_sync = false;
+                let state = &mut gains.controller;
+                if self
+                    .controller
+                    .update_gain_with(blocks.as_ref(), state, h)
+                    .is_ok()
+                {
+                    let closed_loop = blocks
+                        .zip(state.gain)
+                        .map(|(b, k)| self.controller.closed_loop(&b, &k));
+                    gains.controller_kept.record(closed_loop, h);
+                }
             }
         }
         self.disturbance_now = self.disturbance.map(|mut d| {
@@ -527,6 +554,7 @@ impl Regulator {
         if self.current_limit_now.is_some() {
             self.current_limit = self.current_limit_now.take();
         }
+        self.tau_last = self.tau;
         self.steps += 1;
         self.time = t + h;
         self.track_step(h);
@@ -665,13 +693,15 @@ impl Regulator {
     }
 }
 
-/// Whether the observer's kept gain must be recomputed at the prediction `prior` with the
-/// measurement `y` (docs/model.md §16): the error of its correction, as the controller's gain
-/// turns it into torque, against the last point's torque command `tau`.
+/// Whether the observer's kept gain must be recomputed at the prediction `prior`, with its
+/// SDC `a` there, and the measurement `y` (docs/model.md §16): the error of its correction, as
+/// the controller's gain turns it into torque over the estimate's memory, against the last
+/// point's torque command `tau`.
 #[allow(clippy::too_many_arguments)]
 fn observer_stale(
     obs: &SdreObserver,
     gains: &Gains,
+    a: Option<&Matrix6>,
     prior: &Vector6,
     y: &Vector6,
     tau: &Vector3<f64>,
@@ -685,30 +715,30 @@ fn observer_stale(
     // The correction the kept gain makes at this point (the continuous design's over the step,
     // to first order).
     let correction = obs.correct(prior, y, Some(l)) - prior;
-    let correction = if sampled { correction } else { correction * h };
-    // An error in the estimate stays for about the estimate's memory: 1/L_ii steps for the
-    // measured angle corrected least per step (L_d C = L's diagonal on the measured states).
     let per_step = if sampled { 1.0 } else { h };
+    // An error in the estimate stays for about the estimate's memory: 1/L_ii steps for the
+    // measured state corrected least per step (L's diagonal on the measured states).
     let memory = (0..6)
         .filter(|i| l[(*i, *i)] != 0.0)
         .map(|i| 1.0 / (l[(i, i)] * per_step).abs())
         .fold(1.0, f64::max);
-    gains.observer_kept.stale(
-        obs.sdc(prior).as_ref(),
-        h,
-        (k * correction).norm() * memory,
-        tau.norm(),
-        tolerance,
-    )
+    let feedback = (k * correction * per_step).norm() * memory;
+    gains
+        .observer_kept
+        .stale(a, h, feedback, tau.norm(), tolerance)
 }
 
-/// Whether the controller's kept gain must be recomputed at `x` (docs/model.md §16): its
-/// feedback's error against the torque command.
+/// Whether the controller's kept gain must be recomputed at `x`, with its SDC `blocks` there
+/// and the reference `r` (docs/model.md §16): its feedback's error against the last point's
+/// torque command `tau`.
+#[allow(clippy::too_many_arguments)]
 fn controller_stale(
     controller: &SdreController,
     gains: &Gains,
+    blocks: Option<&SdcBlocks>,
     x: &Vector6,
-    (r, feedforward): (Reference, Reference),
+    r: &Reference,
+    tau: &Vector3<f64>,
     h: f64,
     tolerance: f64,
 ) -> bool {
@@ -716,9 +746,9 @@ fn controller_stale(
         return true;
     };
     let feedback = k * (x - thesis_state(&r.q, &r.qd));
-    let tau = controller.torque(x, &r, &feedforward, Some(k), None);
+    let closed_loop = blocks.map(|b| controller.closed_loop(b, k));
     gains.controller_kept.stale(
-        controller.closed_loop(x, k).as_ref(),
+        closed_loop.as_ref(),
         h,
         feedback.norm(),
         tau.norm(),

@@ -112,9 +112,19 @@ pub fn tracking_error_pair(
     h: f64,
 ) -> Option<(Matrix6, InputMatrix)> {
     let (vel, m_inv) = tracking_error_blocks(dynamics, back_emf, q, qd)?;
-    let (f0, f1, f2) = hold_integrals(&vel, h);
+    Some(pair_from_blocks(&vel, &m_inv, h))
+}
+
+/// The zero-order-hold pair of the tracking-error SDC with the velocity block `vel` and M⁻¹
+/// `m_inv` ([`tracking_error_blocks`]) for the step h.
+pub fn pair_from_blocks(
+    vel: &Matrix3<f64>,
+    m_inv: &Matrix3<f64>,
+    h: f64,
+) -> (Matrix6, InputMatrix) {
+    let (f0, f1, f2) = hold_integrals(vel, h);
     let a_d = assemble_blocks(&Matrix3::identity(), &f1, &Matrix3::zeros(), &f0);
-    Some((a_d, assemble_input(&(f2 * m_inv), &(f1 * m_inv))))
+    (a_d, assemble_input(&(f2 * m_inv), &(f1 * m_inv)))
 }
 
 /// (A_d − I)/h, for the rank tests of a discretized pair: a polynomial in A_d, so its Krylov

@@ -8,6 +8,9 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 pub type Vector6 = SVector<f64, 6>;
 pub type Gain = SMatrix<f64, 3, 6>;
+/// The tracking-error SDC's velocity block V = −M⁻¹(C + D [+ D_emf]) and M⁻¹
+/// ([`tracking_error_blocks`]).
+pub type SdcBlocks = (Matrix3<f64>, Matrix3<f64>);
 /// An input matrix B (6 states, 3 inputs) in thesis order.
 pub type InputMatrix = SMatrix<f64, 6, 3>;
 
