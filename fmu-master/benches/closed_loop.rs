@@ -1,6 +1,6 @@
 //! The whole 3 s closed loop in process: both FMUs loaded from target/fmu as a master loads
 //! them, and 3000 communication steps of 1 ms through their FMI C API in docs/interface.md's
-//! calling order (motor mode, observer on, the FMUs' defaults). Each iteration starts from
+//! calling order (motor mode, observer on, the FMUs' defaults, and the configuration the defaults replaced). Each iteration starts from
 //! fresh instances; only the loop is timed. Build the FMUs first (`cargo run -p fmu-pack`;
 //! bench/run.sh does).
 //!
@@ -27,30 +27,44 @@ fn bench(c: &mut Criterion) {
     // The defaults (the sampled design), the same loop on the FMI 3.0 editions, the continuous
     // design (the default before it), and a Jacobi master with the command a step ahead
     // (docs/model.md §13).
-    for (name, edition, exchange, controller_params) in [
+    let old = |k: &str, v: &str| vec![(k.to_string(), v.to_string())];
+    for (name, edition, exchange, controller_params, plant_params) in [
         (
             "3 s closed loop in process (both FMUs, 3000 steps of 1 ms)",
             "",
             Exchange::Sequential,
             vec![],
+            vec![],
+        ),
+        (
+            // What the defaults replaced (issue 22's baseline): the gains at every point
+            // (docs/model.md §16) and the plant on plain Dormand–Prince at 1e-9 (§15).
+            "3 s closed loop in process, gain_tolerance 0 and integrator 1 (the configuration before)",
+            "",
+            Exchange::Sequential,
+            old("gain_tolerance", "0"),
+            old("integrator", "1"),
         ),
         (
             "3 s closed loop in process, FMI 3.0 editions",
             "fmi3",
             Exchange::Sequential,
             vec![],
+            vec![],
         ),
         (
             "3 s closed loop in process, continuous design",
             "",
             Exchange::Sequential,
-            vec![("design".to_string(), "1".to_string())],
+            old("design", "1"),
+            vec![],
         ),
         (
             "3 s closed loop in process, Jacobi with command_delay = 1",
             "",
             Exchange::Jacobi,
-            vec![("command_delay".to_string(), "1".to_string())],
+            old("command_delay", "1"),
+            vec![],
         ),
     ] {
         let setup = Setup {
@@ -58,6 +72,7 @@ fn bench(c: &mut Criterion) {
             exchange,
             step: Some(STEP),
             controller_params,
+            plant_params,
             ..Setup::default()
         };
         let mut pair = Coupling::open(

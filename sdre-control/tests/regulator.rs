@@ -107,3 +107,13 @@ fn nonsense_is_refused_by_name() {
     config.r_weight[1] = 0.0;
     assert!(Regulator::new(&config, 0.0).unwrap_err().contains("R[2]"));
 }
+
+#[test]
+fn the_policy_updates_both_gains_in_the_start_transient_and_keeps_them_on_the_quintic() {
+    // What the criterion bench's "must update" and "keeps" points rely on.
+    let config = support::default_scenario();
+    let mut updates = Vec::new();
+    support::run(&config, H, 1002, |p| updates.push(p.command.gain_updates));
+    assert_eq!(updates[6] - updates[5], 2, "both gains at 6 ms");
+    assert_eq!(updates[1001] - updates[1000], 0, "both kept at 1 s");
+}

@@ -26,6 +26,7 @@ pub fn default_scenario() -> Config {
 pub struct Point {
     pub t: f64,
     pub q: Vector3<f64>,
+    pub qd: Vector3<f64>,
     pub current: Vector3<f64>,
     pub command: Command,
 }
@@ -64,6 +65,7 @@ pub fn run(config: &Config, h: f64, steps: usize, mut record: impl FnMut(&Point)
         record(&Point {
             t,
             q: plant::theta(&x),
+            qd: plant::omega(&x),
             current: plant::current(&x),
             command,
         });
