@@ -147,6 +147,19 @@ impl ArmDynamics {
         self.damping
     }
 
+    /// ∂(C θ̇ + D θ̇)/∂θ̇: the speed Jacobian of the velocity-dependent torques, Sᵀ (h ∘ sin(φ_i − φ_j))
+    /// diag(2 φ̇) S + D (the plant's integrator linearises with it, docs/model.md §15).
+    pub fn speed_jacobian(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> Matrix3<f64> {
+        let link = LinkAngles::new(theta);
+        let phi_dot = absolute_angles(omega);
+        let s = s_matrix();
+        s.transpose()
+            * self.h.component_mul(&link.sin_diff)
+            * Matrix3::from_diagonal(&(2.0 * phi_dot))
+            * s
+            + self.damping
+    }
+
     /// Kinetic energy ½ θ̇ᵀ M θ̇ (the rotors' share included when they are modelled).
     pub fn kinetic_energy(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> f64 {
         0.5 * omega.dot(&(self.mass_matrix(theta) * omega))
@@ -364,6 +377,26 @@ mod tests {
                     + (dynamics.coriolis_matrix(&q, &qd) + dynamics.damping_matrix()) * qd
                     + dynamics.gravity(&q);
                 assert!((lhs - tau).norm() < 1e-12 * (1.0 + tau.norm() + lhs.norm()));
+            }
+        }
+    }
+
+    #[test]
+    fn speed_jacobian_matches_finite_differences() {
+        let arm =
+            ArmDynamics::with_motors(&PlantParams::default().arm, &PlantParams::default().motors);
+        for (q, w) in states() {
+            let torque =
+                |w: &Vector3<f64>| arm.coriolis_matrix(&q, w) * w + arm.damping_matrix() * w;
+            let j = arm.speed_jacobian(&q, &w);
+            for k in 0..3 {
+                let d = Vector3::from_fn(|i, _| if i == k { 1e-6 } else { 0.0 });
+                // C θ̇ is quadratic in θ̇: the central difference is exact up to rounding.
+                let fd = (torque(&(w + d)) - torque(&(w - d))) / 2e-6;
+                assert!(
+                    (fd - j.column(k)).norm() < 1e-8 * (1.0 + j.norm()),
+                    "{fd} {j}"
+                );
             }
         }
     }

@@ -9,6 +9,7 @@
 //! ones. Vectors are `nalgebra` statically sized types, so nothing here allocates.
 
 pub mod arm;
+pub mod armature;
 pub mod kinematics;
 pub mod motor;
 pub mod noise;

@@ -56,6 +56,17 @@ impl std::fmt::Display for OdeError {
     }
 }
 
+impl OdeError {
+    /// The time up to which the state is valid.
+    pub fn reached(&self) -> f64 {
+        match *self {
+            OdeError::StepTooSmall { reached }
+            | OdeError::NonFinite { reached }
+            | OdeError::TooManySteps { reached } => reached,
+        }
+    }
+}
+
 /// Counters of one call, for diagnostics and benchmarks.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Stats {
@@ -143,10 +154,27 @@ impl Dopri5 {
     where
         F: Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
     {
+        let f0 = f(t0, x);
+        self.integrate_from(f, t0, x, f0, t_end, tol)
+    }
+
+    /// As [`Dopri5::integrate`], with ẋ at `t0` already known (`f0` = f(t0, x)).
+    pub fn integrate_from<const N: usize, F>(
+        &mut self,
+        f: F,
+        t0: f64,
+        x: &mut SVector<f64, N>,
+        f0: SVector<f64, N>,
+        t_end: f64,
+        tol: &Tolerance,
+    ) -> Result<Stats, OdeError>
+    where
+        F: Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
+    {
         let mut stats = Stats::default();
         let mut t = t0;
         let mut k = [SVector::<f64, N>::zeros(); 7];
-        k[0] = f(t, x);
+        k[0] = f0;
         if !k[0].iter().all(|v| v.is_finite()) {
             return Err(OdeError::NonFinite { reached: t });
         }

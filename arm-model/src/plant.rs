@@ -228,4 +228,54 @@ mod tests {
             "power balance off by {balance}"
         );
     }
+
+    #[test]
+    fn motor_power_balance_with_the_split_integrator() {
+        // As motor_power_balance, through the plant's default integrator (docs/model.md §15) over
+        // 1 ms held voltages, one of them saturated: the energy integrals by 3-point Gauss–Legendre
+        // quadrature on 0.25 ms panels, the state carried from node to node (calls of 0.05–0.2 ms).
+        use crate::armature::PlantIntegrator;
+        let mut p = PlantParams::default();
+        p.arm.mu = [0.0; 3];
+        for m in p.motors.iter_mut() {
+            m.b_v = 0.0;
+        }
+        let plant = Plant::new(p, Actuation::Motors).unwrap();
+        let mut x = initial_state(&Vector3::new(0.3, 0.2, 0.1), &Vector3::zeros());
+        let x0 = x;
+        let mut integrator = PlantIntegrator::Split(Dopri5::default());
+        let (mut power_in, mut joule) = (0.0, 0.0);
+        let nodes = [0.5 - 0.15f64.sqrt(), 0.5, 0.5 + 0.15f64.sqrt()];
+        let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
+        let panel = 0.25e-3;
+        for n in 0..300 {
+            let s = n as f64 * 1e-3;
+            let command = Vector3::new(3.0 + 20.0 * (5.0 * s).sin(), -2.0, 1.5 * (9.0 * s).cos());
+            let v = plant.applied_voltage(&command);
+            for k in 0..4 {
+                let start = s + k as f64 * panel;
+                let mut t = start;
+                for (node, w) in nodes.iter().zip(weights) {
+                    let t_node = start + node * panel;
+                    integrator
+                        .integrate(&plant, &command, t, &mut x, t_node, &TIGHT)
+                        .unwrap();
+                    t = t_node;
+                    let i = current(&x);
+                    power_in += w * panel * v.dot(&i);
+                    joule += w * panel * p.motors[0].r_a * i.norm_squared();
+                }
+                integrator
+                    .integrate(&plant, &command, t, &mut x, start + panel, &TIGHT)
+                    .unwrap();
+            }
+        }
+        let magnetic = |x: &PlantState| 0.5 * p.motors[0].l_a * current(x).norm_squared();
+        let stored = plant.energy(&x) + magnetic(&x) - plant.energy(&x0) - magnetic(&x0);
+        let balance = power_in - joule - stored;
+        assert!(
+            balance.abs() < 1e-9 * power_in.abs().max(1.0),
+            "power balance off by {balance} (power in {power_in})"
+        );
+    }
 }

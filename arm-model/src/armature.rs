@@ -1,0 +1,360 @@
+//! The plant's integrator in motor mode (docs/model.md §15): Dormand–Prince 5(4) on the state
+//! minus the armature circuit's fast transient, which is subtracted in closed form.
+//!
+//! Every held voltage restarts the current's transient, rate ≈ R_a/L_a ≈ 1350 /s, and the mechanics
+//! see it through N K_m i. DP5 must resolve that exponential for accuracy (not stability): about
+//! 34 right-hand sides per 1 ms step at rel_tol 1e-9. Here, at the start of each call, the linear
+//! part of the (θ̇, i) dynamics is frozen, its fast invariant subspace found (Chang's block
+//! diagonalisation, a fixed-point iteration contracting by about 3 % a sweep) and the state's
+//! component along it taken out as z(t) = exact solution of the frozen fast mode, in i, θ̇ and θ.
+//! DP5, unchanged (its error control, its step-size memory), integrates y = x − z, whose
+//! right-hand side f(y + z) − ż is smooth; x = y + z at the end. z is only a change of variables:
+//! if the frozen model were poor, DP5 would take smaller steps, never return a less accurate x.
+//! Hand-written for the reasons of `ode.rs` (no allocation, serializable memory), in 3×3 blocks.
+
+use crate::ode::{Dopri5, OdeError, Stats, Tolerance};
+use crate::plant::{self, Actuation, Plant, PlantState};
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// The plant's integrator (`integrator` of docs/interface.md): the transient-split DP5, the
+/// default, or plain DP5. In torque mode (no currents) both are plain DP5.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum PlantIntegrator {
+    /// DP5 on x − z, z the armature's fast transient (docs/model.md §15).
+    Split(Dopri5),
+    /// Dormand–Prince 5(4) on x.
+    DormandPrince(Dopri5),
+}
+
+impl PlantIntegrator {
+    /// Integrates the plant under the held `input` from `t0` to `t_end`; on error `x` holds the
+    /// state at the reported time.
+    pub fn integrate(
+        &mut self,
+        plant: &Plant,
+        input: &Vector3<f64>,
+        t0: f64,
+        x: &mut PlantState,
+        t_end: f64,
+        tol: &Tolerance,
+    ) -> Result<Stats, OdeError> {
+        let rhs = |x: &PlantState| plant.derivative(x, input);
+        self.integrate_with(plant, rhs, t0, x, t_end, tol)
+    }
+
+    /// As [`PlantIntegrator::integrate`] with the right-hand side given (`rhs` must be the plant's
+    /// derivative at a held input; a test counts its evaluations).
+    pub fn integrate_with<F>(
+        &mut self,
+        plant: &Plant,
+        rhs: F,
+        t0: f64,
+        x: &mut PlantState,
+        t_end: f64,
+        tol: &Tolerance,
+    ) -> Result<Stats, OdeError>
+    where
+        F: Fn(&PlantState) -> PlantState,
+    {
+        match self {
+            PlantIntegrator::DormandPrince(dp) => dp.integrate(|_, x| rhs(x), t0, x, t_end, tol),
+            PlantIntegrator::Split(dp) => {
+                let dx0 = rhs(x);
+                let mode = match plant.actuation() {
+                    Actuation::Motors => FastMode::new(plant, x, &dx0, &rhs),
+                    Actuation::Torques => None,
+                };
+                let Some(mode) = mode else {
+                    return dp.integrate_from(|_, x| rhs(x), t0, x, dx0, t_end, tol);
+                };
+                let (z0, dz0) = mode.at(0.0);
+                let mut y = *x - z0;
+                let g = |t: f64, y: &PlantState| {
+                    let (z, dz) = mode.at(t - t0);
+                    rhs(&(y + z)) - dz
+                };
+                let result = dp.integrate_from(g, t0, &mut y, dx0 - dz0, t_end, tol);
+                let reached = result.as_ref().map_or_else(|e| e.reached(), |_| t_end);
+                *x = y + mode.at(reached - t0).0;
+                result
+            }
+        }
+    }
+}
+
+/// Sweeps of the block-diagonalisation's fixed-point iterations at most.
+const MAX_SWEEPS: usize = 60;
+
+/// The frozen fast mode of one call. With A the Jacobian of (θ̈, di/dt) in (θ̇, i) at the call's
+/// start (A₁₁ = −M⁻¹ ∂(Cθ̇ + Dθ̇)/∂θ̇, A₁₂ = M⁻¹ N K_m, A₂₁ = −K_g N/L_a, A₂₂ = −R_a/L_a), η = i + Pθ̇
+/// obeys η̇ = Fη + (slow forcing), F = A₂₂ + P A₁₂, and the fast subspace is θ̇ = Qη,
+/// i = (I − PQ)η. The transient is w(τ) = e^{τF} w₀, w₀ = F⁻²η̈(0) (η less its slow part).
+#[derive(Clone, Copy, Debug)]
+struct FastMode {
+    /// F = −λ̄ I + E, λ̄ the mean of R_a/L_a.
+    shift: f64,
+    e: Matrix3<f64>,
+    e_norm: f64,
+    f: Matrix3<f64>,
+    w0: Vector3<f64>,
+    /// Q (θ̇ of the mode), I − PQ (i of the mode), Q F⁻¹ (θ of the mode, integrated).
+    q: Matrix3<f64>,
+    i_map: Matrix3<f64>,
+    q_f_inv: Matrix3<f64>,
+}
+
+fn converged(new: &Matrix3<f64>, old: &Matrix3<f64>) -> bool {
+    (new - old).amax() <= 1e-15 * new.amax()
+}
+
+impl FastMode {
+    /// None if the frozen model is unusable (then plain DP5 integrates).
+    fn new<F: Fn(&PlantState) -> PlantState>(
+        plant: &Plant,
+        x: &PlantState,
+        dx: &PlantState,
+        rhs: &F,
+    ) -> Option<Self> {
+        let motors = &plant.params().motors;
+        let (theta, omega) = (plant::theta(x), plant::omega(x));
+        let m_inv = plant.dynamics().mass_matrix(&theta).cholesky()?.inverse();
+        let a11 = -m_inv * plant.dynamics().speed_jacobian(&theta, &omega);
+        let a12 =
+            m_inv * Matrix3::from_diagonal(&Vector3::from_fn(|k, _| motors[k].joint_torque(1.0)));
+        let lam = Vector3::from_fn(|k, _| motors[k].r_a / motors[k].l_a);
+        let gam = Vector3::from_fn(|k, _| motors[k].k_g * motors[k].n_gear / motors[k].l_a);
+        // P = A₂₂⁻¹ (A₂₁ + P A₁₁ − P A₁₂ P).
+        let mut p = Matrix3::from_diagonal(&gam.component_div(&lam));
+        let mut done = false;
+        for _ in 0..MAX_SWEEPS {
+            let r = Matrix3::from_diagonal(&gam) - p * a11 + p * a12 * p;
+            let next = Matrix3::from_fn(|i, j| r[(i, j)] / lam[i]);
+            done = converged(&next, &p);
+            p = next;
+            if done {
+                break;
+            }
+        }
+        let f = Matrix3::from_diagonal(&(-lam)) + p * a12;
+        let f_inv = f.try_inverse()?;
+        // Q F = A₁₂ + (A₁₁ − A₁₂ P) Q.
+        let s = a11 - a12 * p;
+        let mut q = a12 * f_inv;
+        let mut done_q = false;
+        for _ in 0..MAX_SWEEPS {
+            let next = (a12 + s * q) * f_inv;
+            done_q = converged(&next, &q);
+            q = next;
+            if done_q {
+                break;
+            }
+        }
+        let shift = lam.mean();
+        let e = f + Matrix3::from_diagonal_element(shift);
+        let e_norm = (0..3).map(|i| e.row(i).abs().sum()).fold(0.0, f64::max);
+        // The mode must decay: else the frozen model is no help.
+        if !(done && done_q && e_norm < 0.9 * shift) {
+            return None;
+        }
+        // The transient's amplitude: η less its slow part −F⁻¹g − F⁻²ġ − … (g the slow forcing of
+        // η̇ = Fη + g), which is F⁻²η̈ to second order. η̈ from ẍ by a forward difference along ẋ
+        // (one right-hand side; its error of ~1e-7 relative only leaves a remainder DP5 resolves).
+        let d = 1e-7 * x.amax().max(1.0) / dx.amax().max(1e-300);
+        let ddx = (rhs(&(x + dx * d)) - dx) / d;
+        let eta_ddot = plant::current(&ddx) + p * plant::omega(&ddx);
+        let w0 = f_inv * (f_inv * eta_ddot);
+        let mode = FastMode {
+            shift,
+            e,
+            e_norm,
+            f,
+            w0,
+            q,
+            i_map: Matrix3::identity() - p * q,
+            q_f_inv: q * f_inv,
+        };
+        mode.w0.iter().all(|v| v.is_finite()).then_some(mode)
+    }
+
+    /// e^{τF} w₀: e^{−λ̄τ} e^{τE} w₀, the Taylor series of e^{hE} on substeps with ‖hE‖ ≤ ½.
+    fn transient(&self, tau: f64) -> Vector3<f64> {
+        // Beyond the point where the bound |w₀| e^{(‖E‖ − λ̄)τ} falls below 1e-30 A the mode is
+        // zero (z continuous to 1e-30).
+        if (self.e_norm - self.shift) * tau < (1e-30 / self.w0.amax().max(1e-300)).ln() {
+            return Vector3::zeros();
+        }
+        let substeps = ((tau * self.e_norm / 0.5).ceil() as usize).max(1);
+        let h = tau / substeps as f64;
+        let he = self.e * h;
+        let decay = (-self.shift * h).exp();
+        let mut w = self.w0;
+        for _ in 0..substeps {
+            let mut term = w;
+            let mut sum = w;
+            for k in 1..30 {
+                term = he * term / k as f64;
+                sum += term;
+                if term.amax() <= 1e-17 * sum.amax() {
+                    break;
+                }
+            }
+            w = sum * decay;
+        }
+        w
+    }
+
+    /// z(τ) and ż(τ), τ from the call's start.
+    fn at(&self, tau: f64) -> (PlantState, PlantState) {
+        let w = self.transient(tau);
+        let fw = self.f * w;
+        let mut z = PlantState::zeros();
+        let mut dz = PlantState::zeros();
+        let q_w = self.q * w;
+        z.fixed_rows_mut::<3>(0)
+            .copy_from(&(self.q_f_inv * (w - self.w0)));
+        z.fixed_rows_mut::<3>(3).copy_from(&q_w);
+        z.fixed_rows_mut::<3>(6).copy_from(&(self.i_map * w));
+        dz.fixed_rows_mut::<3>(0).copy_from(&q_w);
+        dz.fixed_rows_mut::<3>(3).copy_from(&(self.q * fw));
+        dz.fixed_rows_mut::<3>(6).copy_from(&(self.i_map * fw));
+        (z, dz)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::PlantParams;
+    use std::cell::Cell;
+
+    fn tol(rel: f64) -> Tolerance {
+        Tolerance {
+            rel,
+            abs: rel,
+            max_steps: 10_000_000,
+        }
+    }
+
+    /// A held-voltage command per 1 ms step: a slow sweep plus steps, peak `amplitude` volts.
+    fn command(n: usize, amplitude: f64) -> Vector3<f64> {
+        let t = n as f64 * 1e-3;
+        let jump = if (n / 37).is_multiple_of(2) { 1.0 } else { -0.6 };
+        Vector3::new(
+            amplitude * ((3.0 * t).sin() * 0.7 + 0.3 * jump),
+            -amplitude * (5.0 * t + 0.4).sin() * 0.8 + 0.2 * amplitude * jump,
+            amplitude * (0.5 * (2.0 * t).cos() + 0.5 * (17.0 * t).sin()),
+        )
+    }
+
+    /// Runs `steps` held steps of `h` with `integrator`, against DP5 at 1e-13: the max error
+    /// (scaled like the error norm, 1 + |x|) and the right-hand sides per step.
+    fn run(
+        plant: &Plant,
+        mut integrator: PlantIntegrator,
+        rel: f64,
+        steps: usize,
+        h: f64,
+        amplitude: f64,
+    ) -> (f64, f64) {
+        let mut x = plant::initial_state(&Vector3::new(0.4, 0.0, 0.5), &Vector3::zeros());
+        let mut x_ref = x;
+        let mut reference = Dopri5::default();
+        let evals = Cell::new(0u64);
+        let mut err: f64 = 0.0;
+        for n in 0..steps {
+            let u = command(n, amplitude);
+            let t = n as f64 * h;
+            let rhs = |x: &PlantState| {
+                evals.set(evals.get() + 1);
+                plant.derivative(x, &u)
+            };
+            integrator
+                .integrate_with(plant, rhs, t, &mut x, t + h, &tol(rel))
+                .unwrap();
+            reference
+                .integrate(
+                    |_, x| plant.derivative(x, &u),
+                    t,
+                    &mut x_ref,
+                    t + h,
+                    &tol(1e-13),
+                )
+                .unwrap();
+            let e = (x - x_ref).component_div(&x_ref.map(|v| 1.0 + v.abs()));
+            err = err.max(e.amax());
+        }
+        (err, evals.get() as f64 / steps as f64)
+    }
+
+    #[test]
+    fn matches_a_tight_dp5_reference_over_held_voltage_steps() {
+        // 1 s of 1 ms held voltages, within ±12 V and up to 20 V (saturated), at rel_tol 1e-9.
+        let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
+        for amplitude in [6.0, 20.0] {
+            let split = PlantIntegrator::Split(Dopri5::default());
+            let (err, evals) = run(&plant, split, 1e-9, 1000, 1e-3, amplitude);
+            let dp = PlantIntegrator::DormandPrince(Dopri5::default());
+            let (err_dp, evals_dp) = run(&plant, dp, 1e-9, 1000, 1e-3, amplitude);
+            println!("{amplitude} V: split {err:.2e} {evals:.1}/step, DP5 {err_dp:.2e} {evals_dp:.1}/step");
+            assert!(err < 3e-9, "error {err:e} at {amplitude} V");
+            assert!(evals < evals_dp / 3.0, "{evals} right-hand sides a step");
+        }
+    }
+
+    #[test]
+    fn long_and_short_steps_match_the_reference() {
+        // One held voltage per call over calls from 0.1 ms to 10 s (the transient restarts in
+        // each); the error stays at the tolerance's level.
+        let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
+        for (h, steps) in [(1e-4, 200), (0.01, 50), (0.3, 5), (10.0, 1)] {
+            let split = PlantIntegrator::Split(Dopri5::default());
+            let (err, _) = run(&plant, split, 1e-9, steps, h, 8.0);
+            println!("h {h}: error {err:.2e}");
+            assert!(err < 1e-8, "error {err:e} with {h} s steps");
+        }
+    }
+
+    #[test]
+    fn tolerance_controls_the_error() {
+        let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
+        let split = PlantIntegrator::Split(Dopri5::default());
+        let (e6, _) = run(&plant, split, 1e-6, 300, 1e-3, 20.0);
+        let (e11, _) = run(&plant, split, 1e-11, 300, 1e-3, 20.0);
+        assert!(e6 < 3e-6 && e11 < 3e-11 && e11 < e6 / 1e3, "{e6:e} {e11:e}");
+    }
+
+    #[test]
+    fn torque_mode_is_plain_dormand_prince() {
+        let plant = Plant::new(PlantParams::default(), Actuation::Torques).unwrap();
+        let mut a = PlantIntegrator::Split(Dopri5::default());
+        let mut b = PlantIntegrator::DormandPrince(Dopri5::default());
+        let mut xa = plant::initial_state(&Vector3::new(0.4, 0.0, 0.5), &Vector3::zeros());
+        let mut xb = xa;
+        for n in 0..50 {
+            let (t, u) = (n as f64 * 1e-3, command(n, 0.3));
+            a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9))
+                .unwrap();
+            b.integrate(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9))
+                .unwrap();
+        }
+        assert_eq!(xa, xb);
+    }
+
+    /// Measures both integrators (docs/model.md §15): `cargo test -p arm-model --release
+    /// survey -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn survey() {
+        let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
+        for amplitude in [6.0, 20.0] {
+            for (name, integ) in [
+                ("split", PlantIntegrator::Split(Dopri5::default())),
+                ("dp5", PlantIntegrator::DormandPrince(Dopri5::default())),
+            ] {
+                let (err, evals) = run(&plant, integ, 1e-9, 1000, 1e-3, amplitude);
+                println!("{name} amplitude {amplitude}: err {err:.2e}, evals/step {evals:.2}");
+            }
+        }
+    }
+}
