@@ -5,6 +5,7 @@
 
 pub mod variables;
 
+use arm_model::armature::PlantIntegrator;
 use arm_model::noise::GaussianNoise;
 use arm_model::ode::{Dopri5, Tolerance};
 use arm_model::params::PlantParams;
@@ -25,7 +26,7 @@ pub struct ArmPlant {
     plant: Plant,
     uncertainty: Option<Uncertainty>,
     x: PlantState,
-    integrator: Dopri5,
+    integrator: PlantIntegrator,
     tolerance: Tolerance,
     noise: GaussianNoise,
     noise_std: [f64; 2],
@@ -91,7 +92,7 @@ const IDENTIFIER: &str = "ArmPlant";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 5;
+const STATE_VERSION: u32 = 6;
 
 impl Model for ArmPlant {
     const INFO: ModelInfo = ModelInfo {
@@ -138,7 +139,10 @@ impl Model for ArmPlant {
             plant,
             uncertainty,
             x: plant::initial_state(&Vector3::from(v.array(Q0)), &Vector3::from(v.array(QD0))),
-            integrator: Dopri5::default(),
+            integrator: match v.integer(INTEGRATOR) {
+                0 => PlantIntegrator::Split(Dopri5::default()),
+                _ => PlantIntegrator::DormandPrince(Dopri5::default()),
+            },
             tolerance: Tolerance {
                 rel,
                 abs: rel,
@@ -191,17 +195,11 @@ impl Model for ArmPlant {
             }
         }
         let u = self.input(v);
-        let plant = self.plant;
-        let rhs = |_t: f64, x: &PlantState| plant.derivative(x, &u);
-        let result = self
-            .integrator
-            .integrate(rhs, t, &mut self.x, t + h, &self.tolerance);
+        let result =
+            self.integrator
+                .integrate(&self.plant, &u, t, &mut self.x, t + h, &self.tolerance);
         if let Err(e) = result {
-            let reached = match e {
-                arm_model::ode::OdeError::StepTooSmall { reached }
-                | arm_model::ode::OdeError::NonFinite { reached }
-                | arm_model::ode::OdeError::TooManySteps { reached } => reached,
-            };
+            let reached = e.reached();
             self.write_outputs(v);
             return Err(StepFailure::Discard {
                 reached,

@@ -83,5 +83,6 @@ arm_interface::arm_variables! {
     NOISE_Q_STD: Real[1] as PAR { name: "noise_q_std", description: "Standard deviation of the angle measurement noise", unit: Some("rad"), start: Start::Real(0.0), min: Some(0.0) }
     NOISE_QD_STD: Real[1] as PAR { name: "noise_qd_std", description: "Standard deviation of the speed measurement noise", unit: Some("rad/s"), start: Start::Real(0.0), min: Some(0.0) }
     NOISE_SEED: Integer[1] as PAR { name: "noise_seed", description: "Seed of the measurement noise", start: Start::Integer(1) }
-    REL_TOL: Real[1] as PAR { name: "rel_tol", description: "Relative (and absolute) tolerance of the internal Dormand-Prince 5(4) integrator; a tolerance given to fmi2SetupExperiment takes precedence", start: Start::Real(1e-9), min: Some(1e-14), max: Some(1e-3) }
+    REL_TOL: Real[1] as PAR { name: "rel_tol", description: "Relative (and absolute) tolerance of the internal integrator; a tolerance given to fmi2SetupExperiment takes precedence", start: Start::Real(1e-9), min: Some(1e-14), max: Some(1e-3) }
+    INTEGRATOR: Integer[1] as PAR { name: "integrator", description: "0 = Dormand-Prince 5(4) on the state less the armature current's transient (docs/model.md 15), 1 = plain Dormand-Prince 5(4); torque mode uses plain Dormand-Prince", start: Start::Integer(0), min: Some(0.0), max: Some(1.0), source: "docs/model.md 15" }
 }
