@@ -239,7 +239,11 @@ mod tests {
     /// A held-voltage command per 1 ms step: a slow sweep plus steps, peak `amplitude` volts.
     fn command(n: usize, amplitude: f64) -> Vector3<f64> {
         let t = n as f64 * 1e-3;
-        let jump = if (n / 37).is_multiple_of(2) { 1.0 } else { -0.6 };
+        let jump = if (n / 37).is_multiple_of(2) {
+            1.0
+        } else {
+            -0.6
+        };
         Vector3::new(
             amplitude * ((3.0 * t).sin() * 0.7 + 0.3 * jump),
             -amplitude * (5.0 * t + 0.4).sin() * 0.8 + 0.2 * amplitude * jump,
