@@ -21,13 +21,24 @@ use serde::{Deserialize, Serialize};
 /// default, or plain DP5. In torque mode (no currents) both are plain DP5.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum PlantIntegrator {
-    /// DP5 on x − z, z the armature's fast transient (docs/model.md §15).
-    Split(Dopri5),
+    /// DP5 on x − z, z the armature's fast transient (docs/model.md §15), and the last call's
+    /// block-diagonalisation (P, Q), the next call's starting point.
+    Split(Dopri5, Option<(Matrix3<f64>, Matrix3<f64>)>),
     /// Dormand–Prince 5(4) on x.
     DormandPrince(Dopri5),
 }
 
 impl PlantIntegrator {
+    /// The default: the transient-split DP5.
+    pub fn split() -> Self {
+        PlantIntegrator::Split(Dopri5::default(), None)
+    }
+
+    /// Plain Dormand–Prince 5(4).
+    pub fn dormand_prince() -> Self {
+        PlantIntegrator::DormandPrince(Dopri5::default())
+    }
+
     /// Integrates the plant under the held `input` from `t0` to `t_end`; on error `x` holds the
     /// state at the reported time.
     pub fn integrate(
@@ -59,12 +70,13 @@ impl PlantIntegrator {
     {
         match self {
             PlantIntegrator::DormandPrince(dp) => dp.integrate(|_, x| rhs(x), t0, x, t_end, tol),
-            PlantIntegrator::Split(dp) => {
+            PlantIntegrator::Split(dp, last) => {
                 let dx0 = rhs(x);
                 let mode = match plant.actuation() {
-                    Actuation::Motors => FastMode::new(plant, x, &dx0, &rhs),
+                    Actuation::Motors => FastMode::new(plant, x, &dx0, &rhs, last.as_ref()),
                     Actuation::Torques => None,
                 };
+                *last = mode.as_ref().map(|m| (m.p, m.q));
                 let Some(mode) = mode else {
                     return dp.integrate_from(|_, x| rhs(x), t0, x, dx0, t_end, tol);
                 };
@@ -98,6 +110,10 @@ struct FastMode {
     e_norm: f64,
     f: Matrix3<f64>,
     w0: Vector3<f64>,
+    /// Beyond this τ the mode is below 1e-30 A and taken as zero.
+    vanishes_after: f64,
+    /// The block-diagonalisation's P (η = i + Pθ̇).
+    p: Matrix3<f64>,
     /// Q (θ̇ of the mode), I − PQ (i of the mode), Q F⁻¹ (θ of the mode, integrated).
     q: Matrix3<f64>,
     i_map: Matrix3<f64>,
@@ -115,6 +131,7 @@ impl FastMode {
         x: &PlantState,
         dx: &PlantState,
         rhs: &F,
+        warm: Option<&(Matrix3<f64>, Matrix3<f64>)>,
     ) -> Option<Self> {
         let motors = &plant.params().motors;
         let (theta, omega) = (plant::theta(x), plant::omega(x));
@@ -125,7 +142,8 @@ impl FastMode {
         let lam = Vector3::from_fn(|k, _| motors[k].r_a / motors[k].l_a);
         let gam = Vector3::from_fn(|k, _| motors[k].k_g * motors[k].n_gear / motors[k].l_a);
         // P = A₂₂⁻¹ (A₂₁ + P A₁₁ − P A₁₂ P).
-        let mut p = Matrix3::from_diagonal(&gam.component_div(&lam));
+        // From the last call's P and Q (the state moved little), else from the uncoupled P.
+        let mut p = warm.map_or_else(|| Matrix3::from_diagonal(&gam.component_div(&lam)), |w| w.0);
         let mut done = false;
         for _ in 0..MAX_SWEEPS {
             let r = Matrix3::from_diagonal(&gam) - p * a11 + p * a12 * p;
@@ -140,7 +158,7 @@ impl FastMode {
         let f_inv = f.try_inverse()?;
         // Q F = A₁₂ + (A₁₁ − A₁₂ P) Q.
         let s = a11 - a12 * p;
-        let mut q = a12 * f_inv;
+        let mut q = warm.map_or_else(|| a12 * f_inv, |w| w.1);
         let mut done_q = false;
         for _ in 0..MAX_SWEEPS {
             let next = (a12 + s * q) * f_inv;
@@ -164,12 +182,16 @@ impl FastMode {
         let ddx = (rhs(&(x + dx * d)) - dx) / d;
         let eta_ddot = plant::current(&ddx) + p * plant::omega(&ddx);
         let w0 = f_inv * (f_inv * eta_ddot);
+        // The bound |w₀| e^{(‖E‖ − λ̄)τ} is below 1e-30 A beyond this τ.
+        let vanishes_after = (1e-30 / w0.amax().max(1e-300)).ln() / (e_norm - shift);
         let mode = FastMode {
             shift,
             e,
             e_norm,
             f,
             w0,
+            vanishes_after,
+            p,
             q,
             i_map: Matrix3::identity() - p * q,
             q_f_inv: q * f_inv,
@@ -179,25 +201,29 @@ impl FastMode {
 
     /// e^{τF} w₀: e^{−λ̄τ} e^{τE} w₀, the Taylor series of e^{hE} on substeps with ‖hE‖ ≤ ½.
     fn transient(&self, tau: f64) -> Vector3<f64> {
-        // Beyond the point where the bound |w₀| e^{(‖E‖ − λ̄)τ} falls below 1e-30 A the mode is
-        // zero (z continuous to 1e-30).
-        if (self.e_norm - self.shift) * tau < (1e-30 / self.w0.amax().max(1e-300)).ln() {
+        // Beyond that the mode is zero (z continuous to 1e-30 A).
+        if tau > self.vanishes_after {
             return Vector3::zeros();
         }
         let substeps = ((tau * self.e_norm / 0.5).ceil() as usize).max(1);
         let h = tau / substeps as f64;
         let he = self.e * h;
         let decay = (-self.shift * h).exp();
+        // Terms up to the order n whose remainder bound ‖hE‖ⁿ⁺¹/(n + 1)! is below 1e-17
+        // (‖hE‖ ≤ ½: at most 13), counted once instead of tested at every term.
+        let x = self.e_norm * h;
+        let (mut order, mut bound) = (1, x);
+        while order < 30 && bound > 1e-17 {
+            order += 1;
+            bound *= x / order as f64;
+        }
         let mut w = self.w0;
         for _ in 0..substeps {
             let mut term = w;
             let mut sum = w;
-            for k in 1..30 {
+            for k in 1..order {
                 term = he * term / k as f64;
                 sum += term;
-                if term.amax() <= 1e-17 * sum.amax() {
-                    break;
-                }
             }
             w = sum * decay;
         }
@@ -296,9 +322,9 @@ mod tests {
         // 1 s of 1 ms held voltages, within ±12 V and up to 20 V (saturated), at rel_tol 1e-9.
         let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
         for amplitude in [6.0, 20.0] {
-            let split = PlantIntegrator::Split(Dopri5::default());
+            let split = PlantIntegrator::split();
             let (err, evals) = run(&plant, split, 1e-9, 1000, 1e-3, amplitude);
-            let dp = PlantIntegrator::DormandPrince(Dopri5::default());
+            let dp = PlantIntegrator::dormand_prince();
             let (err_dp, evals_dp) = run(&plant, dp, 1e-9, 1000, 1e-3, amplitude);
             println!("{amplitude} V: split {err:.2e} {evals:.1}/step, DP5 {err_dp:.2e} {evals_dp:.1}/step");
             assert!(err < 3e-9, "error {err:e} at {amplitude} V");
@@ -312,7 +338,7 @@ mod tests {
         // each); the error stays at the tolerance's level.
         let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
         for (h, steps) in [(1e-4, 200), (0.01, 50), (0.3, 5), (10.0, 1)] {
-            let split = PlantIntegrator::Split(Dopri5::default());
+            let split = PlantIntegrator::split();
             let (err, _) = run(&plant, split, 1e-9, steps, h, 8.0);
             println!("h {h}: error {err:.2e}");
             assert!(err < 1e-8, "error {err:e} with {h} s steps");
@@ -322,7 +348,7 @@ mod tests {
     #[test]
     fn tolerance_controls_the_error() {
         let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
-        let split = PlantIntegrator::Split(Dopri5::default());
+        let split = PlantIntegrator::split();
         let (e6, _) = run(&plant, split, 1e-6, 300, 1e-3, 20.0);
         let (e11, _) = run(&plant, split, 1e-11, 300, 1e-3, 20.0);
         assert!(e6 < 3e-6 && e11 < 3e-11 && e11 < e6 / 1e3, "{e6:e} {e11:e}");
@@ -331,8 +357,8 @@ mod tests {
     #[test]
     fn torque_mode_is_plain_dormand_prince() {
         let plant = Plant::new(PlantParams::default(), Actuation::Torques).unwrap();
-        let mut a = PlantIntegrator::Split(Dopri5::default());
-        let mut b = PlantIntegrator::DormandPrince(Dopri5::default());
+        let mut a = PlantIntegrator::split();
+        let mut b = PlantIntegrator::dormand_prince();
         let mut xa = plant::initial_state(&Vector3::new(0.4, 0.0, 0.5), &Vector3::zeros());
         let mut xb = xa;
         for n in 0..50 {
@@ -353,8 +379,8 @@ mod tests {
         let plant = Plant::new(PlantParams::default(), Actuation::Motors).unwrap();
         for amplitude in [6.0, 20.0] {
             for (name, integ) in [
-                ("split", PlantIntegrator::Split(Dopri5::default())),
-                ("dp5", PlantIntegrator::DormandPrince(Dopri5::default())),
+                ("split", PlantIntegrator::split()),
+                ("dp5", PlantIntegrator::dormand_prince()),
             ] {
                 let (err, evals) = run(&plant, integ, 1e-9, 1000, 1e-3, amplitude);
                 println!("{name} amplitude {amplitude}: err {err:.2e}, evals/step {evals:.2}");

@@ -243,7 +243,7 @@ mod tests {
         let plant = Plant::new(p, Actuation::Motors).unwrap();
         let mut x = initial_state(&Vector3::new(0.3, 0.2, 0.1), &Vector3::zeros());
         let x0 = x;
-        let mut integrator = PlantIntegrator::Split(Dopri5::default());
+        let mut integrator = PlantIntegrator::split();
         let (mut power_in, mut joule) = (0.0, 0.0);
         let nodes = [0.5 - 0.15f64.sqrt(), 0.5, 0.5 + 0.15f64.sqrt()];
         let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];

@@ -7,7 +7,7 @@ pub mod variables;
 
 use arm_model::armature::PlantIntegrator;
 use arm_model::noise::GaussianNoise;
-use arm_model::ode::{Dopri5, Tolerance};
+use arm_model::ode::Tolerance;
 use arm_model::params::PlantParams;
 use arm_model::plant::{self, Actuation, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
@@ -140,8 +140,8 @@ impl Model for ArmPlant {
             uncertainty,
             x: plant::initial_state(&Vector3::from(v.array(Q0)), &Vector3::from(v.array(QD0))),
             integrator: match v.integer(INTEGRATOR) {
-                0 => PlantIntegrator::Split(Dopri5::default()),
-                _ => PlantIntegrator::DormandPrince(Dopri5::default()),
+                0 => PlantIntegrator::split(),
+                _ => PlantIntegrator::dormand_prince(),
             },
             tolerance: Tolerance {
                 rel,
