@@ -13,6 +13,7 @@ import platform
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from reference_model import ReferenceArm, _christoffel, controller_sdc, damping, gravity  # noqa: E402
 
 from armsim.cosim import closed_loop  # noqa: E402
+from armsim.run import simulate  # noqa: E402
 from armsim.scenario import load  # noqa: E402
 from armsim.sweep import sweep  # noqa: E402
 
@@ -34,10 +36,13 @@ MASTER = ROOT / "target" / "release" / "arm-master"
 
 
 def criterion_median(name: str) -> float:
-    """Median in seconds of a criterion benchmark of this run (criterion replaces / and : by _)."""
-    folder = CRITERION / name.replace("/", "_").replace(":", "_")
-    data = json.loads((folder / "new" / "estimates.json").read_text())
-    return data["median"]["point_estimate"] * 1e-9
+    """Median in seconds of a criterion benchmark of this run, found by its full name (criterion
+    shortens and rewrites the folder's: / and : become _, long names are cut and numbered)."""
+    for meta in CRITERION.glob("*/new/benchmark.json"):
+        if json.loads(meta.read_text())["full_id"] == name:
+            data = json.loads((meta.parent / "estimates.json").read_text())
+            return data["median"]["point_estimate"] * 1e-9
+    raise FileNotFoundError(f"no criterion result for {name!r} under {CRITERION} (run bench/run.sh)")
 
 
 def master_loop_time(cmd: list[str]) -> float:
@@ -160,17 +165,43 @@ def main():
              criterion_median(f"controller gain update (warm, motor mode, {design})"),
              "pure-Python SDRE update", py_update)
         )  # fmt: skip
-    ctrl_step = criterion_median("SdreController step (1 ms, motor, observer, sampled)")
-    ctrl_step_continuous = criterion_median("SdreController step (1 ms, motor, observer, continuous)")
+    step_name = "SdreController step with both gain updates (1 ms, motor, observer, {})"
+    ctrl_step = criterion_median(step_name.format("sampled"))
+    ctrl_step_continuous = criterion_median(step_name.format("continuous"))
     rows.append(
-        ("SdreController step incl. both gain updates (sampled design, the default)", ctrl_step,
+        ("SdreController step incl. both gain updates (sampled design)", ctrl_step,
          "pure-Python SDRE update", py_update)
     )  # fmt: skip
     rows.append(
-        ("SdreController step incl. both gain updates (sampled design, the default)", ctrl_step,
+        ("SdreController step incl. both gain updates (sampled design)", ctrl_step,
          "the continuous design's step", ctrl_step_continuous)
     )  # fmt: skip
+    # The gain policy (docs/model.md 16) at a point where it must update both gains, and where it
+    # keeps them, against the gains of every point (gain_tolerance 0), same run.
+    point = {
+        (where, setting): criterion_median(f"regulator point ({where}, {setting})")
+        for where in ("start transient, 5 ms", "quintic, 1 s")
+        for setting in ("defaults", "gain_tolerance 0")
+    }
+    for where in ("start transient, 5 ms", "quintic, 1 s"):
+        rows.append(
+            (f"regulator point, {where} (defaults: the gain policy)", point[(where, "defaults")],
+             "the same point with gain_tolerance 0", point[(where, "gain_tolerance 0")])
+        )  # fmt: skip
+    rust_loop = criterion_median("Rust loop without FMI, 3 s default scenario")
+    rust_loop_every = criterion_median("Rust loop without FMI, 3 s default scenario, gain_tolerance 0")
+    rust_name = "3 s default loop without FMI (regulator and arm-model's plant)"
+    rows.append((rust_name, rust_loop, "real time", 3.0))
+    rows.append(
+        (rust_name, rust_loop,
+         "the same with gain_tolerance 0", rust_loop_every)
+    )  # fmt: skip
     plant_step = criterion_median("ArmPlant doStep 1 ms (motor mode)")
+    plant_step_dp5 = criterion_median("ArmPlant doStep 1 ms (motor mode, integrator = 1: Dormand-Prince)")
+    rows.append(
+        ("ArmPlant doStep 1 ms, motor mode (the split integrator, the default)", plant_step,
+         "integrator 1 (Dormand-Prince)", plant_step_dp5)
+    )  # fmt: skip
     rhs = criterion_median("baseline: plant derivative (motor mode)")
 
     x_hat0 = {f"x_hat0[{k + 1}]": v for k, v in enumerate([0.1, 0.05, 0.1, 0.05, 0.1, 0.05])}
@@ -182,10 +213,17 @@ def main():
         (f"{loop_time:g} s closed loop driven from fmpy", fmpy_loop, "pure-Python SDRE loop", py_loop)
     )
     in_process = criterion_median("3 s closed loop in process (both FMUs, 3000 steps of 1 ms)")
+    in_process_before = criterion_median(
+        "3 s closed loop in process, gain_tolerance 0 and integrator 1 (the configuration before)"
+    )
     in_process_fmi3 = criterion_median("3 s closed loop in process, FMI 3.0 editions")
     in_process_continuous = criterion_median("3 s closed loop in process, continuous design")
     in_process_delayed = criterion_median("3 s closed loop in process, Jacobi with command_delay = 1")
     rows.append(("3 s closed loop in process, FMI C API (criterion)", in_process, "real time", 3.0))
+    rows.append(
+        ("3 s closed loop in process (the defaults)", in_process,
+         "gain_tolerance 0, integrator 1 (the configuration before)", in_process_before)
+    )  # fmt: skip
     rows.append(
         ("3 s closed loop in process (sampled design, the default)", in_process,
          "the same loop, continuous design", in_process_continuous)
@@ -238,12 +276,23 @@ def main():
     # against the defaults (what reaching a higher multiple of real time would cost).
     tradeoff = []  # (label, loop wall [s], max |q - q_default| [rad], max tracking error [rad])
     if MASTER.exists():
-        configs = [(1e-9, 1), (1e-6, 1), (1e-6, 10), (1e-4, 20)]  # (plant rel_tol, gain_update_every)
+        # (plant rel_tol, integrator, gain_tolerance, gain_update_every); the first is the one
+        # the defaults replaced, the reference of the deviations; the second the defaults.
+        configs = [
+            (1e-9, 1, 0.0, 1),
+            (1e-9, 0, 1e-7, 1),
+            (1e-9, 0, 1e-6, 1),
+            (1e-6, 0, 1e-7, 1),
+            (1e-6, 0, 0.0, 10),
+            (1e-4, 1, 0.0, 20),
+        ]
         runs = ROOT / "target" / "bench"
         reference = None
-        for rel_tol, every in configs:
+        for rel_tol, integrator, gain_tolerance, every in configs:
             tol = f"{rel_tol:.0e}".replace("e-0", "e-")
             cmd = [str(MASTER), "--stop-time", str(loop_time), "--plant-param", f"rel_tol={tol}"]
+            cmd += ["--plant-param", f"integrator={integrator}"]
+            cmd += ["--controller-param", f"gain_tolerance={gain_tolerance:g}"]
             cmd += ["--controller-param", f"gain_update_every={every}"]
             timed = cmd + ["--record-every", "100000000", "--out", str(runs / "tradeoff.csv")]
             walls = [master_loop_time(timed) for _ in range(1 if args.quick else 5)]
@@ -254,7 +303,8 @@ def main():
             q_ref = np.column_stack([rec[f"ctrl.q_ref[{k}]"] for k in (1, 2, 3)])
             reference = q if reference is None else reference
             deviation, tracking = np.abs(q - reference).max(), np.abs(q - q_ref).max()
-            label = f"rel_tol {tol}, gain_update_every {every}"
+            label = f"rel_tol {tol}, integrator {integrator}, gain_tolerance {gain_tolerance:g}"
+            label += f", gain_update_every {every}" if every > 1 else ""
             tradeoff.append((label, float(np.median(walls)), float(deviation), float(tracking)))
 
     # Monte-Carlo sweep throughput: the default scenario with ±20 % uncertainty, on a local Dask
@@ -270,6 +320,37 @@ def main():
         )
         assert all(r["status"] == "ok" for r in rows_), [r["message"] for r in rows_ if r["status"] != "ok"]
         throughput.append((backend, workers, n_runs, summary["wall_time"], summary["runs_per_s"]))
+
+    # Issue 22's bounds, measured in this run: the loop's speed-up over the configuration the
+    # defaults replaced, the deviation from it on every sampled scenario file, and a point where
+    # the policy must update against the same point updating unconditionally.
+    deviations = []  # (scenario, max |q - q_before| [rad], bound [rad])
+    if MASTER.exists():
+        for path in sorted((ROOT / "scenarios").glob("*.toml")):
+            s = load(path)
+            if s.loop != "closed" or not s.plant_spec.is_default or s.controller.get("design", 0) != 0:
+                continue
+            if args.quick and path.stem != "default":
+                continue
+            before = replace(s, controller={**s.controller, "gain_tolerance": 0.0})
+            r_new = simulate(s, backend="native")
+            r_old = simulate(before, {"integrator": 1}, backend="native")
+            dq = max(float(np.abs(r_new[f"q[{k}]"] - r_old[f"q[{k}]"]).max()) for k in (1, 2, 3))
+            deviations.append((path.stem, dq, 1e-9 if path.stem == "default" else 1e-8))
+    start = "start transient, 5 ms"
+    transient = point[(start, "defaults")] / point[(start, "gain_tolerance 0")]
+    speed_up = in_process_before / in_process
+    # (what, required, held, as measured)
+    bounds = [
+        ("in-process 3 s default loop, speed-up over the configuration before", "≥ 4×",
+         speed_up >= 4.0, f"{speed_up:.2f}×"),
+        ("a point where the policy must update (start transient), time over gain_tolerance 0's",
+         "≤ 1.05 (no slower, within noise)", transient <= 1.05, f"{transient:.3f}"),
+    ] + [
+        (f"max \\|q − q_before\\| over every step, scenarios/{name}.toml", f"≤ {bound:g} rad",
+         dq <= bound, f"{dq:.2e} rad")
+        for name, dq, bound in deviations
+    ]  # fmt: skip
 
     def fmt(t):
         return f"{t * 1e6:.2f} µs" if t < 1e-3 else (f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s")
@@ -307,13 +388,16 @@ def main():
     if tradeoff:
         lines += [
             "",
-            "## Speed against accuracy (native loop, default scenario)",
+            "## Speed against accuracy (native loop, arm-master's default case)",
             "",
-            "Loop time only, median of 5. The first row is the FMUs' defaults; the deviation is the",
-            "largest |q − q_defaults| over the run, every step recorded; the tracking error is the",
-            "largest |q − q_ref|.",
+            "arm-master's built-in case: the FMUs' defaults (the estimate starts right, x_hat0 = 0), 3 s",
+            "at 1 ms, motor mode; loop time only, median of 5. The first row is the configuration the",
+            "defaults replaced (gains at every point, plain Dormand-Prince), the second the defaults;",
+            "the deviation is the largest |q − q_first| over the run, every step recorded; the tracking",
+            "error is the largest |q − q_ref|.",
             "",
-            "| configuration | loop time | × real time | max deviation from defaults | max tracking error |",
+            "| configuration | loop time | × real time | max deviation from the first row"
+            " | max tracking error |",
             "|---|---|---|---|---|",
         ]
         for label, wall, deviation, tracking in tradeoff:
@@ -348,12 +432,26 @@ def main():
                 f"{rate / single[backend]:.2f}×",
             ]
             lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "## Issue 22's bounds (this run)",
+        "",
+        "The configuration before: `gain_tolerance` = 0 (both gains at every point) and `integrator` = 1",
+        "(plain Dormand-Prince at rel_tol 1e-9), set explicitly on today's FMUs, which then reproduce",
+        "the earlier results bit for bit.",
+        "",
+        "| bound | required | measured | held |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in bounds
+    ]
     budget = in_process / 3000
     controller_update = criterion_median("controller gain update (warm, motor mode, sampled)")
     observer_update = criterion_median("observer gain update (warm, positions only, sampled)")
     warm_motor = criterion_median("DARE 1 ms warm solve (motor)")
     parts = [
-        ("ArmPlant doStep (rel_tol 1e-9)", plant_step),
+        ("ArmPlant doStep (rel_tol 1e-9, the split integrator)", plant_step),
         ("SdreController doStep with its outputs (both gain updates)", ctrl_step),
         ("&nbsp;&nbsp;of which the controller gain update", controller_update),
         ("&nbsp;&nbsp;&nbsp;&nbsp;of which its warm Riccati solve", warm_motor),
@@ -363,11 +461,12 @@ def main():
     ]
     lines += [
         "",
-        "## Where the time of a default step goes (1 ms, motor mode, observer on, sampled design)",
+        "## Where the time of a step goes (1 ms, motor mode, observer on, sampled design)",
         "",
-        "Criterion medians of this run. With both SDRE gains updated at every step (the default,",
-        f"`gain_update_every` = 1), the two updates take {fmt(controller_update + observer_update)}"
-        " together.",
+        "Criterion medians of this run, with both SDRE gains updated (what `gain_tolerance` = 0 does at",
+        "every point, and the policy in transients): the two updates take"
+        f" {fmt(controller_update + observer_update)} together. The last row is the defaults' loop,"
+        " where the policy keeps most gains.",
         "",
         "| part | time | share of the loop's step |",
         "|---|---|---|",
@@ -375,8 +474,9 @@ def main():
     lines += [f"| {what} | {fmt(t)} | {100 * t / budget:.0f} % |" for what, t in parts]
     lines += [
         "",
-        f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)}, the cost of"
-        f" {plant_step / rhs:.0f} evaluations of its right-hand side ({fmt(rhs)} each, same run).",
+        f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)} with the split"
+        f" integrator, {fmt(plant_step_dp5)} with Dormand-Prince: the cost of {plant_step / rhs:.0f} and"
+        f" {plant_step_dp5 / rhs:.0f} evaluations of its right-hand side ({fmt(rhs)} each, same run).",
         "",
         "Notes:",
         "- Riccati problems: the arm's tracking-error SDC on the Table 5 set 4 quintic (torque and motor",
@@ -396,6 +496,9 @@ def main():
     ]
     args.out.write_text("\n".join(lines))
     print("\n".join(lines))
+    failed = [what for what, _, ok, _ in bounds if not ok]
+    if failed and not args.quick:
+        sys.exit("bounds not held: " + "; ".join(failed))
 
 
 if __name__ == "__main__":

@@ -13,5 +13,5 @@ if [ "${1:-}" = "--quick" ]; then
     quick=(-- --warm-up-time 0.2 --measurement-time 0.5)
 fi
 cargo bench --quiet -p sdre-control -p fmu-plant -p fmu-controller -p fmu-master \
-    --bench riccati --bench do_step --bench controller_step --bench closed_loop "${quick[@]}"
+    --bench riccati --bench rust_loop --bench do_step --bench controller_step --bench closed_loop "${quick[@]}"
 .venv/bin/python bench/baselines.py "$@"

@@ -13,7 +13,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use fmi_layer::instance::{Instance, Interface};
 use fmi_layer::logger::Logger;
 use fmi_layer::Kind;
-use fmu_controller::variables::{DESIGN, QD_MEAS, Q_MEAS, V};
+use fmu_controller::variables::{DESIGN, GAIN_TOLERANCE, QD_MEAS, Q_MEAS, V};
 use fmu_controller::SdreControllerFmu;
 use sdre_control::controller::{Design, GainState, SdreController};
 use sdre_control::observer::{sampled_gain, Drive, ObserverGain, SdreObserver};
@@ -98,7 +98,7 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-/// The FMU's communication step with `design`.
+/// The FMU's communication step with `design`, both gains updated at every point.
 fn step(c: &mut Criterion, design: i32, label: &str) {
     let mut inst = Instance::<SdreControllerFmu>::new(
         Logger::new(None, std::ptr::null_mut(), "bench", false),
@@ -107,6 +107,10 @@ fn step(c: &mut Criterion, design: i32, label: &str) {
     );
     inst.setup_experiment(None, 0.0, None).unwrap();
     inst.set_values(Kind::Integer, &[DESIGN.vr], &[f64::from(design)])
+        .unwrap();
+    // Both gains at every point (the step's cost with its updates; the gain policy's points
+    // are timed in sdre-control's rust_loop bench).
+    inst.set_values(Kind::Real, &[GAIN_TOLERANCE.vr], &[0.0])
         .unwrap();
     inst.enter_initialization().unwrap();
     inst.exit_initialization().unwrap();
@@ -122,7 +126,7 @@ fn step(c: &mut Criterion, design: i32, label: &str) {
     let mut u = [0.0; 3];
     let mut t = 0.0f64;
     c.bench_function(
-        &format!("SdreController step (1 ms, motor, observer, {label})"),
+        &format!("SdreController step with both gain updates (1 ms, motor, observer, {label})"),
         |b| {
             b.iter(|| {
                 // A smooth motion, as along a trajectory (the warm starts see nearby states).
