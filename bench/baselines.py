@@ -196,6 +196,17 @@ def main():
         (rust_name, rust_loop,
          "the same with gain_tolerance 0", rust_loop_every)
     )  # fmt: skip
+    rust_loop_before = criterion_median(
+        "Rust loop without FMI, 3 s default scenario, gain_tolerance 0, Dormand-Prince"
+    )
+    rows.append(
+        (
+            rust_name,
+            rust_loop,
+            "gain_tolerance 0, Dormand-Prince (the configuration before)",
+            rust_loop_before,
+        )
+    )
     plant_step = criterion_median("ArmPlant doStep 1 ms (motor mode)")
     plant_step_dp5 = criterion_median("ArmPlant doStep 1 ms (motor mode, integrator = 1: Dormand-Prince)")
     rows.append(

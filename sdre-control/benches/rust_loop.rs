@@ -1,6 +1,7 @@
 //! The 3 s default closed loop without FMI (tests/support/mod.rs: arm-model's plant driven by
 //! the regulator): the floor under the FMUs' loop, with the defaults and with the gains
-//! recomputed at every point (`gain_tolerance` = 0); and one regulator point (command and
+//! recomputed at every point (`gain_tolerance` = 0), and with that and the plant on plain
+//! Dormand–Prince (the configuration the defaults replaced); and one regulator point (command and
 //! advance) where the gain policy must update both gains (the observer's start transient, at
 //! 5 ms) and where it keeps them (the quintic at 1 s), with either setting.
 //!
@@ -9,6 +10,7 @@
 #[path = "../tests/support/mod.rs"]
 mod support;
 
+use arm_model::armature::PlantIntegrator;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use sdre_control::regulator::{Config, Measurement, Regulator};
 use sdre_control::trajectory::Reference;
@@ -48,18 +50,28 @@ fn regulator_at(config: &Config, k: usize) -> (Regulator, Measurement) {
 }
 
 fn bench(c: &mut Criterion) {
-    for (name, tolerance) in [
-        ("Rust loop without FMI, 3 s default scenario", None),
+    for (name, tolerance, integrator) in [
+        (
+            "Rust loop without FMI, 3 s default scenario",
+            None,
+            PlantIntegrator::split(),
+        ),
         (
             "Rust loop without FMI, 3 s default scenario, gain_tolerance 0",
             Some(0.0),
+            PlantIntegrator::split(),
+        ),
+        (
+            "Rust loop without FMI, 3 s default scenario, gain_tolerance 0, Dormand-Prince",
+            Some(0.0),
+            PlantIntegrator::dormand_prince(),
         ),
     ] {
         let config = config(tolerance);
         c.bench_function(name, |b| {
             b.iter(|| {
                 let mut last = 0.0;
-                support::run(&config, H, 3000, |p| last = p.q[0]);
+                support::run_with(&config, integrator, H, 3000, |p| last = p.q[0]);
                 black_box(last)
             })
         });

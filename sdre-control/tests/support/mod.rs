@@ -1,11 +1,12 @@
-//! The closed loop without FMI: arm-model's plant (the ArmPlant FMU's physics, integrated by
-//! its Dormand–Prince at rel_tol 1e-9) driven by the regulator, as a master in
+//! The closed loop without FMI: arm-model's plant (the ArmPlant FMU's physics and its default
+//! integrator, docs/model.md §15, at rel_tol 1e-9) driven by the regulator, as a master in
 //! docs/interface.md's order would run the two FMUs. Shared by the regulator's tests, its
 //! criterion bench and the gain policy's measurement (examples/gain_policy.rs).
 
 #![allow(dead_code)]
 
-use arm_model::ode::{Dopri5, Tolerance};
+use arm_model::armature::PlantIntegrator;
+use arm_model::ode::Tolerance;
 use arm_model::params::PlantParams;
 use arm_model::plant::{self, Actuation, Plant, PlantState};
 use nalgebra::Vector3;
@@ -31,9 +32,20 @@ pub struct Point {
     pub command: Command,
 }
 
-/// Runs `config` against the nominal plant (in its drive mode) for `steps` steps of `h`,
-/// calling `record` at every point.
-pub fn run(config: &Config, h: f64, steps: usize, mut record: impl FnMut(&Point)) {
+/// Runs `config` against the nominal plant (in its drive mode, ArmPlant's default integrator)
+/// for `steps` steps of `h`, calling `record` at every point.
+pub fn run(config: &Config, h: f64, steps: usize, record: impl FnMut(&Point)) {
+    run_with(config, PlantIntegrator::split(), h, steps, record)
+}
+
+/// [`run`] with the plant's `integrator` given.
+pub fn run_with(
+    config: &Config,
+    mut integrator: PlantIntegrator,
+    h: f64,
+    steps: usize,
+    mut record: impl FnMut(&Point),
+) {
     let actuation = if config.drive_motors {
         Actuation::Motors
     } else {
@@ -46,7 +58,6 @@ pub fn run(config: &Config, h: f64, steps: usize, mut record: impl FnMut(&Point)
         max_steps: 1_000_000,
     };
     let mut regulator = Regulator::new(config, 0.0).expect("valid configuration");
-    let mut integrator = Dopri5::default();
     let mut x: PlantState = plant::initial_state(&Vector3::zeros(), &Vector3::zeros());
     let zero = Vector3::zeros();
     for k in 0..steps {
@@ -75,7 +86,7 @@ pub fn run(config: &Config, h: f64, steps: usize, mut record: impl FnMut(&Point)
             command.tau
         };
         integrator
-            .integrate(|_, x| plant.derivative(x, &u), t, &mut x, t + h, &tolerance)
+            .integrate(&plant, &u, t, &mut x, t + h, &tolerance)
             .expect("the plant integrates");
         regulator.advance(t, h).expect("the regulator advances");
     }
