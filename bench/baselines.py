@@ -188,17 +188,17 @@ def main():
             (f"regulator point, {where} (defaults: the gain policy)", point[(where, "defaults")],
              "the same point with gain_tolerance 0", point[(where, "gain_tolerance 0")])
         )  # fmt: skip
-    rust_loop = criterion_median("Rust loop without FMI, 3 s default scenario")
-    rust_loop_every = criterion_median("Rust loop without FMI, 3 s default scenario, gain_tolerance 0")
-    rust_name = "3 s default loop without FMI (regulator and arm-model's plant)"
-    rows.append((rust_name, rust_loop, "real time", 3.0))
-    rows.append(
-        (rust_name, rust_loop,
-         "the same with gain_tolerance 0", rust_loop_every)
-    )  # fmt: skip
-    rust_loop_before = criterion_median(
+    rust = "Rust loop without FMI, 3 s default scenario{} (the FMUs' defaults)"
+    rust_loop = criterion_median(rust.format(""))
+    rust_loop_every = criterion_median(rust.format(", gain_tolerance 0"))
+    rust_loop_before = criterion_median(rust.format(", gain_tolerance 0, Dormand-Prince"))
+    rust_wrong = criterion_median("Rust loop without FMI, 3 s default scenario")
+    rust_wrong_before = criterion_median(
         "Rust loop without FMI, 3 s default scenario, gain_tolerance 0, Dormand-Prince"
     )
+    rust_name = "3 s loop without FMI (regulator and arm-model's plant), the FMUs' defaults"
+    rows.append((rust_name, rust_loop, "real time", 3.0))
+    rows.append((rust_name, rust_loop, "the same with gain_tolerance 0", rust_loop_every))
     rows.append(
         (
             rust_name,
@@ -207,6 +207,10 @@ def main():
             rust_loop_before,
         )
     )
+    rows.append(
+        ("3 s loop without FMI, scenarios/default.toml (the observer from the wrong estimate)", rust_wrong,
+         "gain_tolerance 0, Dormand-Prince (the configuration before)", rust_wrong_before)
+    )  # fmt: skip
     plant_step = criterion_median("ArmPlant doStep 1 ms (motor mode)")
     plant_step_dp5 = criterion_median("ArmPlant doStep 1 ms (motor mode, integrator = 1: Dormand-Prince)")
     rows.append(
@@ -457,37 +461,43 @@ def main():
     lines += [
         f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in bounds
     ]
-    budget = in_process / 3000
+    # Shares of the step of the configuration before (both gains at every point, plain
+    # Dormand-Prince), where every part below runs at every point.
+    budget = in_process_before / 3000
     controller_update = criterion_median("controller gain update (warm, motor mode, sampled)")
     observer_update = criterion_median("observer gain update (warm, positions only, sampled)")
     warm_motor = criterion_median("DARE 1 ms warm solve (motor)")
     parts = [
-        ("ArmPlant doStep (rel_tol 1e-9, the split integrator)", plant_step),
+        ("ArmPlant doStep, integrator 1 (Dormand-Prince)", plant_step_dp5),
         ("SdreController doStep with its outputs (both gain updates)", ctrl_step),
         ("&nbsp;&nbsp;of which the controller gain update", controller_update),
         ("&nbsp;&nbsp;&nbsp;&nbsp;of which its warm Riccati solve", warm_motor),
         ("&nbsp;&nbsp;of which the observer gain update", observer_update),
-        ("sum of the two FMUs' steps", plant_step + ctrl_step),
-        ("measured: the in-process loop, per step", budget),
+        ("sum of the two FMUs' steps", plant_step_dp5 + ctrl_step),
+        ("measured: the in-process loop of the configuration before, per step", budget),
+        ("ArmPlant doStep, the split integrator (the default)", plant_step),
+        ("measured: the defaults' in-process loop, per step", in_process / 3000),
     ]
     lines += [
         "",
         "## Where the time of a step goes (1 ms, motor mode, observer on, sampled design)",
         "",
-        "Criterion medians of this run, with both SDRE gains updated (what `gain_tolerance` = 0 does at",
-        "every point, and the policy in transients): the two updates take"
-        f" {fmt(controller_update + observer_update)} together. The last row is the defaults' loop,"
-        " where the policy keeps most gains.",
+        "Criterion medians of this run. Shares are of the step of the configuration before (both",
+        "SDRE gains at every point, plain Dormand-Prince), where every part runs at every point: the",
+        f"two updates take {fmt(controller_update + observer_update)} together. With the defaults the",
+        "policy keeps most gains (docs/model.md 16) and the plant takes the split integrator (15).",
         "",
-        "| part | time | share of the loop's step |",
+        "| part | time | share of the step before |",
         "|---|---|---|",
     ]
     lines += [f"| {what} | {fmt(t)} | {100 * t / budget:.0f} % |" for what, t in parts]
     lines += [
         "",
-        f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9: {fmt(plant_step)} with the split"
-        f" integrator, {fmt(plant_step_dp5)} with Dormand-Prince: the cost of {plant_step / rhs:.0f} and"
-        f" {plant_step_dp5 / rhs:.0f} evaluations of its right-hand side ({fmt(rhs)} each, same run).",
+        f"ArmPlant, one 1 ms doStep in motor mode at rel_tol 1e-9 (the bench's 2 V sine command):"
+        f" {fmt(plant_step)} with the split integrator, {fmt(plant_step_dp5)} with Dormand-Prince, the"
+        f" time of {plant_step / rhs:.0f} and {plant_step_dp5 / rhs:.0f} evaluations of its right-hand"
+        f" side ({fmt(rhs)} each, same run); the split evaluates it about 8 times, and its own work"
+        " per call (the frozen fast mode, z at every stage) is the rest (docs/model.md 15).",
         "",
         "Notes:",
         "- Riccati problems: the arm's tracking-error SDC on the Table 5 set 4 quintic (torque and motor",

@@ -67,14 +67,21 @@ fn bench(c: &mut Criterion) {
             PlantIntegrator::dormand_prince(),
         ),
     ] {
-        let config = config(tolerance);
-        c.bench_function(name, |b| {
-            b.iter(|| {
-                let mut last = 0.0;
-                support::run_with(&config, integrator, H, 3000, |p| last = p.q[0]);
-                black_box(last)
-            })
-        });
+        // The FMUs' defaults (the estimate starts right: the in-process FMI loop's case), and
+        // scenarios/default.toml (from the thesis's wrong estimate).
+        for (case, x_hat0) in [(" (the FMUs' defaults)", Some([0.0; 6])), ("", None)] {
+            let mut config = config(tolerance);
+            if let Some(x) = x_hat0 {
+                config.x_hat0 = x;
+            }
+            c.bench_function(&format!("{name}{case}"), |b| {
+                b.iter(|| {
+                    let mut last = 0.0;
+                    support::run_with(&config, integrator, H, 3000, |p| last = p.q[0]);
+                    black_box(last)
+                })
+            });
+        }
     }
     for (point, k) in [("start transient, 5 ms", 5), ("quintic, 1 s", 1000)] {
         for (setting, tolerance) in [("defaults", None), ("gain_tolerance 0", Some(0.0))] {
