@@ -13,6 +13,7 @@ import platform
 import subprocess
 import sys
 import time
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -342,6 +343,8 @@ def main():
     deviations = []  # (scenario, max |q - q_before| [rad], bound [rad])
     if MASTER.exists():
         for path in sorted((ROOT / "scenarios").glob("*.toml")):
+            if "fmu" in tomllib.loads(path.read_text()).get("plant", {}):
+                continue  # another plant (its FMU may not be built yet): the bounds are ArmPlant's
             s = load(path)
             if s.loop != "closed" or not s.plant_spec.is_default or s.controller.get("design", 0) != 0:
                 continue

@@ -4,6 +4,7 @@ Dormand-Prince (`integrator` = 1, docs/model.md 15). Every closed-loop scenario 
 design, every step, through arm-master: max |q - q_old| <= 1e-9 rad on scenarios/default.toml and
 <= 1e-8 rad on the others (issue 22's bounds)."""
 
+import tomllib
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,6 +23,8 @@ OLD_PLANT = {"integrator": 1}
 def sampled_closed_loops() -> list[Path]:
     paths = []
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        if "fmu" in tomllib.loads(path.read_text()).get("plant", {}):
+            continue  # another plant: the bounds are ArmPlant's
         s = sc.load(path)
         if s.loop == "closed" and s.plant_spec.is_default and s.controller.get("design", 0) == 0:
             paths.append(path)
