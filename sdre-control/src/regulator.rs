@@ -382,11 +382,6 @@ impl Regulator {
         self.controller.design() == Design::Sampled
     }
 
-    /// Whether the command is the motors' voltages.
-    pub fn drives_motors(&self) -> bool {
-        self.motors.is_some()
-    }
-
     /// The command of the point with the measurements `m` (module documentation).
     pub fn command(&mut self, m: &Measurement) -> Command {
         self.y = thesis_state(&m.q, &m.qd);
