@@ -6,24 +6,28 @@ cd "$(dirname "$0")"
 # Debian's rustc-web (the Windows cross build, README Platforms) puts a second cargo without
 # rustfmt and clippy in /usr/bin: the workspace builds with rustup's where there is one.
 if [ -x "$HOME/.cargo/bin/cargo" ]; then PATH="$HOME/.cargo/bin:$PATH"; fi
+# Each phase's start with the time since the start: what each suite costs (CI's budget is 20 min).
+phase() { echo "== [$((SECONDS / 60))m$((SECONDS % 60))s] $1" >&2; }
+phase "Python and system packages"
 scripts/setup-python.sh
 scripts/install-system-packages.sh
-echo "== cargo fmt / clippy" >&2
+phase "cargo fmt / clippy"
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets --quiet -- -D warnings
-echo "== Rust tests" >&2
+phase "Rust tests"
 cargo test --workspace --quiet
-echo "== packaging the FMUs (linux64 and win64)" >&2
+phase "packaging the FMUs (linux64 and win64)"
 ARM_FMU_WIN64=require cargo run --quiet -p fmu-pack
 .venv/bin/python -m armsim ssp
 cargo build --release --quiet -p fmu-master
-echo "== benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)" >&2
+phase "benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)"
 mkdir -p target/bench
 bench/run.sh --quick --out target/bench/BENCHMARKS-quick.md > target/bench/quick.log 2>&1 \
     || { tail -30 target/bench/quick.log; echo "bench/run.sh --quick failed (log: target/bench/quick.log)" >&2; exit 1; }
-echo "== the worked example's foreign plant (scenarios/own-plant.toml)" >&2
+phase "the worked example's foreign plant (scenarios/own-plant.toml)"
 scripts/example-plant.sh > /dev/null
-echo "== Python tests (fmpy)" >&2
+phase "Python tests (fmpy)"
 .venv/bin/ruff check tests armsim bench
 .venv/bin/ruff format --check tests armsim bench
 .venv/bin/python -m pytest tests "$@"
+phase "done"
