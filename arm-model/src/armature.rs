@@ -14,7 +14,7 @@
 
 use crate::ode::{Dopri5, OdeError, Stats, Tolerance};
 use crate::plant::{self, Actuation, Plant, PlantState};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// The plant's integrator (`integrator` of docs/interface.md): the transient-split DP5, the
@@ -73,7 +73,9 @@ impl PlantIntegrator {
             PlantIntegrator::Split(dp, last) => {
                 let dx0 = rhs(x);
                 let mode = match plant.actuation() {
-                    Actuation::Motors => FastMode::new(plant, x, &dx0, &rhs, last.as_ref()),
+                    Actuation::Motors => {
+                        FastMode::new(plant, x, &dx0, &rhs, last.as_ref(), t_end - t0, tol.rel)
+                    }
                     Actuation::Torques => None,
                 };
                 *last = mode.as_ref().map(|m| (m.p, m.q));
@@ -108,30 +110,55 @@ struct FastMode {
     shift: f64,
     e: Matrix3<f64>,
     e_norm: f64,
-    f: Matrix3<f64>,
     w0: Vector3<f64>,
+    /// Eᵏ w₀ / k!: e^{τE} w₀ = Σ τᵏ (Eᵏ w₀ / k!) for τ ‖E‖ ≤ ½, computed once a call (the
+    /// terms the call's span needs) instead of a matrix product a term at every stage.
+    series: [Vector3<f64>; MAX_TERMS],
     /// Beyond this τ the mode is below 1e-30 A and taken as zero.
     vanishes_after: f64,
     /// The block-diagonalisation's P (η = i + Pθ̇).
     p: Matrix3<f64>,
-    /// Q (θ̇ of the mode), I − PQ (i of the mode), Q F⁻¹ (θ of the mode, integrated).
+    /// Q (θ̇ of the mode).
     q: Matrix3<f64>,
-    i_map: Matrix3<f64>,
-    q_f_inv: Matrix3<f64>,
+    /// w ↦ the mode's θ (Q F⁻¹ w, integrated from w₀), θ̇ (Q w), i ((I − PQ) w), θ̈ (Q F w) and
+    /// di/dt ((I − PQ) F w), stacked.
+    maps: SMatrix<f64, 15, 3>,
+    /// Q F⁻¹ w₀, the θ of the mode at τ = 0.
+    theta_offset: Vector3<f64>,
 }
 
-fn converged(new: &Matrix3<f64>, old: &Matrix3<f64>) -> bool {
-    (new - old).amax() <= 1e-15 * new.amax()
+/// Terms of the transient's Taylor series at most (‖τE‖ ≤ ½ needs 14 for 1e-17).
+const MAX_TERMS: usize = 30;
+
+/// The number of terms of e^{hE}'s Taylor series whose remainder bound xⁿ/n! is below 1e-17,
+/// x = ‖hE‖ ≤ ½.
+fn terms(x: f64) -> usize {
+    let (mut order, mut bound) = (1, x);
+    while order < MAX_TERMS && bound > 1e-17 {
+        order += 1;
+        bound *= x / order as f64;
+    }
+    order
+}
+
+/// P and Q are found to the relative accuracy asked of the integration (within [1e-15, 1e-6]):
+/// an error in them only leaves that fraction of the transient in y, for DP5 to resolve, never
+/// an error in x (docs/model.md §15).
+fn converged(new: &Matrix3<f64>, old: &Matrix3<f64>, rel_tol: f64) -> bool {
+    (new - old).amax() <= rel_tol.clamp(1e-15, 1e-6) * new.amax()
 }
 
 impl FastMode {
-    /// None if the frozen model is unusable (then plain DP5 integrates).
+    /// The mode for a call of `span` seconds; None if the frozen model is unusable (then plain
+    /// DP5 integrates).
     fn new<F: Fn(&PlantState) -> PlantState>(
         plant: &Plant,
         x: &PlantState,
         dx: &PlantState,
         rhs: &F,
         warm: Option<&(Matrix3<f64>, Matrix3<f64>)>,
+        span: f64,
+        rel_tol: f64,
     ) -> Option<Self> {
         let motors = &plant.params().motors;
         let (theta, omega) = (plant::theta(x), plant::omega(x));
@@ -148,7 +175,7 @@ impl FastMode {
         for _ in 0..MAX_SWEEPS {
             let r = Matrix3::from_diagonal(&gam) - p * a11 + p * a12 * p;
             let next = Matrix3::from_fn(|i, j| r[(i, j)] / lam[i]);
-            done = converged(&next, &p);
+            done = converged(&next, &p, rel_tol);
             p = next;
             if done {
                 break;
@@ -162,7 +189,7 @@ impl FastMode {
         let mut done_q = false;
         for _ in 0..MAX_SWEEPS {
             let next = (a12 + s * q) * f_inv;
-            done_q = converged(&next, &q);
+            done_q = converged(&next, &q, rel_tol);
             q = next;
             if done_q {
                 break;
@@ -184,39 +211,54 @@ impl FastMode {
         let w0 = f_inv * (f_inv * eta_ddot);
         // The bound |w₀| e^{(‖E‖ − λ̄)τ} is below 1e-30 A beyond this τ.
         let vanishes_after = (1e-30 / w0.amax().max(1e-300)).ln() / (e_norm - shift);
+        let mut series = [Vector3::zeros(); MAX_TERMS];
+        series[0] = w0;
+        let reach = span.min(vanishes_after).min(0.5 / e_norm.max(1e-300));
+        for k in 1..terms(e_norm * reach) {
+            series[k] = e * series[k - 1] / k as f64;
+        }
+        let (q_f_inv, i_map) = (q * f_inv, Matrix3::identity() - p * q);
+        let mut maps = SMatrix::<f64, 15, 3>::zeros();
+        for (k, block) in [q_f_inv, q, i_map, q * f, i_map * f].iter().enumerate() {
+            maps.fixed_rows_mut::<3>(3 * k).copy_from(block);
+        }
         let mode = FastMode {
             shift,
             e,
             e_norm,
-            f,
             w0,
+            series,
             vanishes_after,
             p,
             q,
-            i_map: Matrix3::identity() - p * q,
-            q_f_inv: q * f_inv,
+            maps,
+            theta_offset: q_f_inv * w0,
         };
         mode.w0.iter().all(|v| v.is_finite()).then_some(mode)
     }
 
-    /// e^{τF} w₀: e^{−λ̄τ} e^{τE} w₀, the Taylor series of e^{hE} on substeps with ‖hE‖ ≤ ½.
+    /// e^{τF} w₀ = e^{−λ̄τ} e^{τE} w₀: the series when ‖τE‖ ≤ ½, else the Taylor series of
+    /// e^{hE} on substeps with ‖hE‖ ≤ ½.
     fn transient(&self, tau: f64) -> Vector3<f64> {
         // Beyond that the mode is zero (z continuous to 1e-30 A).
         if tau > self.vanishes_after {
             return Vector3::zeros();
         }
-        let substeps = ((tau * self.e_norm / 0.5).ceil() as usize).max(1);
+        let x = self.e_norm * tau;
+        if x <= 0.5 {
+            // Horner on the series's first terms; the rest were computed for the call's span.
+            let order = terms(x);
+            let mut w = self.series[order - 1];
+            for term in self.series[..order - 1].iter().rev() {
+                w = w * tau + term;
+            }
+            return w * (-self.shift * tau).exp();
+        }
+        let substeps = (x / 0.5).ceil() as usize;
         let h = tau / substeps as f64;
         let he = self.e * h;
         let decay = (-self.shift * h).exp();
-        // Terms up to the order n whose remainder bound ‖hE‖ⁿ⁺¹/(n + 1)! is below 1e-17
-        // (‖hE‖ ≤ ½: at most 13), counted once instead of tested at every term.
-        let x = self.e_norm * h;
-        let (mut order, mut bound) = (1, x);
-        while order < 30 && bound > 1e-17 {
-            order += 1;
-            bound *= x / order as f64;
-        }
+        let order = terms(self.e_norm * h);
         let mut w = self.w0;
         for _ in 0..substeps {
             let mut term = w;
@@ -232,18 +274,13 @@ impl FastMode {
 
     /// z(τ) and ż(τ), τ from the call's start.
     fn at(&self, tau: f64) -> (PlantState, PlantState) {
-        let w = self.transient(tau);
-        let fw = self.f * w;
-        let mut z = PlantState::zeros();
+        let m = self.maps * self.transient(tau);
+        let mut z: PlantState = m.fixed_rows::<9>(0).into();
+        let mut theta = z.fixed_rows_mut::<3>(0);
+        theta -= &self.theta_offset;
         let mut dz = PlantState::zeros();
-        let q_w = self.q * w;
-        z.fixed_rows_mut::<3>(0)
-            .copy_from(&(self.q_f_inv * (w - self.w0)));
-        z.fixed_rows_mut::<3>(3).copy_from(&q_w);
-        z.fixed_rows_mut::<3>(6).copy_from(&(self.i_map * w));
-        dz.fixed_rows_mut::<3>(0).copy_from(&q_w);
-        dz.fixed_rows_mut::<3>(3).copy_from(&(self.q * fw));
-        dz.fixed_rows_mut::<3>(6).copy_from(&(self.i_map * fw));
+        dz.fixed_rows_mut::<3>(0).copy_from(&m.fixed_rows::<3>(3));
+        dz.fixed_rows_mut::<6>(3).copy_from(&m.fixed_rows::<6>(9));
         (z, dz)
     }
 }
