@@ -80,6 +80,35 @@ def start_values(path: Path) -> dict[str, str]:
     return out
 
 
+# Warm FMUs (`keep_loaded`): per process, each FMU's extraction and loaded library, reused by
+# the next instance of the same file (a fresh fmi2Instantiate from the loaded library): a sweep's
+# worker extracts and loads each FMU once, not once a run.
+_WARM: dict[tuple, _Warm] = {}
+_KEEP_LOADED: list[bool] = [False]
+
+
+class _Warm:
+    """One FMU kept loaded: its folder, fmpy's object (the library), the callbacks and logger."""
+
+    def __init__(self, folder, fmu, callbacks, logger, sink, logging_on):
+        self.dir, self.fmu, self.callbacks, self.logger = folder, fmu, callbacks, logger
+        self.sink, self.logging_on, self.busy = sink, logging_on, False
+
+
+def keep_loaded(on: bool = True):
+    """From now on in this process, FMI 2.0 FMUs stay extracted and loaded after `free` and the
+    next instance of the same file reuses them (armsim.sweep's workers). A file that changes
+    (mtime, size) is loaded anew."""
+    _KEEP_LOADED[0] = on
+
+
+def _warm_key(path, kind, name, guid, logging_on, options) -> tuple | None:
+    if not _KEEP_LOADED[0] or options or kind._instantiate is not Fmu._instantiate:
+        return None  # FMI 3.0 instances are made anew each time
+    stat = Path(path).stat()
+    return (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size, kind, name, guid, logging_on)
+
+
 class Fmu:
     """An instantiated FMI 2.0 FMU. Every message it logs is kept in `messages` as (status, category,
     text), formatted by fmpy's native proxy exactly as a C master would; with `echo` the warnings
@@ -101,17 +130,41 @@ class Fmu:
             raise FileNotFoundError(f"{path} not found: build the FMUs with `cargo run -p fmu-pack`")
         self.md = description(path)
         self.variables = self._variables()
-        self.dir = unzip_dir or extract(str(path))
-        self._owns_dir = unzip_dir is None
         self.messages: list[tuple[int, str, str]] = []
         self._echo, self._name = echo, name
+        self.initialized = False
+        self.time = 0.0
+        self._warm = None
+        key = _warm_key(path, type(self), name, guid, logging_on, options) if unzip_dir is None else None
+        if key is not None and key in _WARM and not _WARM[key].busy:
+            self._open_warm(_WARM[key])
+            return
+        self.dir = unzip_dir or extract(str(path))
+        self._owns_dir = unzip_dir is None
         try:
             self.fmu = self._instantiate(guid or self.md.guid, name, logging_on, **options)
         except BaseException:
             self._remove_dir()
             raise
-        self.initialized = False
-        self.time = 0.0
+        if key is not None and key not in _WARM:  # kept for the next instance of this process
+            entry = _Warm(self.dir, self.fmu, self.callbacks, self._logger, self._sink, logging_on)
+            _WARM[key] = entry
+            self._owns_dir, self._warm, entry.busy = False, entry, True
+
+    def _open_warm(self, entry: _Warm):
+        """A fresh instance (fmi2Instantiate) from the library and extraction a previous instance of
+        this process left loaded."""
+        self.dir, self.fmu, self._owns_dir, self._warm = entry.dir, entry.fmu, False, entry
+        self.callbacks, self._logger, self._sink = entry.callbacks, entry.logger, entry.sink
+        entry.busy, entry.sink[0] = True, self._log
+        # addLoggerProxy put its proxy in the struct: the logger again, then the proxy over it.
+        self.callbacks.logger = self._logger
+        addLoggerProxy(byref(self.callbacks))
+        try:
+            self.fmu.instantiate(callbacks=self.callbacks, loggingOn=entry.logging_on)
+        except BaseException:
+            entry.busy = False
+            raise
 
     def _variables(self) -> dict:
         return {v.name: v for v in self.md.modelVariables}
@@ -122,7 +175,9 @@ class Fmu:
 
     def _instantiate(self, guid: str, name: str, logging_on: bool):
         """The fmpy instance, with a logger that keeps the messages (and stays alive)."""
-        self._logger = fmi2CallbackLoggerTYPE(self._log)
+        # Through `_sink`: a warm library's next instance takes over the same logger.
+        self._sink = [self._log]
+        self._logger = fmi2CallbackLoggerTYPE(lambda *a, sink=self._sink: sink[0](*a))
         _LOGGERS.append(self._logger)
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._logger
@@ -241,6 +296,11 @@ class Fmu:
                 self.fmu.terminate()
             except Exception:  # noqa: BLE001 - an instance in the Error state refuses fmi2Terminate
                 pass
+        if self._warm is not None:  # the library stays loaded for the process's next instance
+            self.fmu.fmi2FreeInstance(self.fmu.component)
+            self._warm.busy = False
+            self._warm = None
+            return
         self.fmu.freeInstance()
         self._remove_dir()
 
