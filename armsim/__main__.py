@@ -5,7 +5,8 @@ python -m armsim run scenarios/<name>.toml [--out DIR] [--fmi 3]
                                                            (--fmi 3: the FMUs' FMI 3.0 editions)
 python -m armsim check scenarios/*.toml                    check scenario files without running them
 python -m armsim sweep scenarios/<name>.toml [--runs N] [--workers W | --scheduler ADDRESS]
-                                                           Monte-Carlo uncertainty sweep on Dask
+                   [--out DIR] [--resume]                  Monte-Carlo uncertainty sweep on Dask, rows
+                                                           streamed to DIR/sweep.csv; --resume continues
 python -m armsim compare [--out docs]                      run every scenario, write docs/thesis-comparison.md
 python -m armsim ssp [scenarios/<name>.toml] [--name N]    the scenario's SSP file (default: the
                                                            default scenario's, target/fmu/ArmLoop.ssp)
@@ -232,6 +233,11 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=_positive, default=2, help="local cluster size (default 2)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (e.g. tcp://10.0.0.5:8786)")
     p.add_argument("--out", type=Path, help="output directory (default results/sweep-<name>/)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the unfinished sweep in --out (same scenario and options), skipping the seeds done",
+    )
     add_backend(p)
     add_plant(p)
     add_controller(p)
@@ -281,6 +287,7 @@ def main(argv=None) -> int:
     add_controller(p)
     p.set_defaults(func=_identify)
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # what `sweep` prints to resume
     try:
         return args.func(args)
     except (ScenarioError, FileNotFoundError, ValueError) as e:

@@ -108,7 +108,7 @@ def _sweep_section(s, runs: int, backend: str, figures: Path, out: Path) -> str:
         print(f"sweep: {s.name} ({label}), {runs} seeds", file=sys.stderr)
         variant = replace(s, controller={**s.controller, **params})
         rows, summary = sweep(variant, list(range(1, runs + 1)), backend=backend)
-        plot_envelope(variant, rows, folder / name)
+        plot_envelope(variant, summary["envelope"], folder / name)
         ok = [r for r in rows if r["status"] == "ok"]
         counts = ", ".join(f"{sum(r['status'] == k for r in rows)} {k}" for k in ("ok", "diverged", "failed"))
         if ok:

@@ -15,25 +15,30 @@ from __future__ import annotations
 import atexit
 import csv
 import hashlib
+import io
+import json
 import os
+import shlex
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 import zipfile
-from dataclasses import asdict, replace
+from collections import deque
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 import numpy as np
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from armsim.cosim import CONTROLLER, NATIVE_MASTER, ROOT, joint_matrix
 from armsim.coupling import TABLE as COUPLING_TABLE
 from armsim.fmu import start_values
 from armsim.progress import ProgressLine
-from armsim.run import ACTUAL, perturbed, resolve_backend
+from armsim.run import ACTUAL, Merit, perturbed, resolve_backend
 from armsim.scenario import Scenario
-
-ENVELOPE_POINTS = 400
 
 _fmu_cache: dict[str, Path] = {}
 _cache_dir: list[Path] = []  # one folder per worker process, removed when the process exits
@@ -110,25 +115,28 @@ PERCENTILE_FIELDS = (
 )
 
 
-def run_one(
-    s: Scenario,
-    seed: int,
-    noise: bool,
-    plant_blob: bytes,
-    controller_blob: bytes,
-    master_blob: bytes | None = None,
-) -> dict:
-    """One run of the sweep (executes on a worker). Never raises: failures become rows. With
-    `master_blob` (the arm-master executable) the run uses the native master."""
+def row_columns(s: Scenario, noise: bool, plant_fmu: Path | None = None) -> list[str]:
+    """The sweep table's columns, fixed before the first run (the keys of an ok row of `run_one`,
+    in its order): a row's other fields are left out, and a failed row leaves cells empty."""
+    plant_fmu = Path(plant_fmu or s.plant_spec.fmu)
+    s = replace(s, plant_spec=replace(s.plant_spec, fmu=plant_fmu))
+    columns = ["seed", "status", "message"]
+    drawn = plant_overrides(s, 0, noise)
+    columns += list(drawn) if draws_itself(s) else [drawn_column(name) for name in drawn]
+    columns += [f.name for f in fields(Merit) if f.name != "finite"]
+    for name in (f"{base}{ACTUAL}" for base in perturbed(str(plant_fmu))):
+        columns += [f"{name}[{k}]" for k in range(1, 4)]
+    return [*dict.fromkeys([*columns, "late_tracking_error", "wall_time"])]
+
+
+def _run(s: Scenario, seed: int, noise: bool, fmus: dict) -> dict:
+    """One run with the files in `fmus` (plant_fmu, controller_fmu and, for the native master,
+    master). Never raises: failures become rows."""
     from armsim.run import merit, nominal_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
     started = time.monotonic()
     try:
-        fmus = {
-            "plant_fmu": _fmu_file(s.plant_spec.fmu.name, plant_blob),
-            "controller_fmu": _fmu_file("SdreController.fmu", controller_blob),
-        }
         # The plant is this worker's copy (a remote worker has no checkout).
         s = replace(s, plant_spec=replace(s.plant_spec, fmu=fmus["plant_fmu"]))
         overrides = plant_overrides(s, seed, noise)
@@ -136,11 +144,7 @@ def run_one(
             row.update(overrides)
         else:
             row.update({drawn_column(name): value for name, value in overrides.items()})
-        backend = "fmpy"
-        if master_blob is not None:
-            fmus["master"] = _fmu_file("arm-master", master_blob)
-            fmus["master"].chmod(0o755)
-            backend = "native"
+        backend = "native" if "master" in fmus else "fmpy"
         # Stop a diverging run early: its tracking error only grows, and the plant's adaptive
         # integrator slows down on an exploding trajectory.
         limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
@@ -165,12 +169,239 @@ def run_one(
             )
         elif tail.max() > s.sweep.divergence:
             row.update(status="diverged", message=f"tracking error {tail.max():.3g} rad at the end")
-        grid = np.linspace(0, len(track) - 1, min(ENVELOPE_POINTS, len(track))).round().astype(int)
+        grid = grid_points(len(track))
         row["_time"], row["_track"] = r["time"][grid], track[grid]
     except Exception as e:  # noqa: BLE001 - a failed run is a result, recorded with its error
         row.update(status="failed", message=f"{type(e).__name__}: {e}")
     row["wall_time"] = time.monotonic() - started
     return row
+
+
+def _files(plant_blob: bytes, controller_blob: bytes, master_blob: bytes | None, plant_name: str) -> dict:
+    fmus = {
+        "plant_fmu": _fmu_file(plant_name, plant_blob),
+        "controller_fmu": _fmu_file("SdreController.fmu", controller_blob),
+    }
+    if master_blob is not None:
+        fmus["master"] = _fmu_file("arm-master", master_blob)
+        fmus["master"].chmod(0o755)
+    return fmus
+
+
+def run_one(
+    s: Scenario,
+    seed: int,
+    noise: bool,
+    plant_blob: bytes,
+    controller_blob: bytes,
+    master_blob: bytes | None = None,
+) -> dict:
+    """One run of the sweep from the files' bytes. Never raises: failures become rows. With
+    `master_blob` (the arm-master executable) the run uses the native master. The row has the
+    tracking error on the envelope's grid as `_time`, `_track` (not in the table)."""
+    row = {"seed": seed, "status": "ok", "message": ""}
+    try:
+        fmus = _files(plant_blob, controller_blob, master_blob, s.plant_spec.fmu.name)
+    except Exception as e:  # noqa: BLE001 - as in _run
+        return {**row, "status": "failed", "message": f"{type(e).__name__}: {e}", "wall_time": 0.0}
+    return _run(s, seed, noise, fmus)
+
+
+# --- the envelope: streaming statistics of the tracking error on a fixed time grid ---
+
+ENVELOPE_POINTS = 400
+# Fixed log-spaced bins of the tracking error [rad], the same on every worker, so that histograms
+# merge by addition: 40 a decade (each 5.9 % wide) from 1e-16 (values below land in the first) to
+# 1e2 (above: in the last; the exact min and max are kept beside).
+LOG_LOW, LOG_HIGH, BINS_PER_DECADE = -16, 2, 40
+BINS = (LOG_HIGH - LOG_LOW) * BINS_PER_DECADE
+# The diverged runs whose traces the figure draws: the lowest seeds, whatever the order of arrival.
+KEEP_DIVERGED = 20
+STATUSES = ("ok", "diverged", "failed")
+
+
+def grid_points(n: int) -> np.ndarray:
+    """The indices of a trace of n points that the envelope keeps (at most ENVELOPE_POINTS)."""
+    return np.linspace(0, n - 1, min(ENVELOPE_POINTS, n)).round().astype(int)
+
+
+class Envelope:
+    """The tracking error over the ok runs at each point of the grid: a histogram per point in
+    fixed log-spaced bins (exact counts, so merging is addition and the result does not depend
+    on the order), the exact min and max, the number of rows of each status, and the traces of
+    the KEEP_DIVERGED lowest diverged seeds. Pickled sparse (Dask sends a batch's few bins)."""
+
+    def __init__(self, times: np.ndarray):
+        self.times = np.asarray(times, dtype=float)
+        n = len(self.times)
+        self.counts = np.zeros((n, BINS), dtype=np.int64)
+        self.low = np.full(n, np.inf)
+        self.high = np.full(n, -np.inf)
+        self.status = dict.fromkeys(STATUSES, 0)
+        self.diverged: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def for_scenario(cls, s: Scenario) -> Envelope:
+        n = int(round(s.stop_time / s.step)) + 1
+        return cls((np.arange(n) * s.step)[grid_points(n)])
+
+    @property
+    def runs(self) -> int:
+        return sum(self.status.values())
+
+    def add(self, row: dict):
+        """One run's row (with its `_track` on the grid)."""
+        status = row["status"]
+        self.status[status] = self.status.get(status, 0) + 1
+        track = row.get("_track")
+        if track is None:
+            return
+        if status == "diverged":
+            self.diverged[row["seed"]] = (np.asarray(row["_time"]), np.asarray(track))
+            self._trim()
+        elif status == "ok" and len(track) == len(self.times):
+            floored = np.maximum(track, 10.0**LOG_LOW)
+            self.counts[np.arange(len(track)), _bin(floored)] += 1
+            self.low = np.minimum(self.low, floored)
+            self.high = np.maximum(self.high, floored)
+
+    def merge(self, other: Envelope):
+        if len(other.times) != len(self.times):
+            raise ValueError(f"envelopes of {len(other.times)} and {len(self.times)} points")
+        self.counts += other.counts
+        self.low = np.minimum(self.low, other.low)
+        self.high = np.maximum(self.high, other.high)
+        for status, n in other.status.items():
+            self.status[status] = self.status.get(status, 0) + n
+        self.diverged.update(other.diverged)
+        self._trim()
+
+    def _trim(self):
+        for seed in sorted(self.diverged)[KEEP_DIVERGED:]:
+            del self.diverged[seed]
+
+    def percentiles(self, qs) -> np.ndarray:
+        """The q-th percentiles (np.percentile's linear rule on the ranks) at every point, each
+        within its bin (log-interpolated), clipped to the exact min and max; NaN without runs."""
+        n = self.counts.sum(axis=1)
+        cum = np.cumsum(self.counts, axis=1)
+        out = np.full((len(qs), len(self.times)), np.nan)
+        for i, q in enumerate(qs):
+            rank = q / 100 * (n - 1)
+            b = np.minimum((cum <= rank[:, None]).sum(axis=1), BINS - 1)
+            rows = np.arange(len(self.times))
+            before = np.where(b > 0, cum[rows, np.maximum(b - 1, 0)], 0)
+            inside = np.maximum(self.counts[rows, b], 1)
+            fraction = np.clip((rank - before + 0.5) / inside, 0, 1)
+            value = 10.0 ** (LOG_LOW + (b + fraction) / BINS_PER_DECADE)
+            out[i] = np.where(n > 0, np.clip(value, self.low, self.high), np.nan)
+        return out
+
+    def __getstate__(self):
+        flat = np.flatnonzero(self.counts)
+        state = {k: v for k, v in self.__dict__.items() if k != "counts"}
+        return {**state, "_at": flat, "_n": self.counts.flat[flat]}
+
+    def __setstate__(self, state):
+        at, n = state.pop("_at"), state.pop("_n")
+        self.__dict__.update(state)
+        self.counts = np.zeros((len(self.times), BINS), dtype=np.int64)
+        self.counts.flat[at] = n
+
+    def save(self, path: Path, **extra):
+        """Writes the state atomically (a temporary file renamed over `path`), with `extra` values."""
+        seeds = sorted(self.diverged)
+        state = self.__getstate__()
+        arrays = {
+            "times": self.times,
+            "at": state["_at"],
+            "n": state["_n"],
+            "low": self.low,
+            "high": self.high,
+            "status": np.array([self.status.get(k, 0) for k in STATUSES]),
+            "diverged_seeds": np.array(seeds, dtype=np.int64),
+            "diverged_lengths": np.array([len(self.diverged[k][0]) for k in seeds], dtype=np.int64),
+            "diverged_times": np.concatenate([self.diverged[k][0] for k in seeds] or [np.zeros(0)]),
+            "diverged_tracks": np.concatenate([self.diverged[k][1] for k in seeds] or [np.zeros(0)]),
+            **{k: np.asarray(v) for k, v in extra.items()},
+        }
+        tmp = path.with_name(path.name + ".tmp")
+        with tmp.open("wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: Path) -> tuple[Envelope, dict]:
+        """The state `save` wrote, and its extra values."""
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+        env = cls(data.pop("times"))
+        env.counts.flat[data.pop("at")] = data.pop("n")
+        env.low, env.high = data.pop("low"), data.pop("high")
+        env.status = dict(zip(STATUSES, map(int, data.pop("status")), strict=True))
+        ends = np.cumsum(data.pop("diverged_lengths"))
+        times, tracks = data.pop("diverged_times"), data.pop("diverged_tracks")
+        for seed, end, length in zip(data.pop("diverged_seeds"), ends, np.diff(ends, prepend=0), strict=True):
+            env.diverged[int(seed)] = (times[end - length : end], tracks[end - length : end])
+        return env, {k: v.item() for k, v in data.items()}
+
+
+def _bin(values: np.ndarray) -> np.ndarray:
+    return np.clip(np.floor((np.log10(values) - LOG_LOW) * BINS_PER_DECADE), 0, BINS - 1).astype(int)
+
+
+# --- the workers ---
+
+# Test-only: a worker that reaches this seed ends its process at once (os._exit), as a run that
+# crashes the worker would (tests/test_sweeps.py). Never set it otherwise.
+CRASH_SEED = "ARMSIM_TEST_CRASH_SEED"
+
+
+class FmuFiles(WorkerPlugin):
+    """The sweep's files (the FMUs, the native master), written once into every worker process,
+    also into one the nanny restarts after a crash: the scheduler keeps the plugin and sets up
+    each worker that joins. A local worker also ignores SIGINT (the client stops the sweep)."""
+
+    def __init__(self, blobs: dict[str, tuple[str, bytes]], ignore_sigint: bool):
+        self.blobs, self.ignore_sigint = blobs, ignore_sigint
+        self.keys = {role: hashlib.sha256(blob).hexdigest() for role, (_, blob) in blobs.items()}
+        self.name = "armsim-files-" + hashlib.sha256("".join(sorted(self.keys.values())).encode()).hexdigest()
+
+    def setup(self, worker=None):
+        for name, blob in self.blobs.values():
+            path = _fmu_file(name, blob)
+            if name == "arm-master":
+                path.chmod(0o755)
+        if self.ignore_sigint:
+            try:
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+            except ValueError:  # not the main thread: Ctrl-C may then stop the worker too
+                pass
+
+
+def run_batch(s: Scenario, seeds: list[int], noise: bool, keys: dict[str, str]) -> dict:
+    """Runs the seeds in this worker process (its FMUs kept loaded from run to run) and returns
+    their rows (without traces) and their Envelope. `keys`: each file's sha256, placed by
+    FmuFiles."""
+    from armsim.fmu import keep_loaded
+
+    keep_loaded(True)
+    missing = [role for role, key in keys.items() if key not in _fmu_cache]
+    if missing:
+        raise RuntimeError(f"this worker has no {', '.join(missing)}: the FmuFiles plugin did not set it up")
+    fmus = {role: _fmu_cache[key] for role, key in keys.items()}
+    envelope = Envelope.for_scenario(s)
+    rows = []
+    crash = os.environ.get(CRASH_SEED)
+    for seed in seeds:
+        if crash is not None and int(crash) == seed:
+            os._exit(70)
+        row = _run(s, seed, noise, fmus)
+        envelope.add(row)
+        rows.append({k: v for k, v in row.items() if not k.startswith("_")})
+    return {"rows": rows, "envelope": envelope}
 
 
 def _upload_package(client):
@@ -185,8 +416,14 @@ def _upload_package(client):
         client.upload_file(str(path))
 
 
+# A run that kills its worker this many times is a failed row (the scheduler's allowed-failures:
+# the deaths beyond the first retry). Set on a local cluster; a running scheduler keeps its own.
+ALLOWED_FAILURES = 1
+
+
 def client_for(workers: int, scheduler: str | None):
     """A Dask client: to the given scheduler, or to a new local cluster of `workers` processes."""
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -195,10 +432,182 @@ def client_for(workers: int, scheduler: str | None):
         return client, None
     # Local workers import armsim from this checkout.
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-    )
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+        )
     return Client(cluster), cluster
+
+
+# --- the client: batches in flight, rows streamed to a callback ---
+
+# A task's target run time: Dask's few milliseconds a task stay below 1 % of it.
+TASK_SECONDS = 1.0
+# Tasks in flight per worker: one running, one queued, so a worker never waits for the client.
+IN_FLIGHT_PER_WORKER = 2
+
+
+class Interrupted(Exception):
+    """SIGINT stopped the sweep: the rows given to on_rows are complete, the rest not run."""
+
+
+class _Guard:
+    """SIGINT raises KeyboardInterrupt at once, except inside `with guard:` (a batch's rows being
+    written and merged), where it is raised at the end of the block."""
+
+    def __init__(self):
+        self.inside = self.pending = False
+
+    def handler(self, signum, frame):
+        self.pending = True
+        if not self.inside:
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        self.inside = True
+
+    def __exit__(self, *exc):
+        self.inside = False
+        if self.pending and exc[0] is None:
+            raise KeyboardInterrupt
+
+
+def batch_size(per_run: float | None, remaining: int, workers: int) -> int:
+    """Seeds per task: one until a run's time is known, then TASK_SECONDS of runs, but no more than
+    an even share of what remains over the tasks in flight (so that the last tasks end together)."""
+    if per_run is None:
+        return 1
+    share = -(-remaining // (IN_FLIGHT_PER_WORKER * workers))
+    return max(1, min(int(TASK_SECONDS / max(per_run, 1e-6)), share))
+
+
+def failed_row(seed: int, e: BaseException) -> dict:
+    from distributed import KilledWorker
+
+    if isinstance(e, KilledWorker):
+        why = f"the run killed its worker process {ALLOWED_FAILURES + 1} times (KilledWorker: {e})"
+    else:
+        why = f"{type(e).__name__}: {e}"
+    return {"seed": seed, "status": "failed", "message": why, "wall_time": float("nan")}
+
+
+def stream(
+    client,
+    s: Scenario,
+    seeds: list[int],
+    noise: bool,
+    keys: dict[str, str],
+    on_rows,
+    envelope: Envelope,
+    progress: bool = True,
+) -> dict:
+    """Runs the seeds on the client's cluster in batches, a bounded number of tasks in flight;
+    calls on_rows(rows) as each batch arrives and merges its envelope into `envelope`.
+
+    Faults: Dask reruns a task whose worker died, and gives it up (KilledWorker) when workers
+    died twice while holding it. A given-up task's seeds become suspects, run alone: no new
+    batch is sent until the tasks in flight are done, then the suspects one at a time, the only
+    task on the cluster, so that a death is the suspect's own; a suspect given up again is a
+    failed row (an innocent seed, given up because it waited on a worker another run killed,
+    runs then). SIGINT cancels the tasks in flight and raises Interrupted after the last
+    complete batch. Returns the wall time and the throughput."""
+    from dask.distributed import as_completed
+
+    todo, suspects = deque(seeds), deque()
+    tasks: dict = {}  # future -> (seeds, run alone)
+    done_ = as_completed()
+    per_run = None
+    rows_done, bad = 0, 0
+    line, text = ProgressLine(), ""
+    guard = _Guard()
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, guard.handler) if main_thread else None
+    started = time.monotonic()
+
+    def send(batch: list[int], alone: bool):
+        future = client.submit(run_batch, s, batch, noise, keys, pure=False)
+        tasks[future] = (batch, alone)
+        done_.add(future)
+
+    def submit():
+        if suspects:
+            if not tasks:
+                send([suspects.popleft()], alone=True)
+            return
+        workers = max(1, len(client.nthreads()))
+        while len(tasks) < IN_FLIGHT_PER_WORKER * workers and todo:
+            n = batch_size(per_run, len(todo), workers)
+            send([todo.popleft() for _ in range(min(n, len(todo)))], alone=False)
+
+    try:
+        submit()
+        while tasks:
+            future = next(done_)
+            batch, alone = tasks.pop(future)
+            try:
+                out = future.result()
+            except Exception as e:  # noqa: BLE001 - a lost task: its seeds run alone, or a failed row
+                if not alone:
+                    suspects.extend(batch)
+                    submit()
+                    continue
+                row = failed_row(batch[0], e)
+                part = Envelope(envelope.times)
+                part.add(row)
+                out = {"rows": [row], "envelope": part}
+            with guard:
+                on_rows(out["rows"])
+                envelope.merge(out["envelope"])
+            walls = [r["wall_time"] for r in out["rows"] if np.isfinite(r["wall_time"])]
+            if walls:
+                per_run = float(np.mean(walls))
+            rows_done += len(out["rows"])
+            bad += sum(r["status"] != "ok" for r in out["rows"])
+            submit()
+            if progress:
+                rate = rows_done / (time.monotonic() - started)
+                text = f"  {rows_done}/{len(seeds)} runs, {bad} not ok, {rate:.2f} runs/s"
+                line.show(rows_done / len(seeds), text)
+    except KeyboardInterrupt:
+        client.cancel(list(tasks))
+        raise Interrupted(f"{rows_done} of {len(seeds)} runs done") from None
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
+    elapsed = time.monotonic() - started
+    if progress:
+        line.finish(text)
+    return {
+        "runs": rows_done,
+        "wall_time": elapsed,
+        "runs_per_s": rows_done / elapsed if elapsed > 0 else float("nan"),
+    }
+
+
+def sweep_files(s: Scenario, backend: str, plant_fmu: Path | None, controller_fmu: Path) -> dict[str, Path]:
+    files = {"plant_fmu": Path(plant_fmu or s.plant_spec.fmu), "controller_fmu": Path(controller_fmu)}
+    if resolve_backend(backend, s) == "native":
+        files["master"] = NATIVE_MASTER
+    return files
+
+
+def connect(workers: int, scheduler: str | None, files: dict[str, Path]):
+    """A client (and its local cluster, or None) whose workers hold the files; returns the
+    client, the cluster and the files' keys for run_batch."""
+    client, cluster = client_for(workers, scheduler)
+    try:
+        client.wait_for_workers(1, timeout=120)
+        names = {"plant_fmu": files["plant_fmu"].name, "controller_fmu": "SdreController.fmu"}
+        names["master"] = "arm-master"
+        blobs = {role: (names[role], path.read_bytes()) for role, path in files.items()}
+        plugin = FmuFiles(blobs, ignore_sigint=scheduler is None)
+        client.register_plugin(plugin)
+    except BaseException:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+        raise
+    return client, cluster, plugin.keys
 
 
 def sweep(
@@ -211,85 +620,56 @@ def sweep(
     backend: str = "auto",
     plant_fmu: Path | None = None,
     controller_fmu: Path = CONTROLLER,
+    on_rows=None,
 ) -> tuple[list[dict], dict]:
-    """Runs the scenario once per seed on Dask. Returns the rows (ordered by seed) and a summary
-    with the wall time and the throughput."""
-    from dask.distributed import as_completed
+    """Runs the scenario once per seed on Dask and keeps the rows (for a few thousand seeds: the
+    CLI streams them to a file instead). Returns the rows (ordered by seed) and a summary: the
+    wall time from the first submission, the throughput, the workers and the Envelope.
+    `on_rows(rows)` is called with each batch's rows as they arrive."""
+    files = sweep_files(s, backend, plant_fmu, controller_fmu)
+    client, cluster, keys = connect(workers, scheduler, files)
+    rows: list[dict] = []
+    envelope = Envelope.for_scenario(s)
 
-    client, cluster = client_for(workers, scheduler)
+    def keep(batch):
+        rows.extend(batch)
+        if on_rows is not None:
+            on_rows(batch)
+
     try:
-        client.wait_for_workers(1, timeout=120)
         n_workers = len(client.scheduler_info()["workers"])
-        files = [Path(plant_fmu or s.plant_spec.fmu), Path(controller_fmu)]
-        if resolve_backend(backend, s) == "native":
-            files.append(NATIVE_MASTER)
-        blobs = client.scatter([f.read_bytes() for f in files], broadcast=True)
-        started = time.monotonic()
-        futures = [client.submit(run_one, s, seed, noise, *blobs, pure=False) for seed in seeds]
-        rows, bad = [], 0
-        line, text = ProgressLine(), ""
-        seed_of = {future.key: seed for future, seed in zip(futures, seeds, strict=True)}
-        for future in as_completed(futures):
-            try:
-                row = future.result()
-            except Exception as e:  # noqa: BLE001 - a lost worker (a crash): the run is a failed row
-                row = {"seed": seed_of[future.key], "status": "failed", "message": f"{type(e).__name__}: {e}"}
-            rows.append(row)
-            bad += row["status"] != "ok"
-            if progress:
-                rate = len(rows) / (time.monotonic() - started)
-                text = f"  {len(rows)}/{len(seeds)} runs, {bad} not ok, {rate:.2f} runs/s"
-                line.show(len(rows) / len(seeds), text)
-        elapsed = time.monotonic() - started
-        if progress:
-            line.finish(text)
+        summary = stream(client, s, seeds, noise, keys, keep, envelope, progress)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     rows.sort(key=lambda r: r["seed"])
-    return rows, {
-        "runs": len(rows),
-        "workers": n_workers,
-        "wall_time": elapsed,
-        "runs_per_s": len(rows) / elapsed,
-    }
+    return rows, {**summary, "workers": n_workers, "envelope": envelope}
 
 
-def write_table(rows: list[dict], path: Path):
-    columns = [c for c in rows[0] if not c.startswith("_")]
-    for row in rows:
-        columns += [c for c in row if c not in columns and not c.startswith("_")]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, columns, restval="")
-        w.writeheader()
-        w.writerows([{c: row.get(c, "") for c in columns} for row in rows])
-
-
-def plot_envelope(s: Scenario, rows: list[dict], path: Path):
+def plot_envelope(s: Scenario, envelope: Envelope, path: Path):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ok = [r for r in rows if "_track" in r and r["status"] == "ok"]
     fig, ax = plt.subplots(figsize=(8, 4))
-    if ok:
-        t = ok[0]["_time"]
-        errors = np.array([np.maximum(r["_track"], 1e-16) for r in ok])
-        ax.fill_between(t, errors.min(axis=0), errors.max(axis=0), color="C0", alpha=0.3, label="min-max")
-        ax.fill_between(
-            t, *np.percentile(errors, [10, 90], axis=0), color="C0", alpha=0.5, label="10-90 % of runs"
-        )
-        ax.plot(t, np.median(errors, axis=0), color="C0", label="median")
+    t = envelope.times
+    if envelope.status["ok"]:
+        ax.fill_between(t, envelope.low, envelope.high, color="C0", alpha=0.3, label="min-max")
+        p10, p50, p90 = envelope.percentiles([10, 50, 90])
+        ax.fill_between(t, p10, p90, color="C0", alpha=0.5, label="10-90 % of runs")
+        ax.plot(t, p50, color="C0", label="median")
         ax.set_yscale("log")
-        ax.set_ylim(bottom=errors.max() * 1e-5)
-    for r in rows:
-        if r["status"] == "diverged" and "_track" in r:
-            ax.plot(r["_time"], np.maximum(r["_track"], 1e-16), color="r", lw=0.8)
-    bad = sum(r["status"] != "ok" for r in rows)
+        ax.set_ylim(bottom=envelope.high.max() * 1e-5)
+    for seed in sorted(envelope.diverged):
+        times, track = envelope.diverged[seed]
+        ax.plot(times, np.maximum(track, 1e-16), color="r", lw=0.8)
+    runs, bad = envelope.runs, envelope.runs - envelope.status["ok"]
+    some = f", the first {KEEP_DIVERGED} by seed" if envelope.status["diverged"] > KEEP_DIVERGED else ""
     ax.set_title(
-        f"{s.name}: tracking error max_k |q_k - q_ref,k| over {len(rows)} runs ({bad} not ok, red: diverged)",
+        f"{s.name}: tracking error max_k |q_k - q_ref,k| over {runs} runs"
+        f" ({bad} not ok, red: diverged{some})",
         fontsize=9,
     )
     ax.set_xlabel("time [s]")
@@ -299,6 +679,211 @@ def plot_envelope(s: Scenario, rows: list[dict], path: Path):
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+# --- the files of a sweep: sweep.json, sweep.csv (streamed), envelope.npz (checkpoints) ---
+
+# The envelope's state is written at most this often (and at the end, and at SIGINT), with the
+# length of sweep.csv it covers; a resume after a hard stop (SIGKILL, power) cuts sweep.csv back
+# to that length and runs those seeds again, so that the envelope counts every row exactly once.
+CHECKPOINT_SECONDS = 2.0
+
+
+class ResumeError(ValueError):
+    """--resume cannot continue the sweep in --out: what differs, and what to do."""
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def settings_of(s: Scenario) -> dict:
+    """What a run depends on in the loaded scenario (with --plant and --controller applied)."""
+    keep = {
+        k: v for k, v in asdict(s).items() if k not in ("path", "title", "description", "thesis", "panels")
+    }
+    return json.loads(json.dumps(keep, default=str))
+
+
+def describe(s: Scenario, options: dict, files: dict[str, Path]) -> dict:
+    """sweep.json's identity of a sweep: the scenario (its path, its content's hash and the
+    settings loaded from it), the files' hashes and the options."""
+    return {
+        "scenario": str(Path(s.path).resolve()),
+        "scenario_sha256": file_sha256(s.path),
+        "settings_sha256": hashlib.sha256(json.dumps(settings_of(s), sort_keys=True).encode()).hexdigest(),
+        "files": {
+            role: {"path": str(Path(p).resolve()), "sha256": file_sha256(p)} for role, p in files.items()
+        },
+        "options": options,
+    }
+
+
+def differences(before: dict, now: dict) -> list[str]:
+    """What differs between two sweep.json identities, one phrase each."""
+    out = []
+    if before.get("scenario_sha256") != now["scenario_sha256"]:
+        out.append(
+            f"the scenario: {before.get('scenario')} then, {now['scenario']} now (its content differs)"
+        )
+    elif before.get("settings_sha256") != now["settings_sha256"]:
+        out.append("the scenario's settings (--plant or --controller's table differ)")
+    roles = sorted(set(before.get("files", {})) | set(now["files"]))
+    for role in roles:
+        a, b = before.get("files", {}).get(role), now["files"].get(role)
+        if (a or {}).get("sha256") != (b or {}).get("sha256"):
+            out.append(f"{role}: {(a or {}).get('path', 'none')} then, {(b or {}).get('path', 'none')} now")
+    for key in sorted(set(before.get("options", {})) | set(now["options"])):
+        a, b = before.get("options", {}).get(key), now["options"].get(key)
+        if a != b:
+            out.append(f"--{key.replace('_', '-')}: {a} then, {b} now")
+    return out
+
+
+class SweepOutput:
+    """A sweep's folder: sweep.json (what the sweep is, whether it is complete), sweep.csv (one row
+    per run, appended and flushed as each batch arrives, in the order of arrival) and
+    envelope.npz (the Envelope with the length of sweep.csv it covers)."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        self.meta_path, self.table = self.out / "sweep.json", self.out / "sweep.csv"
+        self.state = self.out / "envelope.npz"
+        self.file = None
+        self.unexpected: set[str] = set()
+
+    def start(self, identity: dict, columns: list[str], envelope: Envelope, resume: bool) -> set[int]:
+        """Opens the folder for writing; returns the seeds already done (on resume). A fresh
+        start replaces a complete sweep; an unfinished one needs --resume (or another --out)."""
+        self.columns, self.envelope, self.identity = columns, envelope, identity
+        self.out.mkdir(parents=True, exist_ok=True)
+        meta = json.loads(self.meta_path.read_text()) if self.meta_path.exists() else None
+        if resume:
+            return self._resume(meta)
+        if meta is not None and not meta.get("complete"):
+            raise ResumeError(
+                f"{self.out} holds an unfinished sweep ({self.meta_path}): add --resume to continue it,"
+                " or give another --out, or remove the folder to start over"
+            )
+        self._write_meta(complete=False)
+        self.file = self.table.open("w", newline="")
+        csv.writer(self.file).writerow(columns)
+        self.file.flush()
+        self.checkpoint()
+        return set()
+
+    def _resume(self, meta: dict | None) -> set[int]:
+        if meta is None or not self.state.exists() or not self.table.exists():
+            raise ResumeError(
+                f"--resume: {self.out} holds no sweep to resume (no sweep.json): start without --resume"
+            )
+        diff = differences(meta, self.identity)
+        if diff:
+            raise ResumeError(
+                f"--resume: the sweep in {self.out} was started with other settings: {'; '.join(diff)}."
+                " Resume with the same ones, or give another --out"
+            )
+        with self.table.open(newline="") as f:
+            header = next(csv.reader(f), None)
+        if header != self.columns:
+            raise ResumeError(f"--resume: {self.table}'s columns are not this sweep's: give another --out")
+        self.envelope, extra = Envelope.load(self.state)
+        size = int(extra["csv_bytes"])
+        if self.table.stat().st_size > size:  # rows after the last checkpoint: run again
+            with self.table.open("r+b") as f:
+                f.truncate(size)
+        seeds = set()
+        with self.table.open(newline="") as f:
+            reader = csv.reader(f)
+            at = next(reader).index("seed")
+            for row in reader:
+                seeds.add(int(row[at]))
+        self._write_meta(complete=False)
+        self.file = self.table.open("a", newline="")
+        self.last_checkpoint = time.monotonic()
+        return seeds
+
+    def _write_meta(self, complete: bool):
+        meta = {**self.identity, "columns": self.columns, "complete": complete}
+        tmp = self.meta_path.with_name("sweep.json.tmp")
+        tmp.write_text(json.dumps(meta, indent=1) + "\n")
+        os.replace(tmp, self.meta_path)
+
+    def append(self, rows: list[dict]):
+        """The rows at the end of sweep.csv, flushed; fields outside the columns are left out (said
+        once on stderr), missing ones empty."""
+        text = io.StringIO()
+        w = csv.writer(text)
+        for row in rows:
+            extra = set(row) - set(self.columns) - self.unexpected
+            if extra:
+                self.unexpected |= extra
+                print(
+                    f"  note: row fields {', '.join(sorted(extra))} are not sweep.csv columns: left out",
+                    file=sys.stderr,
+                )
+            w.writerow([row.get(c, "") for c in self.columns])
+        self.file.write(text.getvalue())
+        self.file.flush()
+        if time.monotonic() - self.last_checkpoint >= CHECKPOINT_SECONDS:
+            self.checkpoint()
+
+    def checkpoint(self):
+        """The envelope's state, covering every row written so far (sweep.csv synced first)."""
+        self.file.flush()
+        os.fsync(self.file.fileno())
+        self.envelope.save(self.state, csv_bytes=self.file.tell())
+        self.last_checkpoint = time.monotonic()
+
+    def close(self, complete: bool):
+        if self.file is not None:
+            self.checkpoint()
+            self.file.close()
+            self.file = None
+            self._write_meta(complete=complete)
+
+
+def read_columns(path: Path, wanted: list[str]):
+    """The columns `wanted` of sweep.csv, read row by row (only they are kept): a dict of lists."""
+    out: dict[str, list] = {c: [] for c in wanted}
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        at = [header.index(c) for c in wanted]
+        for row in reader:
+            for c, i in zip(wanted, at, strict=True):
+                out[c].append(row[i])
+    return out
+
+
+def report(table: Path) -> tuple[dict, list[str]]:
+    """The counts by status and the lines `armsim sweep` prints from sweep.csv at the end."""
+    fields_ = ["seed", "status", "message", "max_tracking_error", *(f for f, _, _ in PERCENTILE_FIELDS)]
+    data = read_columns(table, fields_)
+    status = np.array(data["status"])
+    counts = {k: int((status == k).sum()) for k in STATUSES}
+    lines = [f"  {counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed"]
+    ok = status == "ok"
+    if ok.any():
+        worst_max = np.array(data["max_tracking_error"], dtype=object)[ok].astype(float).max()
+        lines.append(f"  worst max tracking error {worst_max:.3e} rad")
+        for field, label, unit in PERCENTILE_FIELDS:
+            values = np.array(data[field], dtype=object)[ok].astype(float)
+            cells = ", ".join(f"p{q} {np.percentile(values, q):.4g}" for q in (50, 90, 99))
+            lines.append(f"  {label}: {cells}, worst {values.max():.4g} {unit}")
+    shown = 0
+    for seed, st, message in zip(data["seed"], data["status"], data["message"], strict=True):
+        if st != "ok":
+            if shown == 20:
+                lines.append(f"  ... and {len(status) - counts['ok'] - 20} more not ok (sweep.csv)")
+                break
+            lines.append(f"  seed {seed}: {st}: {message}")
+            shown += 1
+    return counts, lines
 
 
 def main(args) -> int:
@@ -329,7 +914,7 @@ def main(args) -> int:
     if runs < 1:
         print("error: --runs must be at least 1", file=sys.stderr)
         return 2
-    seeds = list(range(first, first + runs))
+    seeds = range(first, first + runs)
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
     backend = resolve_backend(args.backend, s)
     plant = s.plant_spec.fmu.name
@@ -348,43 +933,70 @@ def main(args) -> int:
             f"  note: {plant} draws no uncertainty itself and [sweep] perturb is empty:"
             " only the noise seeds vary"
         )
+    controller = _controller_fmu(args) or CONTROLLER
+    files = sweep_files(s, args.backend, None, controller)
+    options = {
+        "runs": runs,
+        "first_seed": first,
+        "noise": noise,
+        "uncertainty": s.sweep.uncertainty,
+        "noise_q_std": s.sweep.noise_q_std if noise else None,
+        "backend": backend,
+    }
+    out = args.out or ROOT / "results" / f"sweep-{s.name}"
+    output = SweepOutput(out)
+    envelope = Envelope.for_scenario(s)
+    try:
+        done = output.start(describe(s, options, files), row_columns(s, noise), envelope, args.resume)
+    except ResumeError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    todo = [seed for seed in seeds if seed not in done]
+    again = f" ({len(done)} done before, {len(todo)} to run)" if args.resume else ""
     print(
-        f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}),"
+        f"{s.name}: {runs} runs (seeds {seeds[0]}..{seeds[-1]}){again},"
         f" uncertainty +-{100 * s.sweep.uncertainty:g} %"
         f" ({s.sweep.uncertainty_mode}){', with noise' if noise else ''}, {backend} master, on {where}"
     )
-    try:
-        controller = {"controller_fmu": fmu} if (fmu := _controller_fmu(args)) else {}
-        rows, summary = sweep(
-            s, seeds, noise, args.workers, args.scheduler, backend=args.backend, **controller
+    summary = {"runs": 0, "wall_time": 0.0, "runs_per_s": float("nan")}
+    n_workers = 0
+    if todo:
+        try:
+            client, cluster, keys = connect(args.workers, args.scheduler, files)
+        except (OSError, TimeoutError) as e:
+            output.close(complete=False)
+            print(
+                f"error: Dask: {e} (is the scheduler running, and has a worker joined it?)", file=sys.stderr
+            )
+            return 1
+        try:
+            n_workers = len(client.scheduler_info()["workers"])
+            summary = stream(client, s, todo, noise, keys, output.append, output.envelope, progress=True)
+        except Interrupted as e:
+            output.close(complete=False)
+            argv = list(getattr(args, "argv", sys.argv[1:]))
+            argv += [] if "--resume" in argv else ["--resume"]
+            argv += [] if args.out else ["--out", str(out)]
+            print(f"\ninterrupted: {e}; {output.table} holds the rows so far.", file=sys.stderr)
+            command = shlex.join([sys.executable, "-m", "armsim", *argv])
+            print(f"resume with (in {Path.cwd()}): {command}", file=sys.stderr)
+            return 130
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    output.close(complete=True)
+    figure = out / "envelope.png"
+    plot_envelope(s, output.envelope, figure)
+    counts, lines = report(output.table)
+    print("\n".join(lines))
+    if summary["runs"]:
+        print(
+            f"  {summary['runs']} runs in {summary['wall_time']:.1f} s on {n_workers} workers:"
+            f" {summary['runs_per_s']:.2f} runs/s"
         )
-    except (OSError, TimeoutError) as e:
-        print(f"error: Dask: {e} (is the scheduler running, and has a worker joined it?)", file=sys.stderr)
-        return 1
-    out = args.out or ROOT / "results" / f"sweep-{s.name}"
-    out.mkdir(parents=True, exist_ok=True)
-    table, figure = out / "sweep.csv", out / "envelope.png"
-    write_table(rows, table)
-    plot_envelope(s, rows, figure)
-    counts = {status: sum(r["status"] == status for r in rows) for status in ("ok", "diverged", "failed")}
-    print(f"  {counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed")
-    ok = [r for r in rows if r["status"] == "ok"]
-    if ok:
-        worst_max = max(r["max_tracking_error"] for r in ok)
-        print(f"  worst max tracking error {worst_max:.3e} rad")
-        for field, label, unit in PERCENTILE_FIELDS:
-            values = np.array([r[field] for r in ok])
-            cells = ", ".join(f"p{q} {np.percentile(values, q):.4g}" for q in (50, 90, 99))
-            print(f"  {label}: {cells}, worst {values.max():.4g} {unit}")
-    for r in rows:
-        if r["status"] != "ok":
-            print(f"  seed {r['seed']}: {r['status']}: {r['message']}")
-    print(
-        f"  {summary['runs']} runs in {summary['wall_time']:.1f} s on {summary['workers']} workers:"
-        f" {summary['runs_per_s']:.2f} runs/s"
-    )
-    print(f"  wrote {table} and {figure}")
-    if counts["failed"] == len(rows):
+    print(f"  wrote {output.table} and {figure}")
+    if counts["failed"] == sum(counts.values()):
         print("error: every run failed (see the messages above)", file=sys.stderr)
         return 1
     return 0

@@ -327,7 +327,7 @@ def test_a_four_run_sweep_on_a_local_dask_cluster(tmp_path):
     assert "4 ok, 0 diverged, 0 failed" in p.stdout and "runs/s" in p.stdout
     assert "final offset |q - q_ref|: p50" in p.stdout and "peak current |i|: p50" in p.stdout
     with (tmp_path / "sweep.csv").open() as f:
-        rows = list(csv.DictReader(f))
+        rows = sorted(csv.DictReader(f), key=lambda r: int(r["seed"]))  # in the order of arrival
     assert [int(r["seed"]) for r in rows] == [1, 2, 3, 4]
     masses = {r["m_actual[1]"] for r in rows}
     assert len(masses) == 4, "each seed draws its own plant"

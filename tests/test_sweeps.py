@@ -1,0 +1,227 @@
+"""Sweeps that scale (issue 23): the streaming envelope, warm workers, a worker killed mid-sweep, a
+seed that kills its worker, SIGINT and --resume. Short runs: the 50-step case of
+bench/sweep-50-steps.toml on the fmpy master, two workers."""
+
+import csv
+import math
+import os
+import pickle
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from support import CONTROLLER, PLANT
+
+from armsim import fmu
+from armsim import scenario as sc
+from armsim import sweep as sw
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = ROOT / "bench" / "sweep-50-steps.toml"
+
+
+def blobs():
+    return PLANT.read_bytes(), CONTROLLER.read_bytes()
+
+
+def same(a, b) -> bool:
+    """Equal values, NaN equal to NaN (a row's figures that do not apply)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    return a == b
+
+
+def table_values(row: dict) -> dict:
+    """A row's values as sweep.csv holds them (text), without its wall time."""
+    return {
+        k: ("" if v is None else str(v)) for k, v in row.items() if k != "wall_time" and not k.startswith("_")
+    }
+
+
+def read_table(path: Path) -> dict[int, dict]:
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    seeds = [int(r["seed"]) for r in rows]
+    assert len(seeds) == len(set(seeds)), "every seed exactly once"
+    return {int(r["seed"]): {k: v for k, v in r.items() if k != "wall_time"} for r in rows}
+
+
+def test_the_envelope_merges_in_any_order_and_its_percentiles_are_within_a_bin():
+    rng = np.random.default_rng(3)
+    times = np.linspace(0, 1, 5)
+    values = 10.0 ** rng.normal(-4, 1.5, size=(600, len(times)))
+    rows = [{"seed": k, "status": "ok", "_time": times, "_track": v} for k, v in enumerate(values)]
+    rows += [
+        {"seed": 1000 + k, "status": "diverged", "_time": times[:3], "_track": values[k, :3]}
+        for k in range(30)
+    ]
+    whole, first, second = sw.Envelope(times), sw.Envelope(times), sw.Envelope(times)
+    for row in rows:
+        whole.add(row)
+    for row in rows[::2]:
+        second.add(row)
+    for row in rows[1::2]:
+        first.add(row)
+    second.merge(pickle.loads(pickle.dumps(first)))  # as Dask sends a batch's (sparse) state
+    assert np.array_equal(second.counts, whole.counts) and second.status == whole.status
+    assert np.array_equal(second.low, values.min(axis=0)) and np.array_equal(second.high, values.max(axis=0))
+    assert sorted(second.diverged) == list(range(1000, 1000 + sw.KEEP_DIVERGED)), "the lowest seeds"
+    width = 10 ** (1 / sw.BINS_PER_DECADE)
+    for q, got in zip((10, 50, 90), whole.percentiles([10, 50, 90]), strict=True):
+        exact = np.percentile(values, q, axis=0)
+        assert np.all(got / exact < width) and np.all(exact / got < width), q
+    whole.save(Path(os.environ.get("TMPDIR", "/tmp")) / f"envelope-{os.getpid()}.npz", csv_bytes=7)
+    again, extra = sw.Envelope.load(Path(os.environ.get("TMPDIR", "/tmp")) / f"envelope-{os.getpid()}.npz")
+    assert extra == {"csv_bytes": 7} and np.array_equal(again.counts, whole.counts)
+    assert again.status == whole.status and sorted(again.diverged) == sorted(whole.diverged)
+    assert all(np.array_equal(again.diverged[k][1], whole.diverged[k][1]) for k in whole.diverged)
+
+
+def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit():
+    s = sc.load(SHORT)
+    cold = [sw.run_one(s, seed, False, *blobs()) for seed in (4, 5)]
+    assert not fmu._WARM
+    fmus = sw._files(*blobs(), None, PLANT.name)
+    fmu.keep_loaded(True)
+    try:
+        warm = [sw._run(s, seed, False, fmus) for seed in (4, 5, 4)]
+        assert len(fmu._WARM) == 2, "both FMUs kept loaded"
+        assert not any(entry.busy for entry in fmu._WARM.values())
+    finally:
+        fmu.keep_loaded(False)
+        for entry in fmu._WARM.values():
+            entry.fmu.freeLibrary()
+        fmu._WARM.clear()
+    for c, w in zip([*cold, cold[0]], warm, strict=True):
+        assert c["status"] == w["status"] == "ok"
+        assert all(same(c[k], w[k]) for k in c if not k.startswith("_") and k != "wall_time"), (c, w)
+        assert np.array_equal(c["_track"], w["_track"])
+    assert [k for k in cold[0] if not k.startswith("_")] == sw.row_columns(s, False), "the table's columns"
+
+
+def test_a_worker_killed_mid_sweep_loses_no_run():
+    s = sc.load(SHORT)
+    seeds = list(range(1, 61))
+    killed = []
+
+    def on_rows(rows):
+        from distributed import get_client
+
+        if not killed:  # after the first batch, the other worker's tasks in flight die with it
+            client = get_client()
+            pid = next(pid for pid in client.run(os.getpid).values() if pid not in killed)
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    rows, summary = sw.sweep(s, seeds, workers=2, progress=False, backend="fmpy", on_rows=on_rows)
+    assert len(killed) == 1
+    assert [r["seed"] for r in rows] == seeds
+    assert all(r["status"] == "ok" for r in rows), [r["message"] for r in rows if r["status"] != "ok"]
+    for row in rows[:: len(seeds) // 8]:  # the same values as an undisturbed run of the seed
+        alone = sw.run_one(s, row["seed"], False, *blobs())
+        assert all(same(row[k], alone[k]) for k in row if k != "wall_time"), row["seed"]
+    assert summary["envelope"].status == {"ok": len(seeds), "diverged": 0, "failed": 0}
+
+
+def test_a_seed_that_kills_its_worker_is_a_failed_row_and_the_others_run(monkeypatch):
+    monkeypatch.setenv(sw.CRASH_SEED, "20")  # the workers inherit it (test-only: run_batch's os._exit)
+    s = sc.load(SHORT)
+    seeds = list(range(1, 31))
+    sizes = []
+    rows, summary = sw.sweep(
+        s, seeds, workers=2, progress=False, backend="fmpy", on_rows=lambda batch: sizes.append(len(batch))
+    )
+    assert [r["seed"] for r in rows] == seeds
+    crashed = rows[19]
+    assert crashed["status"] == "failed" and "killed its worker process 2 times" in crashed["message"]
+    assert all(r["status"] == "ok" for r in rows if r["seed"] != 20)
+    assert max(sizes) > 1, "batches of several seeds (the crashing one's was split)"
+    assert summary["envelope"].status == {"ok": 29, "diverged": 0, "failed": 1}
+
+
+def armsim(*args, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "armsim", *map(str, args)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        **kw,
+    )
+
+
+def test_resume_with_other_settings_is_an_error_that_names_them(tmp_path):
+    out = tmp_path / "sweep"
+    common = ["sweep", SHORT, "--runs", 2, "--workers", 1, "--backend", "fmpy", "--out", out]
+    assert armsim(*common).returncode == 0
+    p = armsim(*common, "--uncertainty", 0.1, "--resume")
+    assert p.returncode == 2 and "--uncertainty: 0.2 then, 0.1 now" in p.stderr, p.stderr
+    p = armsim(*[c if c != 2 else 3 for c in common], "--resume")
+    assert p.returncode == 2 and "--runs: 2 then, 3 now" in p.stderr, p.stderr
+    other = tmp_path / "other.toml"
+    other.write_text(SHORT.read_text().replace("stop_time = 0.05", "stop_time = 0.04"))
+    p = armsim(*[other if c == SHORT else c for c in common], "--resume")
+    assert p.returncode == 2 and "the scenario:" in p.stderr and "its content differs" in p.stderr, p.stderr
+    p = armsim(*common, "--resume")  # the same settings: nothing left to run
+    assert p.returncode == 0 and "2 done before, 0 to run" in p.stdout, p.stdout + p.stderr
+    p = armsim(*common, "--resume", "--out", tmp_path / "nothing")
+    assert p.returncode == 2 and "holds no sweep to resume" in p.stderr
+
+
+def test_an_interrupted_sweep_resumes_to_the_rows_and_envelope_of_an_uninterrupted_one(tmp_path):
+    runs = 150
+    common = ["sweep", SHORT, "--runs", runs, "--workers", 2, "--backend", "fmpy"]
+    whole = tmp_path / "whole"
+    assert armsim(*common, "--out", whole).returncode == 0
+    out = tmp_path / "parts"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "armsim", *map(str, [*common, "--out", out])],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    table = out / "sweep.csv"
+    deadline = time.monotonic() + 120
+    while not (table.exists() and table.read_text().count("\n") > 11) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    process.send_signal(signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stdout + stderr
+    done = read_table(table)
+    assert 10 < len(done) < runs, "interrupted mid-sweep"
+    command = re.search(r"resume with \(in .*\): (.*)", stderr).group(1)
+    assert command.endswith("--resume") and f"--out {out}" in command
+    # A hard stop after the last checkpoint: a whole row and half a row beyond what envelope.npz covers.
+    lines = table.read_text().splitlines(keepends=True)
+    with table.open("a") as f:
+        f.write(lines[-1].replace(lines[-1].split(",")[0], "9999", 1) + lines[-1][:40])
+    p = subprocess.run(command, shell=True, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert f"{len(done)} done before, {runs - len(done)} to run" in p.stdout
+    resumed, reference = read_table(table), read_table(whole / "sweep.csv")
+    assert sorted(resumed) == list(range(1, runs + 1)) and resumed == reference
+    with np.load(whole / "envelope.npz") as a, np.load(out / "envelope.npz") as b:
+        assert a.files == b.files
+        for key in a.files:
+            if key != "csv_bytes":
+                assert np.array_equal(a[key], b[key]), key
+    for key in ("final offset |q - q_ref|", "peak current |i|"):  # the printed percentiles
+        assert re.search(rf"{re.escape(key)}.*", p.stdout).group(0) in armsim_out(whole, common), key
+
+
+def armsim_out(folder: Path, common: list) -> str:
+    """The report of the complete sweep in `folder` (a resume with nothing left to run)."""
+    p = armsim(*common, "--out", folder, "--resume")
+    assert p.returncode == 0, p.stderr
+    return p.stdout
+
+
+@pytest.fixture(autouse=True)
+def _no_crash_seed_left(monkeypatch):
+    monkeypatch.delenv(sw.CRASH_SEED, raising=False)
