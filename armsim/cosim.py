@@ -11,6 +11,10 @@ command reaches the plant computed from the measurements of the point before.
 
 from __future__ import annotations
 
+import atexit
+import os
+import select
+import shutil
 import subprocess
 import tempfile
 import time as wallclock
@@ -19,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
-from armsim.fmu import Fmu, edition, open_fmu, vec
+from armsim.fmu import Fmu, edition, keeps_loaded, open_fmu, vec
 from armsim.paths import CONTROLLER, CONTROLLER3, EDITIONS, NATIVE_MASTER, PLANT, PLANT3, ROOT  # noqa: F401
 from armsim.plant import DEFAULT_REL_TOL, PlantSpec, open_plant
 from armsim.progress import ProgressLine
@@ -295,9 +299,18 @@ def _native_loop(
     master,
     limits,
 ):
-    """The loop in the native master (fmu-master's arm-master, on the rust-fmi importer)."""
+    """The loop in the native master (fmu-master's arm-master, on the rust-fmi importer). With
+    armsim.fmu.keep_loaded on (a sweep's worker) through an `arm-master --serve` process kept
+    for the next run of the same loop."""
     if not Path(master).exists():
         raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
+    if keeps_loaded() and not progress:
+        fixed = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
+        fixed += native_plant_flags(plant) + ["--coupling", limits["coupling"], "--binary"]
+        fixed += ["--step", repr(step), "--stop-time", repr(stop_time)]
+        for name, value in (controller_params or {}).items():
+            fixed += ["--controller-param", f"{name}={_master_value(value)}"]
+        return _server(fixed).run(plant_params or {}, limits)
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
         out = Path(tmp) / "run.f64"
         cmd = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
@@ -326,10 +339,80 @@ def _native_loop(
         if run.returncode != 0:
             detail = "\n".join((run.stderr or "").strip().splitlines()[-5:])
             raise RuntimeError(f"arm-master failed (exit status {run.returncode}): {detail or 'see above'}")
-        with out.open("rb") as f:  # a header line, then the rows as little-endian f64
-            names = f.readline().decode().strip().split(",")
-            data = np.fromfile(f, dtype="<f8").reshape(-1, len(names))
+        return _read_binary(out)
+
+
+def _read_binary(path: Path) -> dict[str, np.ndarray]:
+    with path.open("rb") as f:  # a header line, then the rows as little-endian f64
+        names = f.readline().decode().strip().split(",")
+        data = np.fromfile(f, dtype="<f8").reshape(-1, len(names))
     return {name: data[:, j] for j, name in enumerate(names)}
+
+
+class _Server:
+    """An `arm-master --serve` process (fmu-master/src/main.rs: the FMUs loaded once, one run a
+    line of its standard input, from fresh instances); its messages go to a log file, read back
+    when a run fails."""
+
+    def __init__(self, cmd: list[str]):
+        self.folder = Path(tempfile.mkdtemp(prefix="armsim-serve-"))
+        self.log = self.folder / "stderr.log"
+        with self.log.open("ab") as log:
+            self.process = subprocess.Popen(
+                [*cmd, "--serve"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=log, text=True
+            )
+
+    def run(self, plant_params: dict, limits: dict) -> dict[str, np.ndarray]:
+        out = self.folder / "run.f64"
+        abort = limits.get("abort_error")
+        fields = [str(out), "-" if abort is None else repr(abort)]
+        fields += [f"{name}={_master_value(value)}" for name, value in plant_params.items()]
+        os.truncate(self.log, 0)
+        try:
+            self.process.stdin.write("\t".join(fields) + "\n")
+            self.process.stdin.flush()
+        except OSError:
+            pass  # it died: said below
+        limit = limits.get("time_limit")
+        ready, _, _ = select.select([self.process.stdout], [], [], limit)
+        if not ready:
+            self.close()
+            raise TimeoutError(f"arm-master: stopped after the time limit of {limit:g} s")
+        answer = self.process.stdout.readline().rstrip("\n")
+        if not answer:
+            self.close()
+            detail = "\n".join(self.log.read_text(errors="replace").strip().splitlines()[-5:])
+            raise RuntimeError(f"arm-master --serve ended (exit status {self.process.poll()}): {detail}")
+        status, _, message = answer.partition("\t")
+        if status != "ok":
+            detail = "\n".join(self.log.read_text(errors="replace").strip().splitlines()[-5:])
+            raise RuntimeError(f"arm-master failed: {message}" + (f" ({detail})" if detail else ""))
+        return _read_binary(out)
+
+    def close(self):
+        _SERVERS.pop(self.key, None)
+        if self.process.poll() is None:
+            self.process.kill()
+        self.process.wait()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+# The arm-master --serve processes of this process by their fixed arguments (the newest few).
+_SERVERS: dict[tuple, _Server] = {}
+
+
+def _server(cmd: list[str]) -> _Server:
+    key = tuple(cmd)
+    server = _SERVERS.get(key)
+    if server is None or server.process.poll() is not None:
+        if server is not None:
+            server.close()
+        while len(_SERVERS) >= 2:
+            next(iter(_SERVERS.values())).close()
+        server = _SERVERS[key] = _Server(cmd)
+        server.key = key
+        atexit.register(server.close)
+    return server
 
 
 def native_plant_flags(plant: PlantSpec) -> list[str]:

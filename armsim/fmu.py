@@ -102,6 +102,10 @@ def keep_loaded(on: bool = True):
     _KEEP_LOADED[0] = on
 
 
+def keeps_loaded() -> bool:
+    return _KEEP_LOADED[0]
+
+
 def _warm_key(path, kind, name, guid, logging_on, options) -> tuple | None:
     if not _KEEP_LOADED[0] or options or kind._instantiate is not Fmu._instantiate:
         return None  # FMI 3.0 instances are made anew each time

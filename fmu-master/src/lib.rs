@@ -849,6 +849,25 @@ pub struct Setup {
     pub plant_names: Vec<(String, Vec<String>)>,
 }
 
+/// The user's plant parameters by the plant's names (and in its units where they are bound to a
+/// coupling name of another unit).
+fn by_plant_names(
+    bindings: &plant::Bindings,
+    params: &[(String, String)],
+) -> Result<Vec<(String, String)>, String> {
+    params
+        .iter()
+        .map(|(n, v)| match bindings.get(n) {
+            Some(b) if b.factor != 1.0 => v
+                .parse::<f64>()
+                .map(|x| (b.plant.clone(), (x * b.factor).to_string()))
+                .map_err(|e| format!("--plant-param {n}={v}: {e}")),
+            Some(b) => Ok((b.plant.clone(), v.clone())),
+            None => Ok((n.clone(), v.clone())),
+        })
+        .collect()
+}
+
 /// `None` where every factor is 1 (the values pass unchanged, not even multiplied).
 fn factors(f: Vec<f64>) -> Option<Vec<f64>> {
     f.iter().any(|&x| x != 1.0).then_some(f)
@@ -928,18 +947,7 @@ impl Coupling {
             .iter()
             .filter_map(|(n, v)| bindings.get(n).map(|b| (b.plant.clone(), v.clone())))
             .collect();
-        let user_plant_params = setup
-            .plant_params
-            .iter()
-            .map(|(n, v)| match bindings.get(n) {
-                Some(b) if b.factor != 1.0 => v
-                    .parse::<f64>()
-                    .map(|x| (b.plant.clone(), (x * b.factor).to_string()))
-                    .map_err(|e| format!("--plant-param {n}={v}: {e}")),
-                Some(b) => Ok((b.plant.clone(), v.clone())),
-                None => Ok((n.clone(), v.clone())),
-            })
-            .collect::<Result<_, String>>()?;
+        let user_plant_params = by_plant_names(&bindings, &setup.plant_params)?;
         let (y, u) = (
             vec![0.0; wiring.to_controller.0.len()],
             vec![0.0; wiring.to_plant.0.len()],
@@ -1008,6 +1016,14 @@ impl Coupling {
             q.iter_mut().zip(f).for_each(|(x, f)| *x /= f);
         }
         Ok(())
+    }
+
+    /// Fresh instances of both FMUs, initialized as at `open` but with these plant parameters
+    /// (as `Setup::plant_params`) instead of the setup's: another run of the same loop, the
+    /// FMUs' libraries loaded once (arm-master --serve).
+    pub fn restart_with(&mut self, plant_params: &[(String, String)]) -> Result<(), String> {
+        self.user_plant_params = by_plant_names(&self.bindings, plant_params)?;
+        self.restart()
     }
 
     /// Fresh instances of both FMUs, initialized as at `open`: the run starts over.

@@ -4,7 +4,7 @@
 //! ```text
 //! arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque]
 //!            [--coupling sequential|jacobi] [--step H] [--stop-time T] [--out FILE.csv]
-//!            [--record-every N] [--progress] [--abort-error E] [--binary]
+//!            [--record-every N] [--progress] [--abort-error E] [--binary] [--serve]
 //!            [--plant-interface cs|me] [--plant-rel-tol TOL] [--plant-name KEY=NAME[,NAME,NAME]]…
 //!            [--plant-param NAME=VALUE]… [--controller-param NAME=VALUE]…
 //! ```
@@ -19,6 +19,10 @@
 //! magnitude cheaper to write and to read). A row holds every output of both FMUs (the
 //! controller's prefixed `ctrl.`; Integer and Boolean outputs as numbers), with 17 significant
 //! digits.
+//!
+//! `--serve` loads the FMUs once and then runs once per line of standard input, each run from
+//! fresh instances with the line's plant parameters (`serve`: the protocol); armsim's sweep
+//! workers keep one such process each.
 //!
 //! A plant of another make (src/me.rs, src/plant.rs):
 //! - `--plant-interface cs|me`: Co-Simulation, or Model Exchange integrated by the master between
@@ -37,7 +41,7 @@
 
 use fmu_master::{names, plant, Coupling, Exchange, Interface, Recorder, Setup};
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::exit;
 use std::time::Instant;
 
@@ -54,6 +58,7 @@ struct Options {
     progress: bool,
     abort_error: Option<f64>,
     binary: bool,
+    serve: bool,
     plant_interface: Interface,
     plant_rel_tol: Option<f64>,
     plant_names: Vec<(String, Vec<String>)>,
@@ -65,7 +70,7 @@ fn usage(message: &str) -> ! {
     eprintln!("error: {message}");
     eprintln!(
         "usage: arm-master [--fmi 2|3] [--plant P.fmu] [--controller C.fmu] [--mode motor|torque] [--coupling sequential|jacobi] [--step H] \
-         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] \
+         [--stop-time T] [--out FILE.csv] [--record-every N] [--progress] [--abort-error E] [--binary] [--serve] \
          [--plant-interface cs|me] [--plant-rel-tol TOL] [--plant-name KEY=NAME1,NAME2,NAME3 | KEY=NAME]... \
          [--plant-param NAME=VALUE]... [--controller-param NAME=VALUE]...\n\
          --plant-name KEY: q_meas, qd_meas, i, V, tau, actuator_mode, q, qd (the coupling's plant-side names)"
@@ -87,6 +92,7 @@ fn parse_args() -> Options {
         progress: false,
         abort_error: None,
         binary: false,
+        serve: false,
         plant_interface: Interface::Auto,
         plant_rel_tol: None,
         plant_names: Vec::new(),
@@ -138,6 +144,7 @@ fn parse_args() -> Options {
             "--progress" => o.progress = true,
             "--abort-error" => o.abort_error = Some(number(value())),
             "--binary" => o.binary = true,
+            "--serve" => o.serve = true,
             "--plant-interface" => {
                 o.plant_interface = match value().as_str() {
                     "cs" => Interface::CoSimulation,
@@ -168,7 +175,19 @@ fn parse_args() -> Options {
     o
 }
 
-fn run(o: &Options) -> Result<(), String> {
+/// The loop of the options' FMUs, opened once: its recorders and the names of its record.
+struct Loop {
+    pair: Coupling,
+    plant_recorder: Recorder,
+    ctrl_recorder: Recorder,
+    mapped_recorder: Recorder,
+    mapped: Vec<(String, String, f64)>,
+    q_ref_vr: fmu_master::Selection,
+    header: Vec<String>,
+    rows: (Vec<f64>, Vec<f64>, Vec<f64>),
+}
+
+fn open(o: &Options) -> Result<Loop, String> {
     let setup = Setup {
         mode: o.mode.clone(),
         exchange: o.exchange,
@@ -189,44 +208,66 @@ fn run(o: &Options) -> Result<(), String> {
         .controller
         .clone()
         .unwrap_or_else(|| dir.join("SdreController.fmu"));
-    let mut pair = Coupling::open(&plant, &controller, setup)?;
-    let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
+    let pair = Coupling::open(&plant, &controller, setup)?;
     let (rec_plant, rec_ctrl) = (pair.plant.outputs.clone(), pair.controller.outputs.clone());
-    let mut plant_recorder = Recorder::new(&pair.plant, &rec_plant)?;
-    let mut ctrl_recorder = Recorder::new(&pair.controller, &rec_ctrl)?;
+    let plant_recorder = Recorder::new(&pair.plant, &rec_plant)?;
+    let ctrl_recorder = Recorder::new(&pair.controller, &rec_ctrl)?;
     // The coupling's outputs the plant has under other names, in the coupling's units.
     let mapped = pair.mapped_outputs();
     let rec_mapped: Vec<String> = mapped.iter().map(|(_, p, _)| p.clone()).collect();
-    let mut mapped_recorder = Recorder::new(&pair.plant, &rec_mapped)?;
-    let mut q_ref_vr = pair
+    let mapped_recorder = Recorder::new(&pair.plant, &rec_mapped)?;
+    let q_ref_vr = pair
         .controller
         .select(&names("q_ref").collect::<Vec<_>>())?;
-    let (mut q, mut q_ref) = (vec![0.0; 3], vec![0.0; 3]);
-
-    if let Some(dir) = o.out.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| fail(&dir.display().to_string(), &e))?;
-    }
-    let file = std::fs::File::create(&o.out).map_err(|e| fail(&o.out.display().to_string(), &e))?;
-    let mut csv = std::io::BufWriter::new(file);
     let header: Vec<String> = std::iter::once("time".to_string())
         .chain(pair.record_names())
         .chain(mapped.iter().map(|(c, _, _)| c.clone()))
         .chain(rec_ctrl.iter().map(|n| format!("ctrl.{n}")))
         .collect();
-    writeln!(csv, "{}", header.join(",")).map_err(|e| fail("write", &e))?;
+    let rows = (
+        vec![0.0; rec_plant.len()],
+        vec![0.0; mapped.len()],
+        vec![0.0; rec_ctrl.len()],
+    );
+    Ok(Loop {
+        pair,
+        plant_recorder,
+        ctrl_recorder,
+        mapped_recorder,
+        mapped,
+        q_ref_vr,
+        header,
+        rows,
+    })
+}
 
+/// One run of the loop (its FMUs initialized) into `out`; returns the loop's wall time.
+fn run_loop(
+    l: &mut Loop,
+    o: &Options,
+    out: &Path,
+    abort_error: Option<f64>,
+) -> Result<f64, String> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| format!("{what}: {e}");
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| fail(&dir.display().to_string(), &e))?;
+    }
+    let file = std::fs::File::create(out).map_err(|e| fail(&out.display().to_string(), &e))?;
+    let mut csv = std::io::BufWriter::new(file);
+    writeln!(csv, "{}", l.header.join(",")).map_err(|e| fail("write", &e))?;
+    let (mut q, mut q_ref) = (vec![0.0; 3], vec![0.0; 3]);
     let steps = (o.stop_time / o.step).round() as u64;
     let mut progress = Progress::new();
-    let (mut rp, mut rc) = (vec![0.0; rec_plant.len()], vec![0.0; rec_ctrl.len()]);
-    let mut rm = vec![0.0; mapped.len()];
+    let pair = &mut l.pair;
+    let (rp, rm, rc) = &mut l.rows;
     let started = Instant::now();
     for k in 0..=steps {
         let t = k as f64 * o.step;
         pair.exchange()?;
         let mut aborted = false;
-        if let Some(bound) = o.abort_error {
+        if let Some(bound) = abort_error {
             pair.angles(&mut q)?;
-            pair.controller.get_reals(&mut q_ref_vr, &mut q_ref)?;
+            pair.controller.get_reals(&mut l.q_ref_vr, &mut q_ref)?;
             let error = (0..3).map(|j| (q[j] - q_ref[j]).abs()).fold(0.0, f64::max);
             if error > bound || q.iter().any(|x| !x.is_finite()) {
                 eprintln!("arm-master: stopped at t = {t}: tracking error {error:e} rad above --abort-error {bound}");
@@ -234,14 +275,14 @@ fn run(o: &Options) -> Result<(), String> {
             }
         }
         if k % o.record_every == 0 || k == steps || aborted {
-            plant_recorder.read(&mut pair.plant, &mut rp)?;
-            mapped_recorder.read(&mut pair.plant, &mut rm)?;
-            for (x, (_, _, f)) in rm.iter_mut().zip(&mapped) {
+            l.plant_recorder.read(&mut pair.plant, rp)?;
+            l.mapped_recorder.read(&mut pair.plant, rm)?;
+            for (x, (_, _, f)) in rm.iter_mut().zip(&l.mapped) {
                 if *f != 1.0 {
                     *x /= f;
                 }
             }
-            ctrl_recorder.read(&mut pair.controller, &mut rc)?;
+            l.ctrl_recorder.read(&mut pair.controller, rc)?;
             let row = std::iter::once(t)
                 .chain(rp.iter().copied())
                 .chain(rm.iter().copied())
@@ -278,6 +319,13 @@ fn run(o: &Options) -> Result<(), String> {
             o.stop_time
         ));
     }
+    Ok(wall)
+}
+
+fn run(o: &Options) -> Result<(), String> {
+    let mut l = open(o)?;
+    let wall = run_loop(&mut l, o, &o.out, o.abort_error)?;
+    let steps = (o.stop_time / o.step).round() as u64;
     eprintln!(
         "arm-master: {steps} steps of {} s ({} s simulated) in {wall:.6} s wall ({:.0}x real time); wrote {}",
         o.step,
@@ -286,6 +334,53 @@ fn run(o: &Options) -> Result<(), String> {
         o.out.display()
     );
     Ok(())
+}
+
+/// `--serve`: the FMUs loaded once, then one run per line of standard input, each from fresh
+/// instances (fmi2Instantiate from the loaded libraries) initialized with the line's plant
+/// parameters. A line: tab-separated fields, the output file, the abort error (or `-` for none),
+/// then `NAME=VALUE` plant parameters (instead of the --plant-param ones). Each run answers one
+/// line on standard output: `ok<TAB>loop seconds`, or `error<TAB>message` (the next line is
+/// served still). Ends at the end of the input.
+fn serve(o: &Options) -> Result<(), String> {
+    use std::io::BufRead;
+    let mut l = open(o)?;
+    let mut answer = std::io::stdout().lock();
+    for line in std::io::stdin().lock().lines() {
+        let line = line.map_err(|e| format!("stdin: {e}"))?;
+        if line.is_empty() {
+            continue;
+        }
+        let result = serve_line(&mut l, o, &line);
+        let text = match result {
+            Ok(wall) => format!("ok\t{wall}"),
+            Err(e) => format!("error\t{}", e.replace(['\n', '\t'], " ")),
+        };
+        writeln!(answer, "{text}")
+            .and_then(|_| answer.flush())
+            .map_err(|e| format!("stdout: {e}"))?;
+    }
+    Ok(())
+}
+
+fn serve_line(l: &mut Loop, o: &Options, line: &str) -> Result<f64, String> {
+    let mut fields = line.split('\t');
+    let out = PathBuf::from(fields.next().unwrap_or_default());
+    let abort_error = match fields.next() {
+        None | Some("-") => None,
+        Some(e) => Some(
+            e.parse::<f64>()
+                .map_err(|_| format!("abort error '{e}' is not a number"))?,
+        ),
+    };
+    let params = fields
+        .map(|f| match f.split_once('=') {
+            Some((n, v)) => Ok((n.to_string(), v.to_string())),
+            None => Err(format!("'{f}' is not NAME=VALUE")),
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    l.pair.restart_with(&params)?;
+    run_loop(l, o, &out, abort_error)
 }
 
 /// Prints the FMUs' messages (the importer passes their fmi2CallbackLogger calls to the `log`
@@ -317,7 +412,12 @@ fn main() {
     // Only fails if a logger is already set, which nothing else here does.
     let _ = log::set_logger(&FMU_MESSAGES).map(|()| log::set_max_level(log::LevelFilter::Warn));
     let options = parse_args();
-    if let Err(e) = run(&options) {
+    let result = if options.serve {
+        serve(&options)
+    } else {
+        run(&options)
+    };
+    if let Err(e) = result {
         eprintln!("error: {e}");
         exit(1);
     }
