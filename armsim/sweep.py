@@ -555,9 +555,9 @@ def stream(
                 part = Envelope(envelope.times)
                 part.add(row)
                 out = {"rows": [row], "envelope": part}
-            with guard:
-                on_rows(out["rows"])
+            with guard:  # the envelope first: on_rows may checkpoint it with the rows written
                 envelope.merge(out["envelope"])
+                on_rows(out["rows"])
             walls = [r["wall_time"] for r in out["rows"] if np.isfinite(r["wall_time"])]
             if walls:
                 per_run = float(np.mean(walls))
@@ -847,42 +847,39 @@ class SweepOutput:
             self._write_meta(complete=complete)
 
 
-def read_columns(path: Path, wanted: list[str]):
-    """The columns `wanted` of sweep.csv, read row by row (only they are kept): a dict of lists."""
-    out: dict[str, list] = {c: [] for c in wanted}
-    with path.open(newline="") as f:
+def report(table: Path) -> tuple[dict, list[str]]:
+    """The counts by status and the lines `armsim sweep` prints from sweep.csv at the end, read
+    row by row: only the ok rows' few printed figures are kept (8 bytes each), and the messages
+    of the first 20 rows not ok."""
+    from array import array
+
+    figures = ["max_tracking_error", *(f for f, _, _ in PERCENTILE_FIELDS)]
+    values = {f: array("d") for f in figures}
+    counts = dict.fromkeys(STATUSES, 0)
+    bad: list[str] = []
+    with table.open(newline="") as f:
         reader = csv.reader(f)
         header = next(reader)
-        at = [header.index(c) for c in wanted]
+        seed, status, message = (header.index(c) for c in ("seed", "status", "message"))
+        at = {c: header.index(c) for c in figures}
         for row in reader:
-            for c, i in zip(wanted, at, strict=True):
-                out[c].append(row[i])
-    return out
-
-
-def report(table: Path) -> tuple[dict, list[str]]:
-    """The counts by status and the lines `armsim sweep` prints from sweep.csv at the end."""
-    fields_ = ["seed", "status", "message", "max_tracking_error", *(f for f, _, _ in PERCENTILE_FIELDS)]
-    data = read_columns(table, fields_)
-    status = np.array(data["status"])
-    counts = {k: int((status == k).sum()) for k in STATUSES}
+            counts[row[status]] = counts.get(row[status], 0) + 1
+            if row[status] == "ok":
+                for c, i in at.items():
+                    values[c].append(float(row[i]))
+            elif len(bad) < 20:
+                bad.append(f"  seed {row[seed]}: {row[status]}: {row[message]}")
     lines = [f"  {counts['ok']} ok, {counts['diverged']} diverged, {counts['failed']} failed"]
-    ok = status == "ok"
-    if ok.any():
-        worst_max = np.array(data["max_tracking_error"], dtype=object)[ok].astype(float).max()
-        lines.append(f"  worst max tracking error {worst_max:.3e} rad")
+    if counts["ok"]:
+        lines.append(f"  worst max tracking error {max(values['max_tracking_error']):.3e} rad")
         for field, label, unit in PERCENTILE_FIELDS:
-            values = np.array(data[field], dtype=object)[ok].astype(float)
-            cells = ", ".join(f"p{q} {np.percentile(values, q):.4g}" for q in (50, 90, 99))
-            lines.append(f"  {label}: {cells}, worst {values.max():.4g} {unit}")
-    shown = 0
-    for seed, st, message in zip(data["seed"], data["status"], data["message"], strict=True):
-        if st != "ok":
-            if shown == 20:
-                lines.append(f"  ... and {len(status) - counts['ok'] - 20} more not ok (sweep.csv)")
-                break
-            lines.append(f"  seed {seed}: {st}: {message}")
-            shown += 1
+            data = np.frombuffer(values[field], dtype=float)
+            cells = ", ".join(f"p{q} {np.percentile(data, q):.4g}" for q in (50, 90, 99))
+            lines.append(f"  {label}: {cells}, worst {data.max():.4g} {unit}")
+    lines += bad
+    not_ok = sum(counts.values()) - counts["ok"]
+    if not_ok > len(bad):
+        lines.append(f"  ... and {not_ok - len(bad)} more not ok (sweep.csv)")
     return counts, lines
 
 
@@ -960,6 +957,17 @@ def main(args) -> int:
     )
     summary = {"runs": 0, "wall_time": 0.0, "runs_per_s": float("nan")}
     n_workers = 0
+
+    def interrupted(what: str) -> int:
+        output.close(complete=False)
+        argv = list(getattr(args, "argv", sys.argv[1:]))
+        argv += [] if "--resume" in argv else ["--resume"]
+        argv += [] if args.out else ["--out", str(out)]
+        print(f"\ninterrupted: {what}; {output.table} holds the rows so far.", file=sys.stderr)
+        command = shlex.join([sys.executable, "-m", "armsim", *argv])
+        print(f"resume with (in {Path.cwd()}): {command}", file=sys.stderr)
+        return 130
+
     if todo:
         try:
             client, cluster, keys = connect(args.workers, args.scheduler, files)
@@ -969,18 +977,13 @@ def main(args) -> int:
                 f"error: Dask: {e} (is the scheduler running, and has a worker joined it?)", file=sys.stderr
             )
             return 1
+        except KeyboardInterrupt:
+            return interrupted("while the cluster started, no run done")
         try:
             n_workers = len(client.scheduler_info()["workers"])
             summary = stream(client, s, todo, noise, keys, output.append, output.envelope, progress=True)
         except Interrupted as e:
-            output.close(complete=False)
-            argv = list(getattr(args, "argv", sys.argv[1:]))
-            argv += [] if "--resume" in argv else ["--resume"]
-            argv += [] if args.out else ["--out", str(out)]
-            print(f"\ninterrupted: {e}; {output.table} holds the rows so far.", file=sys.stderr)
-            command = shlex.join([sys.executable, "-m", "armsim", *argv])
-            print(f"resume with (in {Path.cwd()}): {command}", file=sys.stderr)
-            return 130
+            return interrupted(str(e))
         finally:
             client.close()
             if cluster is not None:

@@ -11,15 +11,17 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from support import CONTROLLER, PLANT
 
-from armsim import fmu
+from armsim import cosim, fmu
 from armsim import scenario as sc
 from armsim import sweep as sw
+from armsim.cosim import NATIVE_MASTER
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ROOT / "bench" / "sweep-50-steps.toml"
@@ -82,23 +84,32 @@ def test_the_envelope_merges_in_any_order_and_its_percentiles_are_within_a_bin()
     assert all(np.array_equal(again.diverged[k][1], whole.diverged[k][1]) for k in whole.diverged)
 
 
-def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit():
+@pytest.mark.parametrize("backend", ["fmpy", "native"])
+def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
+    """A sweep worker's runs (the FMUs kept loaded: fresh instances from the loaded libraries, or
+    one arm-master --serve) give the rows of runs that load everything anew."""
     s = sc.load(SHORT)
-    cold = [sw.run_one(s, seed, False, *blobs()) for seed in (4, 5)]
-    assert not fmu._WARM
-    fmus = sw._files(*blobs(), None, PLANT.name)
+    master = [NATIVE_MASTER.read_bytes()] if backend == "native" else []
+    cold = [sw.run_one(s, seed, False, *blobs(), *master) for seed in (4, 5)]
+    assert not fmu._WARM and not cosim._SERVERS
+    fmus = sw._files(*blobs(), *(master or [None]), PLANT.name)
     fmu.keep_loaded(True)
     try:
         warm = [sw._run(s, seed, False, fmus) for seed in (4, 5, 4)]
-        assert len(fmu._WARM) == 2, "both FMUs kept loaded"
-        assert not any(entry.busy for entry in fmu._WARM.values())
+        if backend == "fmpy":
+            assert len(fmu._WARM) == 2, "both FMUs kept loaded"
+            assert not any(entry.busy for entry in fmu._WARM.values())
+        else:
+            assert len(cosim._SERVERS) == 1, "one arm-master served the three runs"
     finally:
         fmu.keep_loaded(False)
         for entry in fmu._WARM.values():
             entry.fmu.freeLibrary()
         fmu._WARM.clear()
+        for server in list(cosim._SERVERS.values()):
+            server.close()
     for c, w in zip([*cold, cold[0]], warm, strict=True):
-        assert c["status"] == w["status"] == "ok"
+        assert c["status"] == w["status"] == "ok", (c["message"], w["message"])
         assert all(same(c[k], w[k]) for k in c if not k.startswith("_") and k != "wall_time"), (c, w)
         assert np.array_equal(c["_track"], w["_track"])
     assert [k for k in cold[0] if not k.startswith("_")] == sw.row_columns(s, False), "the table's columns"
@@ -225,3 +236,26 @@ def armsim_out(folder: Path, common: list) -> str:
 @pytest.fixture(autouse=True)
 def _no_crash_seed_left(monkeypatch):
     monkeypatch.delenv(sw.CRASH_SEED, raising=False)
+
+
+def test_a_warm_native_master_keeps_the_run_limits():
+    """Through arm-master --serve: a diverging run is stopped early, a run over its time limit
+    is a failed row (its server killed), and the next run gets a new server."""
+    slow = sc.load(ROOT / "scenarios" / "table5-set4.toml")  # 0.1 ms steps: seconds of loop
+    slow = replace(slow, sweep=replace(slow.sweep, time_limit=0.2))
+    # Table 5's weights in torque mode at a 1 ms hold: unstable (docs/model.md 7).
+    s = replace(slow, step=1e-3, stop_time=1.0, sweep=replace(slow.sweep, uncertainty=0.0))
+    fmus = sw._files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
+    fmu.keep_loaded(True)
+    try:
+        diverged = sw._run(s, 1, False, fmus)
+        slow = sw._run(slow, 1, False, fmus)
+        assert len(cosim._SERVERS) == 1, "the first run's server kept, the one over its time limit ended"
+        after = sw._run(sc.load(SHORT), 2, False, fmus)
+    finally:
+        fmu.keep_loaded(False)
+        for server in list(cosim._SERVERS.values()):
+            server.close()
+    assert diverged["status"] == "diverged" and "stopped" in diverged["message"], diverged
+    assert slow["status"] == "failed" and "time limit of 0.2 s" in slow["message"], slow
+    assert after["status"] == "ok"
