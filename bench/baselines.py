@@ -121,11 +121,157 @@ def machine() -> str:
     return f"{model}, {os.cpu_count()} cores, {system}, Python {platform.python_version()}"
 
 
+SHORT = ROOT / "bench" / "sweep-50-steps.toml"
+
+
+def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
+    """The sweep as it was before issue 23, reproduced for the ratio: one Dask task a seed, the
+    files' bytes scattered, every run loading the FMUs anew (run_one: a fresh arm-master process,
+    or fmpy extracting and loading both FMUs). Runs per second from the first submission."""
+    from dask.distributed import as_completed
+
+    from armsim.sweep import client_for, run_one, sweep_files
+
+    files = sweep_files(s, backend, None, ROOT / "target" / "fmu" / "SdreController.fmu")
+    client, cluster = client_for(workers, None)
+    try:
+        client.wait_for_workers(workers, timeout=120)
+        blobs = client.scatter([p.read_bytes() for p in files.values()], broadcast=True)
+        started = time.monotonic()
+        futures = [client.submit(run_one, s, seed, False, *blobs, pure=False) for seed in seeds]
+        rows = [f.result() for f in as_completed(futures)]
+        wall = time.monotonic() - started
+    finally:
+        client.close()
+        cluster.close()
+    assert all(r["status"] == "ok" for r in rows), [r["message"] for r in rows if r["status"] != "ok"]
+    return len(seeds) / wall
+
+
+def scenario_loop_time(s, backend: str) -> float:
+    """One run's loop alone, seed 1 of the sweep's draw: arm-master's own clock (every step
+    recorded, as a sweep records it); for fmpy a whole warm run in this process (its FMUs
+    loaded before: the loop and the instances' set-up, an upper bound of the loop)."""
+    from armsim import fmu
+    from armsim.cosim import _master_value
+    from armsim.sweep import plant_overrides
+
+    params = {**s.plant, **plant_overrides(s, 1, False)}
+    if backend == "native":
+        out = ROOT / "target" / "bench" / "sweep-loop.f64"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        cmd = [str(MASTER), "--mode", s.mode, "--coupling", s.coupling, "--binary"]
+        cmd += ["--step", repr(s.step), "--stop-time", repr(s.stop_time), "--out", str(out)]
+        cmd += [f for k, v in params.items() for f in ("--plant-param", f"{k}={_master_value(v)}")]
+        cmd += [
+            f
+            for k, v in s.controller_parameters().items()
+            for f in ("--controller-param", f"{k}={_master_value(v)}")
+        ]
+        return float(np.median([master_loop_time(cmd) for _ in range(5)]))
+    fmu.keep_loaded(True)
+    try:
+        simulate(s, params, backend="fmpy")
+        return median_time(lambda: simulate(s, params, backend="fmpy"), 3)
+    finally:
+        fmu.keep_loaded(False)
+
+
+def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
+    """Issue 23's throughput: the 50-step case against the sweep before (one task a seed, the
+    FMUs loaded every run), and the default scenario against the loop-limited rate (workers /
+    one run's loop time), on a local cluster of 2 workers; with the 1 and 2 worker rows of the
+    default scenario. Returns the section's lines and its bounds (what, required, held, shown)."""
+    throughput = []  # (scenario, backend, workers, runs, wall [s], runs/s)
+    default, short = load(ROOT / "scenarios" / "default.toml"), load(SHORT)
+    backends = ("native", "fmpy") if MASTER.exists() else ("fmpy",)
+    n_default = {"native": 8 if quick else 60, "fmpy": 4 if quick else 12}
+    for backend in backends:
+        for workers in (1, 2):
+            seeds = list(range(1, n_default[backend] + 1))
+            rows_, summary = sweep(default, seeds, workers=workers, progress=False, backend=backend)
+            assert all(r["status"] == "ok" for r in rows_), [
+                r["message"] for r in rows_ if r["status"] != "ok"
+            ]
+            throughput.append(
+                ("default", backend, workers, len(seeds), summary["wall_time"], summary["runs_per_s"])
+            )
+    n_short = 40 if quick else 600
+    before, after = {}, {}
+    for backend in backends:
+        seeds = list(range(1, n_short + 1))
+        before[backend] = per_seed_sweep(short, seeds[: n_short // 3], backend, 2)
+        _, summary = sweep(short, seeds, workers=2, progress=False, backend=backend)
+        after[backend] = summary["runs_per_s"]
+        throughput.append(
+            ("sweep-50-steps", backend, 2, n_short, summary["wall_time"], summary["runs_per_s"])
+        )
+    loops = {b: scenario_loop_time(default, b) for b in backends}
+    rate = {(b, w): r for name, b, w, _, _, r in throughput if name == "default"}
+    lines = [
+        "",
+        "## Monte-Carlo sweep throughput (`armsim sweep`, Dask local cluster)",
+        "",
+        "`scenarios/default.toml` (3 s at 1 ms, motor mode, observer) and `bench/sweep-50-steps.toml`",
+        "(its first 50 steps), ±20 % uncertainty: timed from the first submission to the last result",
+        "(the cluster's start-up excluded). Seeds go in batches of about 1 s of runs, two tasks a",
+        "worker in flight, each worker's FMUs loaded once (the native master: one `arm-master",
+        "--serve` a worker). The loop-limited rate is workers / one run's loop time (native:",
+        "arm-master's own clock of the loop, every step recorded; fmpy: a whole warm run in process).",
+        "",
+        "| scenario | master | workers | runs | wall time | runs per second | speed-up over 1 worker"
+        " | share of the loop-limited rate |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, backend, workers, runs, wall, r in throughput:
+        single = rate.get((backend, 1))
+        share = f"{r * loops[backend] / workers:.0%}" if name == "default" else "-"
+        speed_up = f"{r / single:.2f}×" if name == "default" and single else "-"
+        lines.append(
+            f"| {name} | {backend} | {workers} | {runs} | {wall:.2f} s | {r:.2f} | {speed_up} | {share} |"
+        )
+    lines += [
+        "",
+        "| the 50-step case, 2 workers | before issue 23 (a task a seed, FMUs loaded every run)"
+        " | now | ratio |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {b} master | {before[b]:.1f} runs/s | {after[b]:.1f} runs/s | {after[b] / before[b]:.2f}× |"
+        for b in backends
+    ]
+    lines += [
+        "",
+        "One run's loop: " + ", ".join(f"{b} {loops[b] * 1e3:.1f} ms" for b in backends) + ".",
+    ]
+    main_backend = backends[0]
+    share = rate[(main_backend, 2)] * loops[main_backend] / 2
+    ratio = after[main_backend] / before[main_backend]
+    bounds = [
+        (f"the 50-step sweep, {main_backend} master (auto's), runs/s over the sweep before issue 23", "≥ 3×",
+         ratio >= 3, f"{ratio:.2f}×"),
+        (f"the default scenario's sweep, {main_backend} master, 2 workers, share of 2 / loop time", "≥ 90 %",
+         share >= 0.9, f"{share:.0%}"),
+    ]  # fmt: skip
+    return lines, bounds
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="short timings (smoke test)")
     parser.add_argument("--out", type=Path, default=ROOT / "BENCHMARKS.md")
+    parser.add_argument(
+        "--sweeps-only",
+        action="store_true",
+        help="only the sweep throughput section: printed, BENCHMARKS.md left as it is",
+    )
     args = parser.parse_args()
+    if args.sweeps_only:
+        lines, bounds = sweep_section(args.quick)
+        print("\n".join(lines))
+        for what, req, ok, shown in bounds:
+            print(f"bound: {what}: {req}, measured {shown}, {'held' if ok else 'NOT held'}")
+        return
     rep = 5 if args.quick else 30
     loop_time = 0.3 if args.quick else 3.0
     rows = []  # (what, ours [s], baseline name, baseline [s])
@@ -323,19 +469,8 @@ def main():
             label += f", gain_update_every {every}" if every > 1 else ""
             tradeoff.append((label, float(np.median(walls)), float(deviation), float(tracking)))
 
-    # Monte-Carlo sweep throughput: the default scenario with ±20 % uncertainty, on a local Dask
-    # cluster; timed from the first submission to the last result (cluster start-up excluded).
-    throughput = []  # (backend, workers, runs, wall [s], runs/s)
-    scenario = load(ROOT / "scenarios" / "default.toml")
-    n_runs = 4 if args.quick else 20
-    for backend, workers in (("native", 1), ("native", 2), ("fmpy", 1), ("fmpy", 2)):
-        if backend == "native" and not MASTER.exists():
-            continue
-        rows_, summary = sweep(
-            scenario, list(range(1, n_runs + 1)), workers=workers, progress=False, backend=backend
-        )
-        assert all(r["status"] == "ok" for r in rows_), [r["message"] for r in rows_ if r["status"] != "ok"]
-        throughput.append((backend, workers, n_runs, summary["wall_time"], summary["runs_per_s"]))
+    # Monte-Carlo sweep throughput and issue 23's bounds.
+    sweep_lines, sweep_bounds = sweep_section(args.quick)
 
     # Issue 22's bounds, measured in this run: the loop's speed-up over the configuration the
     # defaults replaced, the deviation from it on every sampled scenario file, and a point where
@@ -427,29 +562,7 @@ def main():
                 f"{tracking:.2e} rad",
             ]
             lines.append("| " + " | ".join(cells) + " |")
-    if throughput:
-        lines += [
-            "",
-            "## Monte-Carlo sweep throughput (`armsim sweep`, Dask local cluster)",
-            "",
-            f"`scenarios/default.toml` (3 s at 1 ms, motor mode, observer), ±20 % uncertainty,"
-            f" {n_runs} seeds: timed from the first submission to the last result (the cluster's start-up",
-            "excluded).",
-            "",
-            "| master | workers | runs | wall time | runs per second | speed-up over 1 worker |",
-            "|---|---|---|---|---|---|",
-        ]
-        single = {b: rate for b, w, _, _, rate in throughput if w == 1}
-        for backend, workers, runs, wall, rate in throughput:
-            cells = [
-                backend,
-                str(workers),
-                str(runs),
-                fmt(wall),
-                f"{rate:.2f}",
-                f"{rate / single[backend]:.2f}×",
-            ]
-            lines.append("| " + " | ".join(cells) + " |")
+    lines += sweep_lines
     lines += [
         "",
         "## Issue 22's bounds (this run)",
@@ -464,6 +577,17 @@ def main():
     lines += [
         f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in bounds
     ]
+    lines += [
+        "",
+        "## Issue 23's bounds (this run)",
+        "",
+        "| bound | required | measured | held |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in sweep_bounds
+    ]
+    bounds += sweep_bounds
     # Shares of the step of the configuration before (both gains at every point, plain
     # Dormand-Prince), where every part below runs at every point.
     budget = in_process_before / 3000
