@@ -17,6 +17,7 @@ import select
 import shutil
 import subprocess
 import tempfile
+import threading
 import time as wallclock
 from pathlib import Path
 
@@ -402,7 +403,7 @@ _SERVERS: dict[tuple, _Server] = {}
 
 
 def _server(cmd: list[str]) -> _Server:
-    key = tuple(cmd)
+    key = (threading.get_ident(), *cmd)  # one a thread: a server runs one loop at a time
     server = _SERVERS.get(key)
     if server is None or server.process.poll() is not None:
         if server is not None:

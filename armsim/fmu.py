@@ -10,6 +10,7 @@ from __future__ import annotations
 import functools
 import shutil
 import sys
+import threading
 from collections.abc import Callable
 from ctypes import byref
 from pathlib import Path
@@ -65,7 +66,15 @@ def open_fmu(path: Path, name: str = "instance", **options) -> Fmu:
 
 def start_values(path: Path) -> dict[str, str]:
     """The start values of an FMU's variables by element name (`m[2]`), as the text of
-    modelDescription.xml, for either edition (an FMI 3.0 array's start is a list)."""
+    modelDescription.xml, for either edition (an FMI 3.0 array's start is a list). Made once per
+    file (and again when it changes), as `description`: a sweep's runs ask for them several
+    times each."""
+    stat = Path(path).stat()
+    return dict(_start_values(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size))
+
+
+@functools.lru_cache(maxsize=64)
+def _start_values(path: str, _mtime: int, _size: int) -> dict[str, str]:
     out = {}
     for v in description(path).modelVariables:
         if v.start is None:
@@ -85,6 +94,7 @@ def start_values(path: Path) -> dict[str, str]:
 # worker extracts and loads each FMU once, not once a run.
 _WARM: dict[tuple, _Warm] = {}
 _KEEP_LOADED: list[bool] = [False]
+_WARM_LOCK = threading.Lock()
 
 
 class _Warm:
@@ -140,8 +150,14 @@ class Fmu:
         self.time = 0.0
         self._warm = None
         key = _warm_key(path, type(self), name, guid, logging_on, options) if unzip_dir is None else None
-        if key is not None and key in _WARM and not _WARM[key].busy:
-            self._open_warm(_WARM[key])
+        with _WARM_LOCK:  # (a worker of several threads: one instance a loaded library at a time)
+            entry = _WARM.get(key) if key is not None else None
+            if entry is not None and not entry.busy:
+                entry.busy = True
+            else:
+                entry = None
+        if entry is not None:
+            self._open_warm(entry)
             return
         self.dir = unzip_dir or extract(str(path))
         self._owns_dir = unzip_dir is None
@@ -150,17 +166,18 @@ class Fmu:
         except BaseException:
             self._remove_dir()
             raise
-        if key is not None and key not in _WARM:  # kept for the next instance of this process
-            entry = _Warm(self.dir, self.fmu, self.callbacks, self._logger, self._sink, logging_on)
-            _WARM[key] = entry
-            self._owns_dir, self._warm, entry.busy = False, entry, True
+        with _WARM_LOCK:
+            if key is not None and key not in _WARM:  # kept for the next instance of this process
+                entry = _Warm(self.dir, self.fmu, self.callbacks, self._logger, self._sink, logging_on)
+                _WARM[key] = entry
+                self._owns_dir, self._warm, entry.busy = False, entry, True
 
     def _open_warm(self, entry: _Warm):
         """A fresh instance (fmi2Instantiate) from the library and extraction a previous instance of
         this process left loaded."""
         self.dir, self.fmu, self._owns_dir, self._warm = entry.dir, entry.fmu, False, entry
         self.callbacks, self._logger, self._sink = entry.callbacks, entry.logger, entry.sink
-        entry.busy, entry.sink[0] = True, self._log
+        entry.sink[0] = self._log
         # addLoggerProxy put its proxy in the struct: the logger again, then the proxy over it.
         self.callbacks.logger = self._logger
         addLoggerProxy(byref(self.callbacks))

@@ -3,11 +3,15 @@ measurement noise) drawn from N seeds.
 
 A local cluster (two single-threaded worker processes by default, one per core here) runs the
 sweep unless a scheduler address is given. The workers need no checkout: the scenario travels
-as an object, the two FMUs (and the native master, when it runs the loops) as bytes, scattered
-once to every worker and cached per worker process, and, on a remote cluster, the armsim
-package as an uploaded zip. Every run yields a row, "ok", "diverged" or "failed" (with the
-error), never dropped: a run is stopped once its tracking error exceeds 100 times
-[sweep] divergence, or after [sweep] time_limit seconds.
+as an object, the two FMUs (and the native master, when it runs the loops) as bytes in a worker
+plugin (`FmuFiles`: every worker, also one restarted after a crash, writes them once), and, on a
+remote cluster, the armsim package as an uploaded zip. Seeds go in batches (`run_batch`) of
+about TASK_SECONDS of runs, a bounded number of tasks in flight (`stream`); each worker process
+keeps its FMUs loaded from run to run. Every run yields a row, "ok", "diverged" or "failed"
+(with the error), never dropped: a run is stopped once its tracking error exceeds 100 times
+[sweep] divergence, or after [sweep] time_limit seconds. The client keeps no row: `armsim sweep`
+appends them to sweep.csv as they arrive (`SweepOutput`, resumable), and the tracking-error
+envelope is a mergeable histogram per point of the time grid (`Envelope`).
 """
 
 from __future__ import annotations
@@ -534,7 +538,7 @@ def stream(
             if not tasks:
                 send([suspects.popleft()], alone=True)
             return
-        workers = max(1, len(client.nthreads()))
+        workers = max(1, sum(client.nthreads().values()))  # worker threads: one run each
         while len(tasks) < IN_FLIGHT_PER_WORKER * workers and todo:
             n = batch_size(per_run, len(todo), workers)
             send([todo.popleft() for _ in range(min(n, len(todo)))], alone=False)

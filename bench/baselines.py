@@ -187,7 +187,7 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     backends = ("native", "fmpy") if MASTER.exists() else ("fmpy",)
     n_default = {"native": 8 if quick else 60, "fmpy": 4 if quick else 12}
     for backend in backends:
-        for workers in (1, 2):
+        for workers in (2,) if quick else (1, 2):  # (the smoke run: each cluster's start costs ~2 s)
             seeds = list(range(1, n_default[backend] + 1))
             rows_, summary = sweep(default, seeds, workers=workers, progress=False, backend=backend)
             assert all(r["status"] == "ok" for r in rows_), [
