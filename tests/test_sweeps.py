@@ -259,3 +259,30 @@ def test_a_warm_native_master_keeps_the_run_limits():
     assert diverged["status"] == "diverged" and "stopped" in diverged["message"], diverged
     assert slow["status"] == "failed" and "time limit of 0.2 s" in slow["message"], slow
     assert after["status"] == "ok"
+
+
+def test_a_row_with_an_unexpected_field_keeps_the_table_whole(tmp_path, capsys):
+    out = sw.SweepOutput(tmp_path)
+    identity = {
+        "scenario": "s.toml",
+        "scenario_sha256": "0",
+        "settings_sha256": "0",
+        "files": {},
+        "options": {},
+    }
+    assert (
+        out.start(identity, ["seed", "status", "message", "x"], sw.Envelope(np.zeros(3)), resume=False)
+        == set()
+    )
+    out.append([{"seed": 1, "status": "ok", "message": "", "x": 1.5, "surprise": 2}])
+    out.append([{"seed": 2, "status": "failed", "message": "a, b"}])  # x missing: empty
+    out.close(complete=True)
+    assert "surprise" in capsys.readouterr().err
+    with (tmp_path / "sweep.csv").open(newline="") as f:
+        assert list(csv.reader(f)) == [
+            ["seed", "status", "message", "x"],
+            ["1", "ok", "", "1.5"],
+            ["2", "failed", "a, b", ""],
+        ]
+    _, extra = sw.Envelope.load(tmp_path / "envelope.npz")
+    assert extra["csv_bytes"] == (tmp_path / "sweep.csv").stat().st_size, "the checkpoint covers every row"
