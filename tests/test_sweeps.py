@@ -286,3 +286,32 @@ def test_a_row_with_an_unexpected_field_keeps_the_table_whole(tmp_path, capsys):
         ]
     _, extra = sw.Envelope.load(tmp_path / "envelope.npz")
     assert extra["csv_bytes"] == (tmp_path / "sweep.csv").stat().st_size, "the checkpoint covers every row"
+
+
+def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_path, monkeypatch):
+    """What a resume after a hard stop relies on: envelope.npz, whenever written, counts the
+    rows of sweep.csv up to the length it records, no more, no fewer."""
+    monkeypatch.setattr(sw, "CHECKPOINT_SECONDS", 0.0)  # a checkpoint at every batch
+    s = sc.load(SHORT)
+    files = sw.sweep_files(s, "fmpy", None, CONTROLLER)
+    out = sw.SweepOutput(tmp_path)
+    identity = sw.describe(s, {"runs": 16}, files)
+    out.start(identity, sw.row_columns(s, False), sw.Envelope.for_scenario(s), resume=False)
+    seen = []
+
+    def append(rows):
+        out.append(rows)
+        envelope, extra = sw.Envelope.load(out.state)
+        with out.table.open("rb") as f:
+            written = f.read(int(extra["csv_bytes"])).decode().count("\n") - 1
+        seen.append((envelope.runs, written))
+
+    client, cluster, keys = sw.connect(1, None, files)
+    try:
+        sw.stream(client, s, list(range(1, 17)), False, keys, append, out.envelope, progress=False)
+    finally:
+        client.close()
+        cluster.close()
+    out.close(complete=True)
+    assert len(seen) > 2 and all(runs == written for runs, written in seen), seen
+    assert seen[-1] == (16, 16)
