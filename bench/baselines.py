@@ -106,6 +106,13 @@ def python_closed_loop(stop_time: float, step: float = 1e-3) -> float:
     return float(np.abs(x[0:3] - goal).max())
 
 
+def bounds_table(bounds: list[tuple]) -> list[str]:
+    """The markdown table of (what, required, held, as measured) rows."""
+    return ["| bound | required | measured | held |", "|---|---|---|---|"] + [
+        f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in bounds
+    ]
+
+
 def machine() -> str:
     model = "unknown CPU"
     try:
@@ -571,22 +578,10 @@ def main():
         "(plain Dormand-Prince at rel_tol 1e-9), set explicitly on today's FMUs, which then reproduce",
         "the earlier results bit for bit.",
         "",
-        "| bound | required | measured | held |",
-        "|---|---|---|---|",
     ]
-    lines += [
-        f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in bounds
-    ]
-    lines += [
-        "",
-        "## Issue 23's bounds (this run)",
-        "",
-        "| bound | required | measured | held |",
-        "|---|---|---|---|",
-    ]
-    lines += [
-        f"| {what} | {req} | {shown} | {'yes' if ok else '**no**'} |" for what, req, ok, shown in sweep_bounds
-    ]
+    lines += bounds_table(bounds)
+    lines += ["", "## Issue 23's bounds (this run)", ""]
+    lines += bounds_table(sweep_bounds)
     bounds += sweep_bounds
     # Shares of the step of the configuration before (both gains at every point, plain
     # Dormand-Prince), where every part below runs at every point.

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import functools
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,6 +23,18 @@ SSP = FMU_DIR / "ArmLoop.ssp"
 # The FMI 3.0 editions (the same binaries, FMI 3.0 descriptions).
 PLANT3 = FMU_DIR / "fmi3" / "ArmPlant.fmu"
 CONTROLLER3 = FMU_DIR / "fmi3" / "SdreController.fmu"
+
+
+def armsim(*args, cwd=ROOT, **kw) -> subprocess.CompletedProcess:
+    """`python -m armsim ARGS` (the CLI as a user runs it), its output captured as text."""
+    return subprocess.run(
+        [sys.executable, "-m", "armsim", *map(str, args)],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        **kw,
+    )
 
 
 def require(path: Path) -> Path:

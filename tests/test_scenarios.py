@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import CONTROLLER, PLANT, description
+from support import CONTROLLER, PLANT, armsim, description
 
 from armsim import scenario as sc
 from armsim.cosim import NATIVE_MASTER
@@ -22,16 +22,6 @@ from armsim.sweep import run_one
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
 MINIMAL = 'format = 1\ntitle = "t"\n'
-
-
-def armsim(*args, cwd=ROOT):
-    return subprocess.run(
-        [sys.executable, "-m", "armsim", *map(str, args)],
-        cwd=cwd,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
 
 
 def write(tmp_path, text, name="case.toml"):

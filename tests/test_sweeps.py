@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import CONTROLLER, PLANT
+from support import CONTROLLER, PLANT, armsim
 
 from armsim import cosim, fmu
 from armsim import scenario as sc
@@ -153,17 +153,6 @@ def test_a_seed_that_kills_its_worker_is_a_failed_row_and_the_others_run(monkeyp
     assert all(r["status"] == "ok" for r in rows if r["seed"] != 20)
     assert max(sizes) > 1, "batches of several seeds (the crashing one's was split)"
     assert summary["envelope"].status == {"ok": 29, "diverged": 0, "failed": 1}
-
-
-def armsim(*args, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "armsim", *map(str, args)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        **kw,
-    )
 
 
 def test_resume_with_other_settings_is_an_error_that_names_them(tmp_path):
