@@ -1,8 +1,9 @@
 """Memory checking under valgrind: a C master (tests/capi/driver.c) loads each FMU's shared
-object, runs 1000 instantiate/initialize/step/free cycles, 150 failed instantiations and 2000
+object, runs 300 instantiate/initialize/step/free cycles, 150 failed instantiations and 2000
 random calls in legal and illegal orders with good and bad arguments; tests/capi/driver3.c does
-the same through the FMI 3.0 API in every interface. valgrind must report no invalid read or
-write and no memory definitely lost."""
+the same through the FMI 3.0 API in every interface (200 cycles, 3000 calls). valgrind must
+report no invalid read or write and no memory definitely lost: one lost block in any cycle
+fails, so more cycles only cost time (1000 took 14–18 s for the controller, 300 take 6 s)."""
 
 import os
 import re
@@ -55,11 +56,11 @@ def test_no_invalid_access_and_no_leak(driver, fmu):
     inp, out = CASES[fmu]
     run = subprocess.run(
         ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite",
-         str(driver), str(so), md.guid, str(vr[inp]), str(vr[out]), "1000", "2000"],
+         str(driver), str(so), md.guid, str(vr[inp]), str(vr[out]), "300", "2000"],
         capture_output=True, text=True,
     )  # fmt: skip
     check(run)
-    assert "1000 cycles, 2000 random calls done" in run.stdout
+    assert "300 cycles, 2000 random calls done" in run.stdout
 
 
 @pytest.mark.parametrize("fmu", [PLANT3, CONTROLLER3], ids=["ArmPlant-fmi3", "SdreController-fmi3"])
@@ -73,8 +74,8 @@ def test_no_invalid_access_and_no_leak_in_the_fmi3_api(driver3, fmu):
     run = subprocess.run(
         ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite",
          str(driver3), str(so), md.guid, str(variables[inp].valueReference), str(size),
-         str(variables[out].valueReference), other, str(clock), "600", "3000"],
+         str(variables[out].valueReference), other, str(clock), "200", "3000"],
         capture_output=True, text=True,
     )  # fmt: skip
     check(run)
-    assert "600 cycles, 3000 random calls done" in run.stdout
+    assert "200 cycles, 3000 random calls done" in run.stdout
