@@ -111,9 +111,11 @@ struct FastMode {
     e: Matrix3<f64>,
     e_norm: f64,
     w0: Vector3<f64>,
-    /// Eᵏ w₀ / k!: e^{τE} w₀ = Σ τᵏ (Eᵏ w₀ / k!) for τ ‖E‖ ≤ ½, computed once a call (the
-    /// terms the call's span needs) instead of a matrix product a term at every stage.
+    /// Eᵏ w₀ / k!: e^{τE} w₀ = Σ τᵏ (Eᵏ w₀ / k!) for τ ≤ `series_reach` (within the call's
+    /// span and ‖τE‖ ≤ ½), computed once a call (the terms that reach needs) instead of a matrix
+    /// product a term at every stage.
     series: [Vector3<f64>; MAX_TERMS],
+    series_reach: f64,
     /// Beyond this τ the mode is below 1e-30 A and taken as zero.
     vanishes_after: f64,
     /// The block-diagonalisation's P (η = i + Pθ̇).
@@ -213,8 +215,8 @@ impl FastMode {
         let vanishes_after = (1e-30 / w0.amax().max(1e-300)).ln() / (e_norm - shift);
         let mut series = [Vector3::zeros(); MAX_TERMS];
         series[0] = w0;
-        let reach = span.min(vanishes_after).min(0.5 / e_norm.max(1e-300));
-        for k in 1..terms(e_norm * reach) {
+        let series_reach = span.min(vanishes_after).min(0.5 / e_norm.max(1e-300));
+        for k in 1..terms(e_norm * series_reach) {
             series[k] = e * series[k - 1] / k as f64;
         }
         let (q_f_inv, i_map) = (q * f_inv, Matrix3::identity() - p * q);
@@ -228,6 +230,7 @@ impl FastMode {
             e_norm,
             w0,
             series,
+            series_reach,
             vanishes_after,
             p,
             q,
@@ -237,7 +240,7 @@ impl FastMode {
         mode.w0.iter().all(|v| v.is_finite()).then_some(mode)
     }
 
-    /// e^{τF} w₀ = e^{−λ̄τ} e^{τE} w₀: the series when ‖τE‖ ≤ ½, else the Taylor series of
+    /// e^{τF} w₀ = e^{−λ̄τ} e^{τE} w₀: the series within its reach, else the Taylor series of
     /// e^{hE} on substeps with ‖hE‖ ≤ ½.
     fn transient(&self, tau: f64) -> Vector3<f64> {
         // Beyond that the mode is zero (z continuous to 1e-30 A).
@@ -245,8 +248,8 @@ impl FastMode {
             return Vector3::zeros();
         }
         let x = self.e_norm * tau;
-        if x <= 0.5 {
-            // Horner on the series's first terms; the rest were computed for the call's span.
+        if tau <= self.series_reach {
+            // Horner on the series's first terms (all of them at the reach's end).
             let order = terms(x);
             let mut w = self.series[order - 1];
             for term in self.series[..order - 1].iter().rev() {
@@ -254,7 +257,7 @@ impl FastMode {
             }
             return w * (-self.shift * tau).exp();
         }
-        let substeps = (x / 0.5).ceil() as usize;
+        let substeps = ((x / 0.5).ceil() as usize).max(1);
         let h = tau / substeps as f64;
         let he = self.e * h;
         let decay = (-self.shift * h).exp();
