@@ -41,12 +41,18 @@ def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
+def file_key(path) -> tuple[str, int, int]:
+    """A file's identity for the per-process caches below: its resolved path, modification time
+    and size (a rebuilt FMU is read and loaded anew)."""
+    stat = Path(path).stat()
+    return str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size
+
+
 def description(path) -> object:
     """fmpy's reading of an FMU's modelDescription.xml, parsed once per file (and again when the
     file changes): a sweep's runs and a loop's checks read the same file many times, ~9 ms each.
     Shared: read it, never change it."""
-    stat = Path(path).stat()
-    return _description(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size)
+    return _description(*file_key(path))
 
 
 @functools.lru_cache(maxsize=64)
@@ -69,8 +75,7 @@ def start_values(path: Path) -> dict[str, str]:
     modelDescription.xml, for either edition (an FMI 3.0 array's start is a list). Made once per
     file (and again when it changes), as `description`: a sweep's runs ask for them several
     times each."""
-    stat = Path(path).stat()
-    return dict(_start_values(str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size))
+    return dict(_start_values(*file_key(path)))
 
 
 @functools.lru_cache(maxsize=64)
@@ -119,8 +124,7 @@ def keeps_loaded() -> bool:
 def _warm_key(path, kind, name, guid, logging_on, options) -> tuple | None:
     if not _KEEP_LOADED[0] or options or kind._instantiate is not Fmu._instantiate:
         return None  # FMI 3.0 instances are made anew each time
-    stat = Path(path).stat()
-    return (str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size, kind, name, guid, logging_on)
+    return (*file_key(path), kind, name, guid, logging_on)
 
 
 class Fmu:

@@ -588,6 +588,13 @@ def stream(
     }
 
 
+def disconnect(client, cluster):
+    """Closes the client, and the local cluster it started (None for a scheduler's)."""
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
 def sweep_files(s: Scenario, backend: str, plant_fmu: Path | None, controller_fmu: Path) -> dict[str, Path]:
     files = {"plant_fmu": Path(plant_fmu or s.plant_spec.fmu), "controller_fmu": Path(controller_fmu)}
     if resolve_backend(backend, s) == "native":
@@ -607,9 +614,7 @@ def connect(workers: int, scheduler: str | None, files: dict[str, Path]):
         plugin = FmuFiles(blobs, ignore_sigint=scheduler is None)
         client.register_plugin(plugin)
     except BaseException:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        disconnect(client, cluster)
         raise
     return client, cluster, plugin.keys
 
@@ -644,9 +649,7 @@ def sweep(
         n_workers = len(client.scheduler_info()["workers"])
         summary = stream(client, s, seeds, noise, keys, keep, envelope, progress)
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        disconnect(client, cluster)
     rows.sort(key=lambda r: r["seed"])
     return rows, {**summary, "workers": n_workers, "envelope": envelope}
 
@@ -989,9 +992,7 @@ def main(args) -> int:
         except Interrupted as e:
             return interrupted(str(e))
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            disconnect(client, cluster)
     output.close(complete=True)
     figure = out / "envelope.png"
     plot_envelope(s, output.envelope, figure)

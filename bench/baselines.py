@@ -137,7 +137,7 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
     or fmpy extracting and loading both FMUs). Runs per second from the first submission."""
     from dask.distributed import as_completed
 
-    from armsim.sweep import client_for, run_one, sweep_files
+    from armsim.sweep import client_for, disconnect, run_one, sweep_files
 
     files = sweep_files(s, backend, None, ROOT / "target" / "fmu" / "SdreController.fmu")
     client, cluster = client_for(workers, None)
@@ -149,8 +149,7 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
         rows = [f.result() for f in as_completed(futures)]
         wall = time.monotonic() - started
     finally:
-        client.close()
-        cluster.close()
+        disconnect(client, cluster)
     assert all(r["status"] == "ok" for r in rows), [r["message"] for r in rows if r["status"] != "ok"]
     return len(seeds) / wall
 
