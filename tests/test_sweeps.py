@@ -115,6 +115,28 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
     assert [k for k in cold[0] if not k.startswith("_")] == sw.row_columns(s, False), "the table's columns"
 
 
+def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
+    """arm-master --serve overwrites its output file in place: a run stopped early after a
+    whole one reads back its own rows only, the rows of the same run made by a fresh process."""
+    from armsim.run import simulate
+
+    s = sc.load(SHORT)
+    fmus = sw._files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
+    stop_early = {"abort_error": 1e-30}  # the error is 0 at t = 0 only: stopped at the first step
+    cold = simulate(s, backend="native", limits=stop_early, **fmus)
+    fmu.keep_loaded(True)
+    try:
+        whole = simulate(s, backend="native", **fmus)
+        warm = simulate(s, backend="native", limits=stop_early, **fmus)
+        assert len(cosim._SERVERS) == 1, "one arm-master served both runs"
+    finally:
+        fmu.keep_loaded(False)
+        for server in list(cosim._SERVERS.values()):
+            server.close()
+    assert len(whole["time"]) == 51 and len(cold["time"]) == 2
+    assert warm.keys() == cold.keys() and all(np.array_equal(warm[k], cold[k]) for k in cold)
+
+
 def test_a_worker_killed_mid_sweep_loses_no_run():
     s = sc.load(SHORT)
     seeds = list(range(1, 61))

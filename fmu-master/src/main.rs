@@ -40,7 +40,7 @@
 //!   that name.
 
 use fmu_master::{names, plant, Coupling, Exchange, Interface, Recorder, Setup};
-use std::io::Write;
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 use std::process::exit;
 use std::time::Instant;
@@ -252,8 +252,16 @@ fn run_loop(
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir).map_err(|e| fail(&dir.display().to_string(), &e))?;
     }
-    let file = std::fs::File::create(out).map_err(|e| fail(&out.display().to_string(), &e))?;
-    let mut csv = std::io::BufWriter::new(file);
+    // Overwritten in place and cut to the new length after the run: re-creating (truncating)
+    // the previous run's file of a few MB costs `--serve` about 5 ms a run on ext4, about an
+    // eighth of the default scenario's loop.
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(out)
+        .map_err(|e| fail(&out.display().to_string(), &e))?;
+    let mut csv = std::io::BufWriter::with_capacity(1 << 20, file);
     writeln!(csv, "{}", l.header.join(",")).map_err(|e| fail("write", &e))?;
     let (mut q, mut q_ref) = (vec![0.0; 3], vec![0.0; 3]);
     let steps = (o.stop_time / o.step).round() as u64;
@@ -311,7 +319,9 @@ fn run_loop(
         }
         pair.step(t, o.step)?;
     }
-    csv.flush().map_err(|e| fail("write", &e))?;
+    let mut file = csv.into_inner().map_err(|e| fail("write", e.error()))?;
+    let written = file.stream_position().map_err(|e| fail("write", &e))?;
+    file.set_len(written).map_err(|e| fail("write", &e))?;
     let wall = started.elapsed().as_secs_f64();
     if o.progress {
         progress.finish(&format!(
