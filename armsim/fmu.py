@@ -8,12 +8,14 @@ instead, as the independent check of what fmpy does."""
 from __future__ import annotations
 
 import functools
+import os
 import shutil
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from ctypes import byref
 from pathlib import Path
+from types import MappingProxyType
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -41,11 +43,13 @@ def vec(name: str, n: int = 3) -> list[str]:
     return [f"{name}[{k}]" for k in range(1, n + 1)]
 
 
-def file_key(path) -> tuple[str, int, int]:
-    """A file's identity for the per-process caches below: its resolved path, modification time
-    and size (a rebuilt FMU is read and loaded anew)."""
-    stat = Path(path).stat()
-    return str(Path(path).resolve()), stat.st_mtime_ns, stat.st_size
+def file_key(path) -> tuple[str, int, int, int, int]:
+    """A file's identity for the per-process caches below: its path as given, device and inode
+    (the same path from another folder is another file), modification time and size (a rebuilt
+    FMU is read and loaded anew). One stat: a sweep asks several times a run, and resolving the
+    path cost it ~0.2 ms each time."""
+    stat = os.stat(path)
+    return os.fspath(path), stat.st_dev, stat.st_ino, stat.st_mtime_ns, stat.st_size
 
 
 def description(path) -> object:
@@ -56,7 +60,7 @@ def description(path) -> object:
 
 
 @functools.lru_cache(maxsize=64)
-def _description(path: str, _mtime: int, _size: int):
+def _description(path: str, *_identity: int):
     return read_model_description(path)
 
 
@@ -70,16 +74,16 @@ def open_fmu(path: Path, name: str = "instance", **options) -> Fmu:
     return (Fmu3 if edition(path) == 3 else Fmu)(path, name, **options)
 
 
-def start_values(path: Path) -> dict[str, str]:
+def start_values(path: Path) -> Mapping[str, str]:
     """The start values of an FMU's variables by element name (`m[2]`), as the text of
     modelDescription.xml, for either edition (an FMI 3.0 array's start is a list). Made once per
     file (and again when it changes), as `description`: a sweep's runs ask for them several
-    times each."""
-    return dict(_start_values(*file_key(path)))
+    times each. Read-only (shared by every caller)."""
+    return _start_values(*file_key(path))
 
 
 @functools.lru_cache(maxsize=64)
-def _start_values(path: str, _mtime: int, _size: int) -> dict[str, str]:
+def _start_values(path: str, *_identity: int) -> Mapping[str, str]:
     out = {}
     for v in description(path).modelVariables:
         if v.start is None:
@@ -91,7 +95,7 @@ def _start_values(path: str, _mtime: int, _size: int) -> dict[str, str]:
         size = int(v.dimensions[0].start)
         texts = texts * size if len(texts) == 1 else texts
         out.update(zip(vec(v.name, size), texts, strict=True))
-    return out
+    return MappingProxyType(out)
 
 
 # Warm FMUs (`keep_loaded`): per process, each FMU's extraction and loaded library, reused by

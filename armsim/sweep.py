@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from armsim.cosim import CONTROLLER, NATIVE_MASTER, ROOT, joint_matrix
+from armsim.cosim import CONTROLLER, NATIVE_MASTER, ROOT
 from armsim.coupling import TABLE as COUPLING_TABLE
 from armsim.fmu import start_values
 from armsim.progress import ProgressLine
@@ -157,9 +157,9 @@ def _run(s: Scenario, seed: int, noise: bool, fmus: dict) -> dict:
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
         # The plant's parameters in use (its `*_actual` outputs), in the table for every run.
-        for name in (f"{base}{ACTUAL}" for base in perturbed(str(fmus["plant_fmu"]))):
-            for k, value in enumerate(joint_matrix(r, name).mean(axis=0)):
-                row[f"{name}[{k + 1}]"] = float(value)
+        columns = [f"{base}{ACTUAL}[{k}]" for base in perturbed(str(fmus["plant_fmu"])) for k in range(1, 4)]
+        if columns:  # (one stack and one mean: column by column cost a sweep ~1 ms a run)
+            row.update(zip(columns, np.stack([r[c] for c in columns]).mean(axis=1).tolist(), strict=True))
         track = tracking_error(r)
         # After the start's transient: the figure the offset-free control is judged by.
         row["late_tracking_error"] = float(track[r["time"] >= LATE_FROM].max(initial=0.0))
