@@ -154,10 +154,10 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
     return len(seeds) / wall
 
 
-def scenario_loop_time(s, backend: str) -> float:
-    """One run's loop alone, seed 1 of the sweep's draw: arm-master's own clock (every step
-    recorded, as a sweep records it); for fmpy a whole warm run in this process (its FMUs
-    loaded before: the loop and the instances' set-up, an upper bound of the loop)."""
+def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
+    """`repeat` times one run's loop alone, seed 1 of the sweep's draw: arm-master's own clock
+    (every step recorded, as a sweep records it); for fmpy a whole warm run in this process (its
+    FMUs loaded before: the loop and the instances' set-up, an upper bound of the loop)."""
     from armsim import fmu
     from armsim.cosim import _master_value
     from armsim.sweep import plant_overrides
@@ -174,11 +174,11 @@ def scenario_loop_time(s, backend: str) -> float:
             for k, v in s.controller_parameters().items()
             for f in ("--controller-param", f"{k}={_master_value(v)}")
         ]
-        return float(np.median([master_loop_time(cmd) for _ in range(5)]))
+        return [master_loop_time(cmd) for _ in range(repeat)]
     fmu.keep_loaded(True)
     try:
         simulate(s, params, backend="fmpy")
-        return median_time(lambda: simulate(s, params, backend="fmpy"), 3)
+        return [median_time(lambda: simulate(s, params, backend="fmpy"), 1) for _ in range(repeat)]
     finally:
         fmu.keep_loaded(False)
 
@@ -191,11 +191,17 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     throughput = []  # (scenario, backend, workers, runs, wall [s], runs/s)
     default, short = load(ROOT / "scenarios" / "default.toml"), load(SHORT)
     backends = ("native", "fmpy") if MASTER.exists() else ("fmpy",)
-    n_default = {"native": 8 if quick else 60, "fmpy": 4 if quick else 12}
+    n_default = {"native": 8 if quick else 150, "fmpy": 4 if quick else 12}
+    # One run's loop by the default sweep it is held against, timed just before and just after
+    # it (this machine's speed drifts by tens of percent within a minute).
+    loops = {}  # (backend, workers) -> median loop time [s]
     for backend in backends:
         for workers in (2,) if quick else (1, 2):  # (the smoke run: each cluster's start costs ~2 s)
             seeds = list(range(1, n_default[backend] + 1))
+            samples = scenario_loop_times(default, backend, 3)
             rows_, summary = sweep(default, seeds, workers=workers, progress=False, backend=backend)
+            samples += scenario_loop_times(default, backend, 3)
+            loops[backend, workers] = float(np.median(samples))
             assert all(r["status"] == "ok" for r in rows_), [
                 r["message"] for r in rows_ if r["status"] != "ok"
             ]
@@ -212,7 +218,6 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
         throughput.append(
             ("sweep-50-steps", backend, 2, n_short, summary["wall_time"], summary["runs_per_s"])
         )
-    loops = {b: scenario_loop_time(default, b) for b in backends}
     rate = {(b, w): r for name, b, w, _, _, r in throughput if name == "default"}
     lines = [
         "",
@@ -223,7 +228,8 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
         "(the cluster's start-up excluded). Seeds go in batches of about 1 s of runs, two tasks a",
         "worker in flight, each worker's FMUs loaded once (the native master: one `arm-master",
         "--serve` a worker). The loop-limited rate is workers / one run's loop time (native:",
-        "arm-master's own clock of the loop, every step recorded; fmpy: a whole warm run in process).",
+        "arm-master's own clock of the loop, every step recorded; fmpy: a whole warm run in process),",
+        "timed around each row's sweep.",
         "",
         "| scenario | master | workers | runs | wall time | runs per second | speed-up over 1 worker"
         " | share of the loop-limited rate |",
@@ -231,7 +237,7 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     ]
     for name, backend, workers, runs, wall, r in throughput:
         single = rate.get((backend, 1))
-        share = f"{r * loops[backend] / workers:.0%}" if name == "default" else "-"
+        share = f"{r * loops[backend, workers] / workers:.0%}" if name == "default" else "-"
         speed_up = f"{r / single:.2f}×" if name == "default" and single else "-"
         lines.append(
             f"| {name} | {backend} | {workers} | {runs} | {wall:.2f} s | {r:.2f} | {speed_up} | {share} |"
@@ -248,10 +254,12 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     ]
     lines += [
         "",
-        "One run's loop: " + ", ".join(f"{b} {loops[b] * 1e3:.1f} ms" for b in backends) + ".",
+        "One run's loop, median of 3 just before and 3 just after each default row's sweep: "
+        + ", ".join(f"{b} with {w} worker{'s' * (w > 1)} {t * 1e3:.1f} ms" for (b, w), t in loops.items())
+        + ".",
     ]
     main_backend = backends[0]
-    share = rate[(main_backend, 2)] * loops[main_backend] / 2
+    share = rate[(main_backend, 2)] * loops[main_backend, 2] / 2
     ratio = after[main_backend] / before[main_backend]
     bounds = [
         (f"the 50-step sweep, {main_backend} master (auto's), runs/s over the sweep before issue 23", "≥ 3×",
