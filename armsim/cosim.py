@@ -305,26 +305,17 @@ def _native_loop(
     for the next run of the same loop."""
     if not Path(master).exists():
         raise FileNotFoundError(f"{master} not found: build it with `cargo build --release -p fmu-master`")
+    coupling = limits["coupling"]
+    fixed = master_command(master, plant, controller_fmu, mode, coupling, step, stop_time, controller_params)
     if keeps_loaded() and not progress:
-        fixed = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
-        fixed += native_plant_flags(plant) + ["--coupling", limits["coupling"], "--binary"]
-        fixed += ["--step", repr(step), "--stop-time", repr(stop_time)]
-        for name, value in (controller_params or {}).items():
-            fixed += ["--controller-param", f"{name}={_master_value(value)}"]
         return _server(fixed).run(plant_params or {}, limits)
     with tempfile.TemporaryDirectory(prefix="armsim-native-") as tmp:
         out = Path(tmp) / "run.f64"
-        cmd = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
-        cmd += native_plant_flags(plant)
-        cmd += ["--coupling", limits["coupling"]]
-        cmd += ["--binary"]
-        cmd += ["--step", repr(step), "--stop-time", repr(stop_time), "--out", str(out)]
-        cmd += ["--progress"] if progress else []
+        cmd = [*fixed, "--out", str(out)] + (["--progress"] if progress else [])
         if limits.get("abort_error") is not None:
             cmd += ["--abort-error", repr(limits["abort_error"])]
-        for flag, params in (("--plant-param", plant_params), ("--controller-param", controller_params)):
-            for name, value in (params or {}).items():
-                cmd += [flag, f"{name}={_master_value(value)}"]
+        for name, value in (plant_params or {}).items():
+            cmd += ["--plant-param", f"{name}={_master_value(value)}"]
         try:
             run = subprocess.run(
                 cmd,
@@ -341,6 +332,19 @@ def _native_loop(
             detail = "\n".join((run.stderr or "").strip().splitlines()[-5:])
             raise RuntimeError(f"arm-master failed (exit status {run.returncode}): {detail or 'see above'}")
         return _read_binary(out)
+
+
+def master_command(
+    master, plant: PlantSpec, controller_fmu, mode, coupling, step, stop_time, controller_params
+) -> list[str]:
+    """arm-master's command for a loop (binary record, every step), without its output file and
+    the plant's parameters (given per run)."""
+    cmd = [str(master), "--plant", str(plant.fmu), "--controller", str(controller_fmu), "--mode", mode]
+    cmd += native_plant_flags(plant) + ["--coupling", coupling, "--binary"]
+    cmd += ["--step", repr(step), "--stop-time", repr(stop_time)]
+    for name, value in (controller_params or {}).items():
+        cmd += ["--controller-param", f"{name}={_master_value(value)}"]
+    return cmd
 
 
 def _read_binary(path: Path) -> dict[str, np.ndarray]:

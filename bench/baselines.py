@@ -159,21 +159,16 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
     (every step recorded, as a sweep records it); for fmpy a whole warm run in this process (its
     FMUs loaded before: the loop and the instances' set-up, an upper bound of the loop)."""
     from armsim import fmu
-    from armsim.cosim import _master_value
+    from armsim.cosim import CONTROLLER, _master_value, master_command
     from armsim.sweep import plant_overrides
 
     params = {**s.plant, **plant_overrides(s, 1, False)}
     if backend == "native":
         out = ROOT / "target" / "bench" / "sweep-loop.f64"
         out.parent.mkdir(parents=True, exist_ok=True)
-        cmd = [str(MASTER), "--mode", s.mode, "--coupling", s.coupling, "--binary"]
-        cmd += ["--step", repr(s.step), "--stop-time", repr(s.stop_time), "--out", str(out)]
+        loop = (s.mode, s.coupling, s.step, s.stop_time, s.controller_parameters())
+        cmd = master_command(MASTER, s.plant_spec, CONTROLLER, *loop) + ["--out", str(out)]
         cmd += [f for k, v in params.items() for f in ("--plant-param", f"{k}={_master_value(v)}")]
-        cmd += [
-            f
-            for k, v in s.controller_parameters().items()
-            for f in ("--controller-param", f"{k}={_master_value(v)}")
-        ]
         return [master_loop_time(cmd) for _ in range(repeat)]
     fmu.keep_loaded(True)
     try:
