@@ -425,6 +425,13 @@ def _upload_package(client):
 ALLOWED_FAILURES = 1
 
 
+# glibc's malloc in the local workers. Dask sets MALLOC_TRIM_THRESHOLD_ to 64 kB, which also
+# turns off glibc's adaptive mmap threshold: every run's few MB of record were then mapped,
+# faulted in and unmapped anew (~2 ms of kernel time a run, a sixth of a worker's CPU). Records
+# below 16 MB come from the heap, and up to 64 MB of it is kept between runs.
+WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": 16 * 2**20, "MALLOC_TRIM_THRESHOLD_": 64 * 2**20}
+
+
 def client_for(workers: int, scheduler: str | None):
     """A Dask client: to the given scheduler, or to a new local cluster of `workers` processes."""
     import dask
@@ -436,7 +443,9 @@ def client_for(workers: int, scheduler: str | None):
         return client, None
     # Local workers import armsim from this checkout.
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
-    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+    settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}
+    settings.update({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()})
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
         )

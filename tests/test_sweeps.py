@@ -326,3 +326,19 @@ def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_pa
     out.close(complete=True)
     assert len(seen) > 2 and all(runs == written for runs, written in seen), seen
     assert seen[-1] == (16, 16)
+
+
+def test_local_workers_keep_their_records_in_the_heap():
+    """The local cluster's workers start with glibc's mmap and trim thresholds above a run's
+    record (Dask's own 64 kB trim threshold had every run map and fault its record in anew)."""
+    client, cluster = sw.client_for(1, None)
+    try:
+        environ = client.run(lambda: {k: os.environ.get(k) for k in sw.WORKER_MALLOC})
+    finally:
+        sw.disconnect(client, cluster)
+    record = 3001 * 85 * 8  # the default scenario's 3 s at 1 ms, every output of both FMUs
+    (got,) = environ.values()
+    assert got == {k: str(v) for k, v in sw.WORKER_MALLOC.items()}
+    assert min(sw.WORKER_MALLOC.values()) > 4 * record
+    readme = (ROOT / "README.md").read_text()  # the cluster's settings shown to users are these
+    assert all(f"{k}: {v}" in readme for k, v in sw.WORKER_MALLOC.items())
