@@ -16,7 +16,7 @@ use crate::logger::Logger;
 use crate::model::{Experiment, Model, StepFailure};
 use crate::refuse;
 use crate::status::{Failure, FmiResult, Status};
-use crate::variables::{Addressing, Causality, Kind, Layout, Phase, Target, Values};
+use crate::variables::{Addressing, Causality, Kind, Layout, Phase, Target, Values, Var};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -270,6 +270,16 @@ impl<M: Model> Instance<M> {
             }
     }
 
+    /// Whether output `var` needs no update before it is read ([`Model::output_is_current`]).
+    fn output_is_current(&self, var: Var) -> bool {
+        self.core.mode == Mode::StepComplete
+            && self
+                .core
+                .model
+                .as_ref()
+                .is_some_and(|m| m.output_is_current(var))
+    }
+
     /// Brings the outputs up to date with the parameters and inputs set since the last update.
     /// A clocked instance computes them only at a tick (Initialization Mode, the active clock in
     /// Event Mode, or an activation); in between they hold the last tick's values.
@@ -349,7 +359,8 @@ impl<M: Model> Instance<M> {
                 .map_err(Failure::error)?;
             if let Target::Elements(def, elements) = &target {
                 // Locals are computed with the outputs (the derivatives of Model Exchange).
-                wants_output |= matches!(def.causality, Causality::Output | Causality::Local);
+                wants_output |= matches!(def.causality, Causality::Output | Causality::Local)
+                    && !self.output_is_current(def.var);
                 total += elements.len();
             } else {
                 total += 1;

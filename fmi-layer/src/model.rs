@@ -68,6 +68,16 @@ pub trait Model: Clone + Serialize + DeserializeOwned + 'static {
     /// idempotent (it may run more than once at one communication point).
     fn update_outputs(&mut self, values: &mut Values);
 
+    /// Whether output `var` already holds what `update_outputs` would write, although inputs
+    /// were set or a step was taken since: an output that at this point does not depend on the
+    /// point's inputs (a command made one step ahead). A read of such outputs alone leaves the
+    /// update to the next read of another output or to the step, so a master that reads the
+    /// outputs before it sets the inputs (Jacobi) costs one update a step, not two. Default:
+    /// none.
+    fn output_is_current(&self, _var: Var) -> bool {
+        false
+    }
+
     /// Whether `do_step` relies on `update_outputs` having seen the inputs set since the last
     /// read, as a controller that computes its command there does. A model that reads its
     /// inputs from the values itself says false, and its outputs are then brought up to date

@@ -183,8 +183,20 @@ impl Model for SdreControllerFmu {
         self.write_outputs(v);
     }
 
-    fn do_step(&mut self, _v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
-        self.regulator.advance(t, h).map_err(StepFailure::Error)
+    fn do_step(&mut self, v: &mut Values, t: f64, h: f64) -> Result<(), StepFailure> {
+        self.regulator.advance(t, h).map_err(StepFailure::Error)?;
+        // With command_delay the next point's command is made now, and shown at once.
+        if let Some((tau, volts)) = self.regulator.pending_command() {
+            v.set_array(TAU, tau.into());
+            v.set_array(V, volts.into());
+        }
+        Ok(())
+    }
+
+    /// With command_delay the command does not depend on the point's measurements (docs/model.md
+    /// §13): a Jacobi master's read of it before it sets them needs no update.
+    fn output_is_current(&self, var: fmi_layer::Var) -> bool {
+        (var == V || var == TAU) && self.regulator.pending_command().is_some()
     }
 
     fn take_event(&mut self) -> Option<String> {

@@ -565,6 +565,13 @@ impl Regulator {
         Ok(())
     }
 
+    /// With `command_delay`, the command (torques, voltages) the next [`Self::command`] returns
+    /// whatever its measurements: the one made at the last step for this point (docs/model.md
+    /// §13). None without the delay and at the first point.
+    pub fn pending_command(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        self.pending
+    }
+
     /// A message for the caller's log, once: the step differs from `sample_time`.
     pub fn take_notice(&mut self) -> Option<String> {
         self.notice.take()
