@@ -15,6 +15,7 @@ use arm_model::kinematics::inverse_kinematics;
 use arm_model::Vector3;
 use fmi_layer::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::Design;
+use sdre_control::gain_policy::GainMeasure;
 use sdre_control::regulator::{Config, Measurement, ReferenceSource, Regulator};
 use sdre_control::trajectory::{Boundary, Quintic, Reference};
 use serde::{Deserialize, Serialize};
@@ -113,6 +114,7 @@ pub fn config(v: &Values) -> Result<Config, String> {
         command_delay: v.integer(COMMAND_DELAY) == 1,
         gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
         gain_tolerance: v.real(GAIN_TOLERANCE),
+        gain_measure: GainMeasure::Drift,
     })
 }
 
@@ -150,7 +152,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 8;
+const STATE_VERSION: u32 = 9;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = ModelInfo {

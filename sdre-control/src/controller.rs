@@ -177,22 +177,59 @@ impl SdreController {
         }
     }
 
-    fn try_gain(
-        &self,
-        (vel, m_inv): &SdcBlocks,
-        history: &mut History,
-    ) -> Result<(Gain, Matrix6, f64), GainFailure> {
-        let (a, m_inv) = (assemble(&Matrix3::zeros(), vel), *m_inv);
+    /// The relative Riccati residual of the kept solution (the last update's P) under the pair
+    /// of the SDC `blocks` for the step `h`: how far the kept gain is from this point's optimum
+    /// as the residual measures it (infinite without a kept solution). The alternative measure
+    /// of the gain policy ([`crate::gain_policy::GainMeasure::Residual`], docs/model.md §16).
+    pub fn kept_residual(&self, blocks: &SdcBlocks, state: &GainState, h: f64) -> f64 {
+        match self.design {
+            Design::Continuous => state.history.last().map(|p| {
+                let (a, _, g) = self.continuous_pair(blocks);
+                crate::riccati::continuous::residual(&a, &g, &self.q, p)
+            }),
+            Design::Sampled => state.sampled_history.last().map(|p| {
+                let (a_d, _, g) = self.sampled_pair(blocks, h);
+                discrete::residual(&a_d, &g, &(self.q * h), p)
+            }),
+        }
+        .unwrap_or(f64::INFINITY)
+    }
+
+    /// The continuous design's A, B and G = B R⁻¹ Bᵀ of the SDC `blocks`.
+    fn continuous_pair(&self, (vel, m_inv): &SdcBlocks) -> (Matrix6, Matrix6, Matrix6) {
+        let a = assemble(&Matrix3::zeros(), vel);
         let mut b = SMatrix::<f64, 6, 6>::zeros();
         for i in 0..3 {
             for j in 0..3 {
                 b[(2 * i + 1, j)] = m_inv[(i, j)];
             }
         }
+        let g = on_speeds(&(m_inv * Matrix3::from_diagonal(&self.r_inv) * m_inv));
+        (a, b, g)
+    }
+
+    /// The sampled design's A_d, B_d and G = B_d (R h)⁻¹ B_dᵀ of the SDC `blocks` for the step h.
+    fn sampled_pair(
+        &self,
+        (vel, m_inv): &SdcBlocks,
+        h: f64,
+    ) -> (Matrix6, SMatrix<f64, 6, 3>, Matrix6) {
+        let (a_d, b_d) = pair_from_blocks(vel, m_inv, h);
+        let r_d = self.r * h;
+        let g = b_d * Matrix3::from_diagonal(&r_d.map(|r| 1.0 / r)) * b_d.transpose();
+        (a_d, b_d, g)
+    }
+
+    fn try_gain(
+        &self,
+        blocks: &SdcBlocks,
+        history: &mut History,
+    ) -> Result<(Gain, Matrix6, f64), GainFailure> {
+        let m_inv = blocks.1;
+        let (a, b, g) = self.continuous_pair(blocks);
         if !spans_state_space(&a, &b, 3) {
             return Err(GainFailure::NotControllable);
         }
-        let g = on_speeds(&(m_inv * Matrix3::from_diagonal(&self.r_inv) * m_inv));
         let sol = history
             .solve(&a, &g, &self.q)
             .map_err(GainFailure::Riccati)?;
@@ -209,18 +246,17 @@ impl SdreController {
     /// The sampled design's gain for the step `h` (module documentation).
     fn try_sampled_gain(
         &self,
-        (vel, m_inv): &SdcBlocks,
+        blocks: &SdcBlocks,
         h: f64,
         history: &mut discrete::History,
     ) -> Result<(Gain, Matrix6, f64), GainFailure> {
-        let (a_d, b_d) = pair_from_blocks(vel, m_inv, h);
+        let (a_d, b_d, g) = self.sampled_pair(blocks, h);
         let mut b = SMatrix::<f64, 6, 6>::zeros();
         b.fixed_columns_mut::<3>(0).copy_from(&b_d);
         if !spans_state_space(&rank_test_matrix(&a_d, h), &b, 3) {
             return Err(GainFailure::NotControllable);
         }
         let r_d = self.r * h;
-        let g = b_d * Matrix3::from_diagonal(&r_d.map(|r| 1.0 / r)) * b_d.transpose();
         let sol = history
             .solve(&a_d, &g, &(self.q * h))
             .map_err(GainFailure::Riccati)?;
@@ -301,6 +337,34 @@ mod tests {
     use arm_model::params::ArmParams;
 
     const TABLE5_Q: [f64; 6] = [2000.0, 1.0, 315.0, 1.0, 215.0, 1.0];
+
+    #[test]
+    fn the_kept_solution_s_residual_grows_as_the_state_moves_from_its_update() {
+        let d = ArmDynamics::bare(&ArmParams::default());
+        for design in [Design::Continuous, Design::Sampled] {
+            let c = SdreController::new(d, TABLE5_Q, [0.05; 3], design, None);
+            let x = thesis_state(&Vector3::new(0.5, 0.2, -0.1), &Vector3::new(0.1, 0.0, 0.2));
+            let blocks = |x: &Vector6| c.sdc_blocks(x).unwrap();
+            let mut s = GainState::default();
+            assert_eq!(
+                c.kept_residual(&blocks(&x), &s, 1e-3),
+                f64::INFINITY,
+                "nothing kept"
+            );
+            c.update_gain(&x, &mut s, 1e-3).unwrap();
+            let at_update = c.kept_residual(&blocks(&x), &s, 1e-3);
+            assert!(
+                at_update < 1e-10,
+                "{design:?}: {at_update:e} where it was solved"
+            );
+            let near = c.kept_residual(&blocks(&(x + Vector6::repeat(1e-4))), &s, 1e-3);
+            let far = c.kept_residual(&blocks(&(x + Vector6::repeat(1e-1))), &s, 1e-3);
+            assert!(
+                at_update < near && near < far,
+                "{design:?}: {at_update:e} {near:e} {far:e}"
+            );
+        }
+    }
 
     #[test]
     fn at_rest_on_the_reference_the_torque_is_gravity() {

@@ -18,11 +18,23 @@
 //! smooth quintic the tracking error is about 1e-6 rad and a gain several steps old changes the
 //! command by far less than round-off of its feed-forward part. Why not the Riccati residual of
 //! the kept solution under the new pair: it needs the new discretized pair (a matrix
-//! exponential for the observer) at every point, most of an update's cost (docs/model.md §16
-//! has the measured comparison).
+//! exponential) at every point, most of an update's cost. [`GainMeasure::Residual`] keeps it
+//! selectable for the controller's gain, and docs/model.md §16 has the measured comparison.
 
 use crate::riccati::Matrix6;
 use serde::{Deserialize, Serialize};
+
+/// What decides that the controller's kept gain is stale (docs/model.md §16 measures both).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum GainMeasure {
+    /// The relative change δ of the kept gain's closed loop, times its feedback, against the
+    /// command (module documentation): the default.
+    #[default]
+    Drift,
+    /// The relative Riccati residual of the kept solution under the point's pair, against
+    /// `gain_tolerance` (the observer's gain keeps the drift measure).
+    Residual,
+}
 
 /// What the policy remembers of a gain: the matrices it was designed at (module
 /// documentation) and the step it was designed for, and how many updates were made.

@@ -23,7 +23,7 @@
 use crate::controller::{voltage, Design, GainState, SdreController};
 use crate::current_limit::CurrentLimit;
 use crate::disturbance::DisturbanceEstimate;
-use crate::gain_policy::KeptGain;
+use crate::gain_policy::{GainMeasure, KeptGain};
 use crate::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
 use crate::riccati::Matrix6;
 use crate::sdc::{split, thesis_state, Gain, SdcBlocks, Vector6};
@@ -79,6 +79,8 @@ pub struct Config {
     /// keeping it would change its feedback term by more than this fraction of the command
     /// (the controller) or of the estimate (the observer); 0 recomputes at every point.
     pub gain_tolerance: f64,
+    /// What the policy measures for the controller's gain (the drift, or the Riccati residual).
+    pub gain_measure: GainMeasure,
 }
 
 /// The defaults of [`Config`]: the SdreController FMU's variable table takes its start values
@@ -129,6 +131,7 @@ impl Config {
             command_delay: false,
             gain_update_every: defaults::GAIN_UPDATE_EVERY,
             gain_tolerance: defaults::GAIN_TOLERANCE,
+            gain_measure: GainMeasure::Drift,
         }
     }
 }
@@ -241,6 +244,7 @@ pub struct Regulator {
     notice: Option<String>,
     gain_update_every: u64,
     gain_tolerance: f64,
+    gain_measure: GainMeasure,
     /// Steps completed.
     steps: u64,
     time: f64,
@@ -362,6 +366,7 @@ impl Regulator {
             notice: None,
             gain_update_every: config.gain_update_every.max(1),
             gain_tolerance: config.gain_tolerance,
+            gain_measure: config.gain_measure,
             steps: 0,
             time: start_time,
             committed: Box::default(),
@@ -440,16 +445,22 @@ impl Regulator {
             // The SDC's blocks at x once, for the policy and the update.
             let blocks = self.controller.sdc_blocks(&x);
             let update = tolerance == 0.0
-                || controller_stale(
-                    &self.controller,
-                    gains,
-                    blocks.as_ref(),
-                    &x,
-                    &references.0,
-                    &self.tau_last,
-                    h,
-                    tolerance,
-                );
+                || match (self.gain_measure, blocks.as_ref()) {
+                    (GainMeasure::Residual, Some(b)) => {
+                        self.controller.kept_residual(b, &gains.controller, h) > tolerance
+                    }
+                    (GainMeasure::Residual, None) => true,
+                    (GainMeasure::Drift, _) => controller_stale(
+                        &self.controller,
+                        gains,
+                        blocks.as_ref(),
+                        &x,
+                        &references.0,
+                        &self.tau_last,
+                        h,
+                        tolerance,
+                    ),
+                };
             if update {
                 self.in_sync = false;
                 let state = &mut gains.controller;

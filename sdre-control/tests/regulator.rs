@@ -117,3 +117,37 @@ fn the_policy_updates_both_gains_in_the_start_transient_and_keeps_them_on_the_qu
     assert_eq!(updates[6] - updates[5], 2, "both gains at 6 ms");
     assert_eq!(updates[1001] - updates[1000], 0, "both kept at 1 s");
 }
+
+#[test]
+fn the_residual_measure_also_bounds_the_deviation_from_the_gains_of_every_point() {
+    use sdre_control::gain_policy::GainMeasure;
+    // Every state measured and no observer: the controller's gain is the only one kept.
+    let mut config = support::default_scenario();
+    (config.use_observer, config.measured) = (false, [true; 6]);
+    let angles = |measure, tolerance| {
+        let config = sdre_control::regulator::Config {
+            gain_measure: measure,
+            gain_tolerance: tolerance,
+            ..config
+        };
+        let (mut q, mut updates) = (Vec::new(), 0);
+        support::run(&config, H, STEPS, |p| {
+            q.push(p.q);
+            updates = p.command.gain_updates;
+        });
+        (q, updates)
+    };
+    let (every, all) = angles(GainMeasure::Drift, 0.0);
+    assert_eq!(all, STEPS as u32);
+    let deviation = |q: &[Vector3<f64>]| {
+        q.iter()
+            .zip(&every)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max)
+    };
+    let (tight, tight_updates) = angles(GainMeasure::Residual, 1e-8);
+    let (loose, loose_updates) = angles(GainMeasure::Residual, 1e-5);
+    assert!(deviation(&tight) < 1e-11, "{:e}", deviation(&tight));
+    assert!(loose_updates < tight_updates && tight_updates < all);
+    assert!(deviation(&tight) < deviation(&loose) && deviation(&loose) < 1e-8);
+}
