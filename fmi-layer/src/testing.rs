@@ -5,9 +5,37 @@ use crate::fmi2::ffi::fmi2Component;
 use crate::fmi3::api as api3;
 use crate::instance::{Edition, Instance, Interface};
 use crate::logger::Logger;
-use crate::{Kind, Model, Var};
+use crate::model::{DefaultExperiment, ModelInfo};
+use crate::{Kind, Model, Var, VarDef};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+
+/// The ModelInfo of a test model called `name` with the variable table `variables` (GUID and
+/// token from the name, a 1 s default experiment of 0.1 s steps).
+pub const fn test_model_info(
+    name: &'static str,
+    guid: &'static str,
+    instantiation_token: &'static str,
+    variables: &'static [VarDef],
+) -> ModelInfo {
+    ModelInfo {
+        model_name: name,
+        model_identifier: name,
+        guid,
+        instantiation_token,
+        state_version: 1,
+        description: "test model",
+        version: "0",
+        author: "tests",
+        default_experiment: DefaultExperiment {
+            start_time: 0.0,
+            stop_time: 1.0,
+            step_size: 0.1,
+        },
+        documentation: "",
+        variables,
+    }
+}
 
 /// A Co-Simulation instance of `M` (FMI 3.0: without Event Mode) through the layer's C
 /// functions of `edition`, without a logger, with the given Integer parameters set and

@@ -5,8 +5,8 @@
 use fmi_layer::instance::{Instance, Interface};
 use fmi_layer::logger::Logger;
 use fmi_layer::{
-    Causality, DefaultExperiment, Experiment, Initial, Kind, Model, ModelInfo, Start, StepFailure,
-    Values, Var, Variability,
+    Causality, Experiment, Initial, Kind, Model, ModelInfo, Start, StepFailure, Values, Var,
+    Variability,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr;
@@ -30,23 +30,8 @@ struct Delayed {
 }
 
 impl Model for Delayed {
-    const INFO: ModelInfo = ModelInfo {
-        model_name: "Delayed",
-        model_identifier: "Delayed",
-        guid: "{delayed}",
-        instantiation_token: "{delayed-fmi3}",
-        state_version: 1,
-        description: "test model",
-        version: "0",
-        author: "tests",
-        default_experiment: DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 1.0,
-            step_size: 0.1,
-        },
-        documentation: "",
-        variables: vars::TABLE,
-    };
+    const INFO: ModelInfo =
+        fmi_layer::testing::test_model_info("Delayed", "{delayed}", "{delayed-fmi3}", vars::TABLE);
 
     fn initialize(v: &mut Values, _: &Experiment) -> Result<Self, String> {
         v.set_real(vars::HELD, v.real(vars::U));

@@ -7,8 +7,7 @@ use fmi_layer::fmi2::ffi::*;
 use fmi_layer::instance::{Instance, Interface};
 use fmi_layer::logger::Logger;
 use fmi_layer::{
-    Causality, DefaultExperiment, Experiment, Initial, Model, ModelInfo, Start, StepFailure,
-    Values, Variability,
+    Causality, Experiment, Initial, Model, ModelInfo, Start, StepFailure, Values, Variability,
 };
 use serde::{Deserialize, Serialize};
 use std::ptr;
@@ -25,23 +24,8 @@ mod vars {
 struct Failing;
 
 impl Model for Failing {
-    const INFO: ModelInfo = ModelInfo {
-        model_name: "Failing",
-        model_identifier: "Failing",
-        guid: "{failing}",
-        instantiation_token: "{failing-fmi3}",
-        state_version: 1,
-        description: "test model",
-        version: "0",
-        author: "tests",
-        default_experiment: DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 1.0,
-            step_size: 0.1,
-        },
-        documentation: "",
-        variables: vars::TABLE,
-    };
+    const INFO: ModelInfo =
+        fmi_layer::testing::test_model_info("Failing", "{failing}", "{failing-fmi3}", vars::TABLE);
 
     fn initialize(v: &mut Values, _: &Experiment) -> Result<Self, String> {
         v.set_real(vars::Y, v.real(vars::U));
