@@ -114,7 +114,7 @@ pub fn config(v: &Values) -> Result<Config, String> {
         command_delay: v.integer(COMMAND_DELAY) == 1,
         gain_update_every: v.integer(GAIN_UPDATE_EVERY).max(1) as u64,
         gain_tolerance: v.real(GAIN_TOLERANCE),
-        gain_measure: GainMeasure::Drift,
+        gain_measure: GainMeasure::default(),
     })
 }
 

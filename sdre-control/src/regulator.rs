@@ -131,7 +131,7 @@ impl Config {
             command_delay: false,
             gain_update_every: defaults::GAIN_UPDATE_EVERY,
             gain_tolerance: defaults::GAIN_TOLERANCE,
-            gain_measure: GainMeasure::Drift,
+            gain_measure: GainMeasure::default(),
         }
     }
 }
