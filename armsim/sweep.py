@@ -430,6 +430,9 @@ ALLOWED_FAILURES = 1
 # faulted in and unmapped anew (~2 ms of kernel time a run, a sixth of a worker's CPU). Records
 # below 16 MB come from the heap, and up to 64 MB of it is kept between runs.
 WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": 16 * 2**20, "MALLOC_TRIM_THRESHOLD_": 64 * 2**20}
+# Dask's statistical profiler samples every worker thread's stack every 10 ms for the dashboard,
+# which a sweep does not show: a quarter of a worker's Python CPU in a sweep (measured), off.
+WORKER_PROFILE = "distributed.worker.profile.enabled"
 
 
 def client_for(workers: int, scheduler: str | None):
@@ -443,7 +446,7 @@ def client_for(workers: int, scheduler: str | None):
         return client, None
     # Local workers import armsim from this checkout.
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
-    settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}
+    settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, WORKER_PROFILE: False}
     settings.update({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()})
     with dask.config.set(settings):
         cluster = LocalCluster(

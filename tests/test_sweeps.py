@@ -328,17 +328,25 @@ def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_pa
     assert seen[-1] == (16, 16)
 
 
-def test_local_workers_keep_their_records_in_the_heap():
+def test_local_workers_keep_their_records_in_the_heap_and_do_not_profile():
     """The local cluster's workers start with glibc's mmap and trim thresholds above a run's
-    record (Dask's own 64 kB trim threshold had every run map and fault its record in anew)."""
+    record (Dask's own 64 kB trim threshold had every run map and fault its record in anew),
+    and without Dask's statistical profiler."""
+
+    def settings():
+        import dask
+
+        return {k: os.environ.get(k) for k in sw.WORKER_MALLOC}, dask.config.get(sw.WORKER_PROFILE)
+
     client, cluster = sw.client_for(1, None)
     try:
-        environ = client.run(lambda: {k: os.environ.get(k) for k in sw.WORKER_MALLOC})
+        ((environ, profiling),) = client.run(settings).values()
     finally:
         sw.disconnect(client, cluster)
     record = 3001 * 85 * 8  # the default scenario's 3 s at 1 ms, every output of both FMUs
-    (got,) = environ.values()
-    assert got == {k: str(v) for k, v in sw.WORKER_MALLOC.items()}
+    assert environ == {k: str(v) for k, v in sw.WORKER_MALLOC.items()}
+    assert profiling is False
     assert min(sw.WORKER_MALLOC.values()) > 4 * record
     readme = (ROOT / "README.md").read_text()  # the cluster's settings shown to users are these
     assert all(f"{k}: {v}" in readme for k, v in sw.WORKER_MALLOC.items())
+    assert "worker: {profile: {enabled: false}}" in readme
