@@ -392,6 +392,7 @@ class _Server:
         if status != "ok":
             detail = "\n".join(self.log.read_text(errors="replace").strip().splitlines()[-5:])
             raise RuntimeError(f"arm-master failed: {message}" + (f" ({detail})" if detail else ""))
+        self.loop_seconds = float(message)  # the run's loop by arm-master's clock (bench reads it)
         return _read_binary(out)
 
     def close(self):

@@ -155,27 +155,30 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
 
 
 def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
-    """`repeat` times one run's loop alone, seed 1 of the sweep's draw: arm-master's own clock
-    (every step recorded, as a sweep records it); for fmpy a whole warm run in this process (its
-    FMUs loaded before: the loop and the instances' set-up, an upper bound of the loop)."""
-    from armsim import fmu
-    from armsim.cosim import CONTROLLER, _master_value, master_command
+    """`repeat` times one run's loop alone, seed 1 of the sweep's draw, run as a sweep's worker
+    runs it (its FMUs kept loaded): for the native master arm-master's own clock of a loop in an
+    `arm-master --serve` (every step recorded; a fresh process's first loop is slower, and made
+    the share read above 100 % on a slow machine); for fmpy a whole warm run in this process (the
+    loop and the instances' set-up, an upper bound of the loop)."""
+    from armsim import cosim, fmu
     from armsim.sweep import plant_overrides
 
     params = {**s.plant, **plant_overrides(s, 1, False)}
-    if backend == "native":
-        out = ROOT / "target" / "bench" / "sweep-loop.f64"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        loop = (s.mode, s.coupling, s.step, s.stop_time, s.controller_parameters())
-        cmd = master_command(MASTER, s.plant_spec, CONTROLLER, *loop) + ["--out", str(out)]
-        cmd += [f for k, v in params.items() for f in ("--plant-param", f"{k}={_master_value(v)}")]
-        return [master_loop_time(cmd) for _ in range(repeat)]
     fmu.keep_loaded(True)
     try:
-        simulate(s, params, backend="fmpy")
+        simulate(s, params, backend=backend)  # loads the FMUs (and starts the server)
+        if backend == "native":
+            (server,) = cosim._SERVERS.values()
+            loops = []
+            for _ in range(repeat):
+                simulate(s, params, backend=backend)
+                loops.append(server.loop_seconds)
+            return loops
         return [median_time(lambda: simulate(s, params, backend="fmpy"), 1) for _ in range(repeat)]
     finally:
         fmu.keep_loaded(False)
+        for server in list(cosim._SERVERS.values()):
+            server.close()
 
 
 def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
@@ -223,8 +226,8 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
         "(the cluster's start-up excluded). Seeds go in batches of about 1 s of runs, two tasks a",
         "worker in flight, each worker's FMUs loaded once (the native master: one `arm-master",
         "--serve` a worker). The loop-limited rate is workers / one run's loop time (native:",
-        "arm-master's own clock of the loop, every step recorded; fmpy: a whole warm run in process),",
-        "timed around each row's sweep.",
+        "arm-master's own clock of a loop in a warm `--serve`, every step recorded; fmpy: a whole warm",
+        "run in process), timed around each row's sweep.",
         "",
         "| scenario | master | workers | runs | wall time | runs per second | speed-up over 1 worker"
         " | share of the loop-limited rate |",
