@@ -27,7 +27,7 @@ bench/run.sh --quick --out target/bench/BENCHMARKS-quick.md > target/bench/quick
 phase "the worked example's foreign plant (scenarios/own-plant.toml)"
 scripts/example-plant.sh > /dev/null
 phase "Python tests (fmpy)"
-.venv/bin/ruff check tests armsim bench
-.venv/bin/ruff format --check tests armsim bench
+.venv/bin/ruff check tests armsim bench scripts
+.venv/bin/ruff format --check tests armsim bench scripts
 .venv/bin/python -m pytest tests "$@"
 phase "done"
