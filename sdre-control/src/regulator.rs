@@ -445,22 +445,17 @@ impl Regulator {
             // The SDC's blocks at x once, for the policy and the update.
             let blocks = self.controller.sdc_blocks(&x);
             let update = tolerance == 0.0
-                || match (self.gain_measure, blocks.as_ref()) {
-                    (GainMeasure::Residual, Some(b)) => {
-                        self.controller.kept_residual(b, &gains.controller, h) > tolerance
-                    }
-                    (GainMeasure::Residual, None) => true,
-                    (GainMeasure::Drift, _) => controller_stale(
-                        &self.controller,
-                        gains,
-                        blocks.as_ref(),
-                        &x,
-                        &references.0,
-                        &self.tau_last,
-                        h,
-                        tolerance,
-                    ),
-                };
+                || controller_stale(
+                    &self.controller,
+                    self.gain_measure,
+                    gains,
+                    blocks.as_ref(),
+                    &x,
+                    &references.0,
+                    &self.tau_last,
+                    h,
+                    tolerance,
+                );
             if update {
                 self.in_sync = false;
                 let state = &mut gains.controller;
@@ -742,11 +737,12 @@ fn observer_stale(
 }
 
 /// Whether the controller's kept gain must be recomputed at `x`, with its SDC `blocks` there
-/// and the reference `r` (docs/model.md §16): its feedback's error against the last point's
-/// torque command `tau`.
+/// and the reference `r` (docs/model.md §16): by the drift, its feedback's error against the
+/// last point's torque command `tau`; by the residual, the kept solution's under this pair.
 #[allow(clippy::too_many_arguments)]
 fn controller_stale(
     controller: &SdreController,
+    measure: GainMeasure,
     gains: &Gains,
     blocks: Option<&SdcBlocks>,
     x: &Vector6,
@@ -755,6 +751,10 @@ fn controller_stale(
     h: f64,
     tolerance: f64,
 ) -> bool {
+    if measure == GainMeasure::Residual {
+        return blocks
+            .is_none_or(|b| controller.kept_residual(b, &gains.controller, h) > tolerance);
+    }
     let Some(k) = &gains.controller.gain else {
         return true;
     };
