@@ -427,7 +427,7 @@ ALLOWED_FAILURES = 1
 
 # glibc's malloc in the local workers. Dask sets MALLOC_TRIM_THRESHOLD_ to 64 kB, which also
 # turns off glibc's adaptive mmap threshold: every run's few MB of record were then mapped,
-# faulted in and unmapped anew (~2 ms of kernel time a run, a sixth of a worker's CPU). Records
+# faulted in and unmapped anew (~2 ms of kernel time a run, a third of a worker's CPU). Records
 # below 16 MB come from the heap, and up to 64 MB of it is kept between runs.
 WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": 16 * 2**20, "MALLOC_TRIM_THRESHOLD_": 64 * 2**20}
 # Dask's statistical profiler samples every worker thread's stack every 10 ms for the dashboard,
