@@ -12,6 +12,7 @@
 //! (docs/model.md §3) are added on the diagonals of M and D.
 
 use crate::params::{ArmParams, MotorParams};
+use crate::spd::Ldl3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -93,9 +94,24 @@ impl ArmDynamics {
 
     /// M at precomputed link angles.
     pub fn mass_matrix_at(&self, link: &LinkAngles) -> Matrix3<f64> {
-        let h_phi = self.h.component_mul(&link.cos_diff);
-        let s = s_matrix();
-        s.transpose() * h_phi * s + Matrix3::from_diagonal(&self.rotor_inertia)
+        // (Sᵀ H S)_ij = Σ_{a ≥ i, b ≥ j} H_ab: suffix sums over H's columns, then its rows
+        // (a fifth of the two generic matrix products, at every right-hand side).
+        let mut m = self.h.component_mul(&link.cos_diff);
+        for k in 0..3 {
+            m[(k, 1)] += m[(k, 2)];
+            m[(k, 0)] += m[(k, 1)];
+        }
+        for k in 0..3 {
+            m[(1, k)] += m[(2, k)];
+            m[(0, k)] += m[(1, k)];
+        }
+        m + Matrix3::from_diagonal(&self.rotor_inertia)
+    }
+
+    /// The factorisation of M at precomputed link angles, for M⁻¹ and its solves (None if M is
+    /// not positive definite, which a validated model's never is).
+    pub fn mass_factor_at(&self, link: &LinkAngles) -> Option<Ldl3> {
+        Ldl3::new(&self.mass_matrix_at(link))
     }
 
     /// C(θ, θ̇), the Christoffel-consistent choice for which Ṁ − 2C is skew-symmetric.
@@ -149,8 +165,7 @@ impl ArmDynamics {
 
     /// ∂(C θ̇ + D θ̇)/∂θ̇: the speed Jacobian of the velocity-dependent torques, Sᵀ (h ∘ sin(φ_i − φ_j))
     /// diag(2 φ̇) S + D (the plant's integrator linearises with it, docs/model.md §15).
-    pub fn speed_jacobian(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> Matrix3<f64> {
-        let link = LinkAngles::new(theta);
+    pub fn speed_jacobian_at(&self, link: &LinkAngles, omega: &Vector3<f64>) -> Matrix3<f64> {
         let phi_dot = absolute_angles(omega);
         let s = s_matrix();
         s.transpose()
@@ -186,7 +201,7 @@ impl ArmDynamics {
         let rhs = tau
             - s_matrix().transpose() * (coriolis + self.gamma.component_mul(&link.sin))
             - self.damping * omega;
-        self.mass_matrix_at(&link).cholesky().map(|c| c.solve(&rhs))
+        self.mass_factor_at(&link).map(|m| m.solve(&rhs))
     }
 }
 
@@ -388,7 +403,7 @@ mod tests {
         for (q, w) in states() {
             let torque =
                 |w: &Vector3<f64>| arm.coriolis_matrix(&q, w) * w + arm.damping_matrix() * w;
-            let j = arm.speed_jacobian(&q, &w);
+            let j = arm.speed_jacobian_at(&LinkAngles::new(&q), &w);
             for k in 0..3 {
                 let d = Vector3::from_fn(|i, _| if i == k { 1e-6 } else { 0.0 });
                 // C θ̇ is quadratic in θ̇: the central difference is exact up to rounding.

@@ -12,6 +12,7 @@
 //! if the frozen model were poor, DP5 would take smaller steps, never return a less accurate x.
 //! Hand-written for the reasons of `ode.rs` (no allocation, serializable memory), in 3×3 blocks.
 
+use crate::arm::LinkAngles;
 use crate::ode::{Dopri5, OdeError, Stats, Tolerance};
 use crate::plant::{self, Actuation, Plant, PlantState};
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -147,7 +148,17 @@ fn terms(x: f64) -> usize {
 /// an error in them only leaves that fraction of the transient in y, for DP5 to resolve, never
 /// an error in x (docs/model.md §15).
 fn converged(new: &Matrix3<f64>, old: &Matrix3<f64>, rel_tol: f64) -> bool {
-    (new - old).amax() <= rel_tol.clamp(1e-15, 1e-6) * new.amax()
+    // One pass (nalgebra's `amax` twice cost 4 % of the default loop). What is not finite
+    // never converges.
+    let (mut change, mut size) = (0.0f64, 0.0f64);
+    for (n, o) in new.iter().zip(old.iter()) {
+        if !(n.is_finite() && o.is_finite()) {
+            return false;
+        }
+        change = change.max((n - o).abs());
+        size = size.max(n.abs());
+    }
+    change <= rel_tol.clamp(1e-15, 1e-6) * size
 }
 
 impl FastMode {
@@ -164,8 +175,9 @@ impl FastMode {
     ) -> Option<Self> {
         let motors = &plant.params().motors;
         let (theta, omega) = (plant::theta(x), plant::omega(x));
-        let m_inv = plant.dynamics().mass_matrix(&theta).cholesky()?.inverse();
-        let a11 = -m_inv * plant.dynamics().speed_jacobian(&theta, &omega);
+        let link = LinkAngles::new(&theta);
+        let m_inv = plant.dynamics().mass_factor_at(&link)?.inverse();
+        let a11 = -m_inv * plant.dynamics().speed_jacobian_at(&link, &omega);
         let a12 =
             m_inv * Matrix3::from_diagonal(&Vector3::from_fn(|k, _| motors[k].joint_torque(1.0)));
         let lam = Vector3::from_fn(|k, _| motors[k].r_a / motors[k].l_a);

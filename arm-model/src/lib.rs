@@ -16,6 +16,7 @@ pub mod noise;
 pub mod ode;
 pub mod params;
 pub mod plant;
+pub mod spd;
 pub mod uncertainty;
 
 pub use nalgebra::{Matrix3, SVector, Vector3};

@@ -95,7 +95,7 @@ pub fn tracking_error_blocks(
     qd: &Vector3<f64>,
 ) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
     let link = LinkAngles::new(q);
-    let m_inv = dynamics.mass_matrix_at(&link).cholesky()?.inverse();
+    let m_inv = dynamics.mass_factor_at(&link)?.inverse();
     let mut damping = dynamics.coriolis_matrix_at(&link, qd) + dynamics.damping_matrix();
     if let Some(emf) = back_emf {
         damping += Matrix3::from_diagonal(emf);
@@ -112,7 +112,7 @@ pub fn plant_sdc(
     qd: &Vector3<f64>,
 ) -> Option<Matrix6> {
     let link = LinkAngles::new(q);
-    let m_inv = dynamics.mass_matrix_at(&link).cholesky()?.inverse();
+    let m_inv = dynamics.mass_factor_at(&link)?.inverse();
     let pos = -m_inv * dynamics.gravity_sdc_at(&link);
     let vel = -m_inv
         * (dynamics.coriolis_matrix_at(&link, qd)
