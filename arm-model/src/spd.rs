@@ -8,6 +8,11 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+/// 1 / d for a positive pivot d; None for zero, negative or NaN.
+fn pivot(d: f64) -> Option<f64> {
+    (d > 0.0).then(|| 1.0 / d)
+}
+
 /// M = L D Lᵀ with L unit lower-triangular, from M's lower triangle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ldl3 {
@@ -21,28 +26,17 @@ pub struct Ldl3 {
 impl Ldl3 {
     /// The factorisation, or None when `m` is not positive definite.
     pub fn new(m: &Matrix3<f64>) -> Option<Self> {
-        let d0 = m[(0, 0)];
-        if !(d0 > 0.0) {
-            return None;
-        }
-        let inv_d0 = 1.0 / d0;
+        let inv_d0 = pivot(m[(0, 0)])?;
         let (l10, l20) = (m[(1, 0)] * inv_d0, m[(2, 0)] * inv_d0);
-        let d1 = m[(1, 1)] - l10 * m[(1, 0)];
-        if !(d1 > 0.0) {
-            return None;
-        }
-        let inv_d1 = 1.0 / d1;
+        let inv_d1 = pivot(m[(1, 1)] - l10 * m[(1, 0)])?;
         let e21 = m[(2, 1)] - l20 * m[(1, 0)];
         let l21 = e21 * inv_d1;
-        let d2 = m[(2, 2)] - l20 * m[(2, 0)] - l21 * e21;
-        if !(d2 > 0.0) {
-            return None;
-        }
+        let inv_d2 = pivot(m[(2, 2)] - l20 * m[(2, 0)] - l21 * e21)?;
         Some(Ldl3 {
             l10,
             l20,
             l21,
-            inv_d: [inv_d0, inv_d1, 1.0 / d2],
+            inv_d: [inv_d0, inv_d1, inv_d2],
         })
     }
 
