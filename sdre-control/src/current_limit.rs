@@ -44,26 +44,34 @@ fn back_emf(m: &MotorParams) -> f64 {
     m.k_g * m.n_gear
 }
 
-/// (a, g) of the step response for each grid point of the (R, L) box.
-fn grid(m: &MotorParams, h: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
-    R_BOX.iter().flat_map(move |fr| {
-        L_BOX.iter().map(move |fl| {
-            let (r, l) = (fr * m.r_a, fl * m.l_a);
-            let a = (-h * r / l).exp();
-            (a, r / (1.0 - a))
-        })
-    })
+/// (a, g) of the step response at each point of the (R, L) box.
+type Grid = [(f64, f64); R_BOX.len() * L_BOX.len()];
+
+/// The [`Grid`] of motor `m` at the step `h` (a function of the step only: made once, not at
+/// every point, where its ten exponentials a motor were most of the limit's cost).
+fn grid(m: &MotorParams, h: f64) -> Grid {
+    let mut grid = [(0.0, 0.0); R_BOX.len() * L_BOX.len()];
+    let boxes = R_BOX
+        .iter()
+        .flat_map(|fr| L_BOX.iter().map(move |fl| (fr, fl)));
+    for (point, (fr, fl)) in grid.iter_mut().zip(boxes) {
+        let (r, l) = (fr * m.r_a, fl * m.l_a);
+        let a = (-h * r / l).exp();
+        *point = (a, r / (1.0 - a));
+    }
+    grid
 }
 
 /// The window for the back EMF `emf(a, g)` of each grid point, at the current `i`.
-fn window(m: &MotorParams, h: f64, i: f64, emf: impl Fn(f64, f64) -> f64) -> (f64, f64) {
-    grid(m, h).fold((f64::NEG_INFINITY, f64::INFINITY), |(lo, hi), (a, g)| {
-        let e = emf(a, g);
-        (
-            lo.max(e + g * (-m.i_peak - a * i)),
-            hi.min(e + g * (m.i_peak - a * i)),
-        )
-    })
+fn window(m: &MotorParams, grid: &Grid, i: f64, emf: impl Fn(f64, f64) -> f64) -> (f64, f64) {
+    grid.iter()
+        .fold((f64::NEG_INFINITY, f64::INFINITY), |(lo, hi), &(a, g)| {
+            let e = emf(a, g);
+            (
+                lo.max(e + g * (-m.i_peak - a * i)),
+                hi.min(e + g * (m.i_peak - a * i)),
+            )
+        })
 }
 
 /// Without a measured current: the worst case over the box of the quasi-static current
@@ -99,6 +107,8 @@ struct Sample {
 pub struct CurrentLimit {
     motors: [MotorParams; 3],
     h: f64,
+    /// Each motor's grid at `h`.
+    grids: [Grid; 3],
     last: Option<Sample>,
     before: Option<Sample>,
 }
@@ -109,6 +119,7 @@ impl CurrentLimit {
         CurrentLimit {
             motors,
             h,
+            grids: motors.map(|m| grid(&m, h)),
             last: None,
             before: None,
         }
@@ -135,7 +146,6 @@ impl CurrentLimit {
         w_alt: &Vector3<f64>,
         i: Option<&Vector3<f64>>,
     ) -> Vector3<f64> {
-        let h = self.h;
         let Some(i) = i else {
             return Vector3::from_fn(|k, _| {
                 let m = &self.motors[k];
@@ -152,7 +162,7 @@ impl CurrentLimit {
             let m = &self.motors[k];
             let window = match (last, before) {
                 // The back EMF the last step (and the one before) showed, per grid point.
-                (Some(l), b) => window(m, h, i[k], |a, g| {
+                (Some(l), b) => window(m, &self.grids[k], i[k], |a, g| {
                     let e_last = l.v[k] - g * (i[k] - a * l.i[k]);
                     match b {
                         Some(b) => 2.0 * e_last - (b.v[k] - g * (l.i[k] - a * b.i[k])),
@@ -162,8 +172,8 @@ impl CurrentLimit {
                 // The first point: from the estimated speed, the worst K of the box.
                 (None, _) => {
                     let [lo_k, hi_k] = K_BOX.map(|f| f * back_emf(m) * w[k]);
-                    let (lo, _) = window(m, h, i[k], |_, _| lo_k.max(hi_k));
-                    let (_, hi) = window(m, h, i[k], |_, _| lo_k.min(hi_k));
+                    let (lo, _) = window(m, &self.grids[k], i[k], |_, _| lo_k.max(hi_k));
+                    let (_, hi) = window(m, &self.grids[k], i[k], |_, _| lo_k.min(hi_k));
                     (lo, hi)
                 }
             };
