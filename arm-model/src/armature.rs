@@ -14,9 +14,10 @@
 
 use crate::arm::LinkAngles;
 use crate::ode::{Dopri5, OdeError, Stats, Tolerance};
-use crate::plant::{self, Actuation, Plant, PlantState};
+use crate::plant::{self, Actuation, KnownRate, Plant, PlantState};
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 
 /// The plant's integrator (`integrator` of docs/interface.md): the transient-split DP5, the
 /// default, or plain DP5. In torque mode (no currents) both are plain DP5.
@@ -51,18 +52,51 @@ impl PlantIntegrator {
         t_end: f64,
         tol: &Tolerance,
     ) -> Result<Stats, OdeError> {
-        let rhs = |x: &PlantState| plant.derivative(x, input);
-        self.integrate_with(plant, rhs, t0, x, t_end, tol)
+        self.integrate_known(plant, input, t0, x, t_end, tol, &mut None)
     }
 
-    /// As [`PlantIntegrator::integrate`] with the right-hand side given (`rhs` must be the plant's
-    /// derivative at a held input; a test counts its evaluations).
+    /// As [`PlantIntegrator::integrate`], starting from `known` where it gives ẋ at `x` and
+    /// leaving in it ẋ at the state reached (None if the last evaluation was elsewhere): two
+    /// right-hand sides a step fewer for a caller that keeps it (the ArmPlant FMU, its outputs
+    /// included), with the same result.
+    #[allow(clippy::too_many_arguments)]
+    pub fn integrate_known(
+        &mut self,
+        plant: &Plant,
+        input: &Vector3<f64>,
+        t0: f64,
+        x: &mut PlantState,
+        t_end: f64,
+        tol: &Tolerance,
+        known: &mut Option<KnownRate>,
+    ) -> Result<Stats, OdeError> {
+        let last = Cell::new(None);
+        let rhs = |x: &PlantState| {
+            let dx = plant.derivative(x, input);
+            last.set(Some((*x, dx)));
+            dx
+        };
+        let start = known.and_then(|k| k.derivative(plant, x, input));
+        let dx0 = start.unwrap_or_else(|| rhs(x));
+        let result = self.integrate_with(plant, rhs, t0, x, dx0, t_end, tol);
+        *known = match last.get() {
+            Some((at, dx)) if at == *x => Some(KnownRate::new(plant, x, input, &dx)),
+            Some(_) => None,
+            None => *known,
+        };
+        result
+    }
+
+    /// As [`PlantIntegrator::integrate`] with the right-hand side given and its value `dx0` at
+    /// `x` (`rhs` must be the plant's derivative at a held input; a test counts its evaluations).
+    #[allow(clippy::too_many_arguments)]
     pub fn integrate_with<F>(
         &mut self,
         plant: &Plant,
         rhs: F,
         t0: f64,
         x: &mut PlantState,
+        dx0: PlantState,
         t_end: f64,
         tol: &Tolerance,
     ) -> Result<Stats, OdeError>
@@ -70,9 +104,10 @@ impl PlantIntegrator {
         F: Fn(&PlantState) -> PlantState,
     {
         match self {
-            PlantIntegrator::DormandPrince(dp) => dp.integrate(|_, x| rhs(x), t0, x, t_end, tol),
+            PlantIntegrator::DormandPrince(dp) => {
+                dp.integrate_from(|_, x| rhs(x), t0, x, dx0, t_end, tol)
+            }
             PlantIntegrator::Split(dp, last) => {
-                let dx0 = rhs(x);
                 let mode = match plant.actuation() {
                     Actuation::Motors => {
                         FastMode::new(plant, x, &dx0, &rhs, last.as_ref(), t_end - t0, tol.rel)
@@ -351,8 +386,9 @@ mod tests {
                 evals.set(evals.get() + 1);
                 plant.derivative(x, &u)
             };
+            let dx0 = rhs(&x);
             integrator
-                .integrate_with(plant, rhs, t, &mut x, t + h, &tol(rel))
+                .integrate_with(plant, rhs, t, &mut x, dx0, t + h, &tol(rel))
                 .unwrap();
             reference
                 .integrate(
@@ -421,6 +457,51 @@ mod tests {
                 .unwrap();
         }
         assert_eq!(xa, xb);
+    }
+
+    #[test]
+    fn the_known_rate_changes_no_result_and_is_taken_at_the_state_reached() {
+        for (actuation, amplitude) in [(Actuation::Motors, 20.0), (Actuation::Torques, 0.3)] {
+            let plant = Plant::new(PlantParams::default(), actuation).unwrap();
+            for integrator in [PlantIntegrator::split(), PlantIntegrator::dormand_prince()] {
+                let (mut a, mut b) = (integrator, integrator);
+                let mut xa = plant::initial_state(&Vector3::new(0.4, -0.2, 0.5), &Vector3::zeros());
+                let mut xb = xa;
+                let mut known = None;
+                for n in 0..60 {
+                    let (t, u) = (n as f64 * 1e-3, command(n, amplitude));
+                    a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9))
+                        .unwrap();
+                    b.integrate_known(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9), &mut known)
+                        .unwrap();
+                    assert_eq!(xa, xb, "{actuation:?} step {n}");
+                    let rate = known.expect("the last stage is at the state reached");
+                    let next = command(n + 1, amplitude);
+                    let from_known = rate.derivative(&plant, &xb, &next);
+                    match actuation {
+                        Actuation::Motors => {
+                            assert_eq!(from_known, Some(plant.derivative(&xb, &next)))
+                        }
+                        Actuation::Torques => assert_eq!(from_known, None),
+                    }
+                    assert_eq!(
+                        rate.derivative(&plant, &xb, &u),
+                        Some(plant.derivative(&xb, &u))
+                    );
+                }
+                // Not for another state or another plant.
+                let rate = known.unwrap();
+                let moved = xb * (1.0 + 1e-12);
+                assert_eq!(
+                    rate.derivative(&plant, &moved, &command(0, amplitude)),
+                    None
+                );
+                let mut params = PlantParams::default();
+                params.arm.m[2] *= 1.1;
+                let other = Plant::new(params, actuation).unwrap();
+                assert_eq!(rate.derivative(&other, &xb, &command(0, amplitude)), None);
+            }
+        }
     }
 
     /// Measures both integrators (docs/model.md §15): `cargo test -p arm-model --release

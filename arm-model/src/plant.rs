@@ -32,6 +32,56 @@ pub struct Plant {
     load: Vector3<f64>,
 }
 
+/// ẋ where an integration ended, kept to start the next one and for the outputs there: the last
+/// right-hand side Dormand–Prince evaluates is at the state it returns (its first-same-as-last
+/// stage), and in motor mode a new input (the voltages) changes only di/dt, not the arm's
+/// dynamics, which are the right-hand side's cost. It answers only for the same plant and state,
+/// bit for bit, so it changes no result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KnownRate {
+    plant: Plant,
+    x: PlantState,
+    input: Vector3<f64>,
+    dx: PlantState,
+}
+
+impl KnownRate {
+    /// ẋ = `dx` of `plant` at `x` under `input`.
+    pub fn new(plant: &Plant, x: &PlantState, input: &Vector3<f64>, dx: &PlantState) -> Self {
+        KnownRate {
+            plant: *plant,
+            x: *x,
+            input: *input,
+            dx: *dx,
+        }
+    }
+
+    /// ẋ of `plant` at `x` under `input` (= `plant.derivative(x, input)`), if this rate gives
+    /// it without the arm's dynamics.
+    pub fn derivative(
+        &self,
+        plant: &Plant,
+        x: &PlantState,
+        input: &Vector3<f64>,
+    ) -> Option<PlantState> {
+        if self.plant != *plant || self.x != *x {
+            return None;
+        }
+        if self.input == *input {
+            return Some(self.dx);
+        }
+        match plant.actuation {
+            Actuation::Motors => {
+                let mut dx = self.dx;
+                dx.fixed_rows_mut::<3>(6)
+                    .copy_from(&plant.current_rates(x, input));
+                Some(dx)
+            }
+            Actuation::Torques => None,
+        }
+    }
+}
+
 pub fn theta(x: &PlantState) -> Vector3<f64> {
     x.fixed_rows::<3>(0).into_owned()
 }
@@ -121,12 +171,16 @@ impl Plant {
         dx.fixed_rows_mut::<3>(0).copy_from(&w);
         dx.fixed_rows_mut::<3>(3).copy_from(&acc);
         if self.actuation == Actuation::Motors {
-            let v = self.applied_voltage(input);
-            for k in 0..3 {
-                dx[6 + k] = self.params.motors[k].current_rate(v[k], x[6 + k], w[k]);
-            }
+            dx.fixed_rows_mut::<3>(6)
+                .copy_from(&self.current_rates(x, input));
         }
         dx
+    }
+
+    /// di/dt of the motors at `x` under the voltages `input` (saturated here).
+    fn current_rates(&self, x: &PlantState, input: &Vector3<f64>) -> Vector3<f64> {
+        let v = self.applied_voltage(input);
+        Vector3::from_fn(|k, _| self.params.motors[k].current_rate(v[k], x[6 + k], x[3 + k]))
     }
 
     /// Total mechanical energy T + V [J], the rotors' kinetic energy included when modelled.

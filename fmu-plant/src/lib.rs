@@ -9,7 +9,7 @@ use arm_model::armature::PlantIntegrator;
 use arm_model::noise::GaussianNoise;
 use arm_model::ode::Tolerance;
 use arm_model::params::PlantParams;
-use arm_model::plant::{self, Actuation, Plant, PlantState};
+use arm_model::plant::{self, Actuation, KnownRate, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
 use arm_model::Vector3;
 use fmi_layer::{Experiment, Model, ModelInfo, StepFailure, Values};
@@ -32,6 +32,10 @@ pub struct ArmPlant {
     noise_std: [f64; 2],
     /// The noise of the current sample, drawn once per communication point.
     noise_sample: [f64; 6],
+    /// ẋ at `x` from the last step, for the outputs and the next step (not stored in an FMU
+    /// state: it is recomputed, with the same result).
+    #[serde(skip)]
+    known_rate: Option<KnownRate>,
 }
 
 impl ArmPlant {
@@ -65,7 +69,10 @@ impl ArmPlant {
         v.set_real(TIP_Y, tip.y);
         v.set_real(TIP_PHI, tip.phi);
         v.set_real(ENERGY, self.plant.energy(x));
-        let dx = self.plant.derivative(x, &u);
+        let dx = self
+            .known_rate
+            .and_then(|k| k.derivative(&self.plant, x, &u))
+            .unwrap_or_else(|| self.plant.derivative(x, &u));
         v.set_array(QDD, plant::omega(&dx).into());
         v.set_array(DI, plant::current(&dx).into());
         self.write_parameters_in_use(v);
@@ -151,6 +158,7 @@ impl Model for ArmPlant {
             noise: GaussianNoise::new(v.integer(NOISE_SEED) as u32 as u64),
             noise_std: [v.real(NOISE_Q_STD), v.real(NOISE_QD_STD)],
             noise_sample: [0.0; 6],
+            known_rate: None,
         };
         model.draw_noise();
         model.write_outputs(v);
@@ -195,9 +203,15 @@ impl Model for ArmPlant {
             }
         }
         let u = self.input(v);
-        let result =
-            self.integrator
-                .integrate(&self.plant, &u, t, &mut self.x, t + h, &self.tolerance);
+        let result = self.integrator.integrate_known(
+            &self.plant,
+            &u,
+            t,
+            &mut self.x,
+            t + h,
+            &self.tolerance,
+            &mut self.known_rate,
+        );
         if let Err(e) = result {
             let reached = e.reached();
             self.write_outputs(v);

@@ -60,6 +60,8 @@ pub fn run_with(
     let mut regulator = Regulator::new(config, 0.0).expect("valid configuration");
     let mut x: PlantState = plant::initial_state(&Vector3::zeros(), &Vector3::zeros());
     let zero = Vector3::zeros();
+    // As the ArmPlant FMU keeps it (arm-model's KnownRate).
+    let mut known = None;
     for k in 0..steps {
         let t = k as f64 * h;
         let measurement = Measurement {
@@ -86,7 +88,7 @@ pub fn run_with(
             command.tau
         };
         integrator
-            .integrate(&plant, &u, t, &mut x, t + h, &tolerance)
+            .integrate_known(&plant, &u, t, &mut x, t + h, &tolerance, &mut known)
             .expect("the plant integrates");
         regulator.advance(t, h).expect("the regulator advances");
     }
