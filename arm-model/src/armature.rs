@@ -70,20 +70,22 @@ impl PlantIntegrator {
         tol: &Tolerance,
         known: &mut Option<KnownRate>,
     ) -> Result<Stats, OdeError> {
-        let last = Cell::new(None);
+        // The last evaluation (two plain cells: an Option of the pair was a memcpy call at
+        // every right-hand side).
+        let (last_x, last_dx, evaluated) = (Cell::new(*x), Cell::new(*x), Cell::new(false));
         let rhs = |x: &PlantState| {
             let dx = plant.derivative(x, input);
-            last.set(Some((*x, dx)));
+            last_x.set(*x);
+            last_dx.set(dx);
+            evaluated.set(true);
             dx
         };
         let start = known.and_then(|k| k.derivative(plant, x, input));
         let dx0 = start.unwrap_or_else(|| rhs(x));
         let result = self.integrate_with(plant, rhs, t0, x, dx0, t_end, tol);
-        *known = match last.get() {
-            Some((at, dx)) if at == *x => Some(KnownRate::new(plant, x, input, &dx)),
-            Some(_) => None,
-            None => *known,
-        };
+        if evaluated.get() {
+            *known = (last_x.get() == *x).then(|| KnownRate::new(plant, x, input, &last_dx.get()));
+        }
         result
     }
 
@@ -165,8 +167,10 @@ struct FastMode {
     theta_offset: Vector3<f64>,
 }
 
-/// Terms of the transient's Taylor series at most (‖τE‖ ≤ ½ needs 14 for 1e-17).
-const MAX_TERMS: usize = 30;
+/// Terms of the transient's Taylor series at most: ‖τE‖ ≤ ½ wherever it is summed, which
+/// [`terms`] gives 16 for 1e-17 (a test checks it). No more: the mode is built at every step and
+/// its series array copied with it.
+const MAX_TERMS: usize = 16;
 
 /// The number of terms of e^{hE}'s Taylor series whose remainder bound xⁿ/n! is below 1e-17,
 /// x = ‖hE‖ ≤ ½.
@@ -457,6 +461,17 @@ mod tests {
                 .unwrap();
         }
         assert_eq!(xa, xb);
+    }
+
+    #[test]
+    fn the_series_holds_the_terms_its_reach_needs() {
+        assert_eq!(terms(0.5), MAX_TERMS);
+        let (mut order, mut bound) = (1, 0.5);
+        while bound > 1e-17 {
+            order += 1;
+            bound *= 0.5 / order as f64;
+        }
+        assert_eq!(order, MAX_TERMS);
     }
 
     #[test]

@@ -101,16 +101,24 @@ struct Sample {
     v: Vector3<f64>,
 }
 
-/// The limiter of the three motors: their nominal constants, the step, and the last two
-/// points' samples.
+/// What the limit learns from point to point: the samples of the last two points. A point's
+/// [`CurrentLimit::limit`] returns them, and [`CurrentLimit::commit`] keeps them at the step
+/// (so a point read twice learns once, and only these few bytes are copied around).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Samples {
+    last: Option<Sample>,
+    before: Option<Sample>,
+}
+
+/// The limiter of the three motors: their nominal constants, the step, its grids, and the
+/// samples learned.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CurrentLimit {
     motors: [MotorParams; 3],
     h: f64,
     /// Each motor's grid at `h`.
     grids: [Grid; 3],
-    last: Option<Sample>,
-    before: Option<Sample>,
+    samples: Samples,
 }
 
 impl CurrentLimit {
@@ -120,8 +128,7 @@ impl CurrentLimit {
             motors,
             h,
             grids: motors.map(|m| grid(&m, h)),
-            last: None,
-            before: None,
+            samples: Samples::default(),
         }
     }
 
@@ -137,17 +144,16 @@ impl CurrentLimit {
     /// measured currents `i` when the master provides them, else from the estimated speeds
     /// `w` and, where finite, the second estimates `w_alt` (the angles' difference quotient
     /// over the last step, which the observer's start transient does not disturb): the window
-    /// then holds for both. The caller keeps the state of the start of the point and calls this
-    /// on a copy, as often as the point is read.
+    /// then holds for both. Also returns the samples to [`Self::commit`] at the step.
     pub fn limit(
-        &mut self,
+        &self,
         v: &Vector3<f64>,
         w: &Vector3<f64>,
         w_alt: &Vector3<f64>,
         i: Option<&Vector3<f64>>,
-    ) -> Vector3<f64> {
+    ) -> (Vector3<f64>, Samples) {
         let Some(i) = i else {
-            return Vector3::from_fn(|k, _| {
+            let limited = Vector3::from_fn(|k, _| {
                 let m = &self.motors[k];
                 let (mut lo, mut hi) = quasi_static_window(m, w[k]);
                 if w_alt[k].is_finite() {
@@ -156,8 +162,9 @@ impl CurrentLimit {
                 }
                 clip(m, v[k], (lo, hi))
             });
+            return (limited, self.samples);
         };
-        let (last, before) = (self.last, self.before);
+        let Samples { last, before } = self.samples;
         let limited = Vector3::from_fn(|k, _| {
             let m = &self.motors[k];
             let window = match (last, before) {
@@ -179,9 +186,16 @@ impl CurrentLimit {
             };
             clip(m, v[k], window)
         });
-        self.before = self.last;
-        self.last = Some(Sample { i: *i, v: limited });
-        limited
+        let learned = Samples {
+            last: Some(Sample { i: *i, v: limited }),
+            before: last,
+        };
+        (limited, learned)
+    }
+
+    /// Keeps the samples a point's [`Self::limit`] returned.
+    pub fn commit(&mut self, samples: Samples) {
+        self.samples = samples;
     }
 }
 
@@ -224,20 +238,16 @@ mod tests {
                 11.0 * (2.0 * std::f64::consts::PI * 2.5 * (t - 0.35)).sin()
             };
             let (i, w) = (Vector3::repeat(x[0]), Vector3::repeat(x[1]));
+            let measured = (limiter == Limiter::WithCurrent).then_some(&i);
             let v = match limiter {
                 Limiter::Off => desired,
-                Limiter::WithoutCurrent => limit.limit(
-                    &Vector3::repeat(desired),
-                    &w,
-                    &Vector3::repeat(f64::NAN),
-                    None,
-                )[0],
-                Limiter::WithCurrent => limit.limit(
-                    &Vector3::repeat(desired),
-                    &w,
-                    &Vector3::repeat(f64::NAN),
-                    Some(&i),
-                )[0],
+                _ => {
+                    let no_speed = Vector3::repeat(f64::NAN);
+                    let (v, learned) =
+                        limit.limit(&Vector3::repeat(desired), &w, &no_speed, measured);
+                    limit.commit(learned);
+                    v[0]
+                }
             };
             let load = 0.2 + 0.3 * (2.0 * std::f64::consts::PI * 1.3 * t).sin();
             let f = |x: [f64; 2]| {

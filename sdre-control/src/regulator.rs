@@ -21,7 +21,7 @@
 //! master in docs/interface.md's order drive the same loop.
 
 use crate::controller::{voltage, Design, GainState, SdreController};
-use crate::current_limit::CurrentLimit;
+use crate::current_limit::{CurrentLimit, Samples};
 use crate::disturbance::DisturbanceEstimate;
 use crate::gain_policy::{GainMeasure, KeptGain};
 use crate::observer::{Drive, Estimate, NominalModel, ObserverGain, SdreObserver};
@@ -229,10 +229,10 @@ pub struct Regulator {
     /// and the prediction of this point's from the last.
     predictor: NominalModel,
     prediction: Option<Estimate>,
-    /// The current limit: its state at the start of the point, and the copy the point's
-    /// command was limited with, committed at the step.
+    /// The current limit as at the start of the point, and what the point's command taught it,
+    /// committed at the step.
     current_limit: Option<CurrentLimit>,
-    current_limit_now: Option<CurrentLimit>,
+    current_limit_now: Option<Samples>,
     current_measured: bool,
     /// `command_delay`, and the command (torques, voltages) made at the last step for this
     /// point (None at the first point, whose command is made there).
@@ -552,9 +552,7 @@ impl Regulator {
             // at the next point.
             std::mem::swap(&mut self.committed, &mut self.current);
         }
-        if self.current_limit_now.is_some() {
-            self.current_limit = self.current_limit_now.take();
-        }
+        self.commit_current_limit();
         self.tau_last = self.tau;
         self.steps += 1;
         self.time = t + h;
@@ -565,10 +563,19 @@ impl Regulator {
             let d_hat = self.disturbance.map(|d| d.d_hat);
             let references = self.reference();
             self.pending = Some(self.law(&x_next, references, gain.as_ref(), d_hat.as_ref(), None));
-            self.current_limit = self.current_limit_now.take();
+            self.commit_current_limit();
         }
         self.last_angles = Some(split(&self.y).0);
         Ok(())
+    }
+
+    /// Keeps what the last command taught the current limit.
+    fn commit_current_limit(&mut self) {
+        if let (Some(limit), Some(learned)) =
+            (&mut self.current_limit, self.current_limit_now.take())
+        {
+            limit.commit(learned);
+        }
     }
 
     /// With `command_delay`, the command (torques, voltages) the next [`Self::command`] returns
@@ -631,10 +638,11 @@ impl Regulator {
         let volts = match &self.motors {
             Some(m) => {
                 let wanted = voltage(m, &tau, &qd);
-                match self.current_limit {
-                    Some(mut limit) => {
-                        let limited = limit.limit(&wanted, &qd, &self.angle_speeds(), current);
-                        self.current_limit_now = Some(limit);
+                match &self.current_limit {
+                    Some(limit) => {
+                        let (limited, learned) =
+                            limit.limit(&wanted, &qd, &self.angle_speeds(), current);
+                        self.current_limit_now = Some(learned);
                         limited
                     }
                     None => wanted,
