@@ -42,25 +42,12 @@ impl PlantIntegrator {
     }
 
     /// Integrates the plant under the held `input` from `t0` to `t_end`; on error `x` holds the
-    /// state at the reported time.
-    pub fn integrate(
-        &mut self,
-        plant: &Plant,
-        input: &Vector3<f64>,
-        t0: f64,
-        x: &mut PlantState,
-        t_end: f64,
-        tol: &Tolerance,
-    ) -> Result<Stats, OdeError> {
-        self.integrate_known(plant, input, t0, x, t_end, tol, &mut None)
-    }
-
-    /// As [`PlantIntegrator::integrate`], starting from `known` where it gives ẋ at `x` and
-    /// leaving in it ẋ at the state reached (None if the last evaluation was elsewhere): two
-    /// right-hand sides a step fewer for a caller that keeps it (the ArmPlant FMU, its outputs
-    /// included), with the same result.
+    /// state at the reported time. `known`: ẋ at the start where the caller kept it from the
+    /// last call (`&mut None` if it keeps none), left holding ẋ at the state reached (None if
+    /// the last evaluation was elsewhere): two right-hand sides a step fewer for a caller that
+    /// keeps it (the ArmPlant FMU, its outputs included), with the same result.
     #[allow(clippy::too_many_arguments)]
-    pub fn integrate_known(
+    pub fn integrate(
         &mut self,
         plant: &Plant,
         input: &Vector3<f64>,
@@ -455,9 +442,9 @@ mod tests {
         let mut xb = xa;
         for n in 0..50 {
             let (t, u) = (n as f64 * 1e-3, command(n, 0.3));
-            a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9))
+            a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9), &mut None)
                 .unwrap();
-            b.integrate(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9))
+            b.integrate(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9), &mut None)
                 .unwrap();
         }
         assert_eq!(xa, xb);
@@ -485,9 +472,9 @@ mod tests {
                 let mut known = None;
                 for n in 0..60 {
                     let (t, u) = (n as f64 * 1e-3, command(n, amplitude));
-                    a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9))
+                    a.integrate(&plant, &u, t, &mut xa, t + 1e-3, &tol(1e-9), &mut None)
                         .unwrap();
-                    b.integrate_known(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9), &mut known)
+                    b.integrate(&plant, &u, t, &mut xb, t + 1e-3, &tol(1e-9), &mut known)
                         .unwrap();
                     assert_eq!(xa, xb, "{actuation:?} step {n}");
                     let rate = known.expect("the last stage is at the state reached");

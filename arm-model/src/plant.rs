@@ -312,7 +312,7 @@ mod tests {
                 for (node, w) in nodes.iter().zip(weights) {
                     let t_node = start + node * panel;
                     integrator
-                        .integrate(&plant, &command, t, &mut x, t_node, &TIGHT)
+                        .integrate(&plant, &command, t, &mut x, t_node, &TIGHT, &mut None)
                         .unwrap();
                     t = t_node;
                     let i = current(&x);
@@ -320,7 +320,15 @@ mod tests {
                     joule += w * panel * p.motors[0].r_a * i.norm_squared();
                 }
                 integrator
-                    .integrate(&plant, &command, t, &mut x, start + panel, &TIGHT)
+                    .integrate(
+                        &plant,
+                        &command,
+                        t,
+                        &mut x,
+                        start + panel,
+                        &TIGHT,
+                        &mut None,
+                    )
                     .unwrap();
             }
         }

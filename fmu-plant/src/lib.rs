@@ -203,7 +203,7 @@ impl Model for ArmPlant {
             }
         }
         let u = self.input(v);
-        let result = self.integrator.integrate_known(
+        let result = self.integrator.integrate(
             &self.plant,
             &u,
             t,

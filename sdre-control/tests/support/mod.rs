@@ -88,7 +88,7 @@ pub fn run_with(
             command.tau
         };
         integrator
-            .integrate_known(&plant, &u, t, &mut x, t + h, &tolerance, &mut known)
+            .integrate(&plant, &u, t, &mut x, t + h, &tolerance, &mut known)
             .expect("the plant integrates");
         regulator.advance(t, h).expect("the regulator advances");
     }
