@@ -95,7 +95,7 @@ impl ArmDynamics {
     /// M at precomputed link angles.
     pub fn mass_matrix_at(&self, link: &LinkAngles) -> Matrix3<f64> {
         // (Sᵀ H S)_ij = Σ_{a ≥ i, b ≥ j} H_ab: suffix sums over H's columns, then its rows
-        // (a fifth of the two generic matrix products, at every right-hand side).
+        // (twelve additions in place of two generic matrix products, at every right-hand side).
         let mut m = self.h.component_mul(&link.cos_diff);
         for k in 0..3 {
             m[(k, 1)] += m[(k, 2)];

@@ -18,7 +18,7 @@
 //! smooth quintic the tracking error is about 1e-6 rad and a gain several steps old changes the
 //! command by far less than round-off of its feed-forward part. Why not the Riccati residual of
 //! the kept solution under the new pair: it needs the new discretized pair (a matrix
-//! exponential) at every point, most of an update's cost. [`GainMeasure::Residual`] keeps it
+//! exponential) at every point, about a quarter of an update's cost. [`GainMeasure::Residual`] keeps it
 //! selectable for the controller's gain, and docs/model.md §16 has the measured comparison.
 
 use crate::riccati::Matrix6;
