@@ -130,17 +130,24 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def over_joints(ufunc, per_joint: np.ndarray) -> np.ndarray:
+    """`ufunc` (np.maximum, np.logical_or) over the joints, the columns of an (n, 3) array, at
+    every point: the same values as per_joint.max(axis=1) (.any(axis=1)), whose reduction along
+    a row of three costs a sweep's run several times more (235 against 21 µs at 3001 points)."""
+    return functools.reduce(ufunc, per_joint.T)
+
+
 def tracking_error(r: dict) -> np.ndarray:
     """max over the joints of |q − q_ref| at every communication point (q_meas on a plant that
     offers no q)."""
-    return np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_ref")).max(axis=1)
+    return over_joints(np.maximum, np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_ref")))
 
 
 def estimation_error(r: dict) -> np.ndarray:
     """max over the six states of |x − x̂|."""
-    q_err = np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_hat")).max(axis=1)
-    qd_err = np.abs(joint_matrix(r, speeds(r)) - joint_matrix(r, "ctrl.qd_hat")).max(axis=1)
-    return np.maximum(q_err, qd_err)
+    q_err = np.abs(joint_matrix(r, angles(r)) - joint_matrix(r, "ctrl.q_hat"))
+    qd_err = np.abs(joint_matrix(r, speeds(r)) - joint_matrix(r, "ctrl.qd_hat"))
+    return over_joints(np.maximum, np.maximum(q_err, qd_err))
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, bound: float) -> float:
@@ -159,7 +166,7 @@ def set_point_settling_time(r: dict) -> float:
     if steps.max() == 0:
         return float("nan")
     scale = np.where(steps > 0, steps, steps.max())
-    return settling_time(r["time"], (np.abs(q - goal) / scale).max(axis=1), 0.01)
+    return settling_time(r["time"], over_joints(np.maximum, np.abs(q - goal) / scale), 0.01)
 
 
 def actuator_signals(s: Scenario, r: dict, motors: dict) -> dict[str, np.ndarray]:
@@ -259,7 +266,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
         peak_V=float(np.abs(act["V"]).max()),
         peak_i=float(np.abs(act["i"]).max()),
         peak_tau=float(np.abs(act["tau"]).max()),
-        saturated_fraction=float(saturated.any(axis=1).mean()) if s.mode == "motor" else nan,
+        saturated_fraction=float(over_joints(np.logical_or, saturated).mean()) if s.mode == "motor" else nan,
         fallbacks=float(r["ctrl.gain_fallbacks"][-1]),
         max_riccati_residual=float(r["ctrl.riccati_residual"].max()),
         energy_dissipated=nan,
