@@ -430,9 +430,23 @@ ALLOWED_FAILURES = 1
 # faulted in and unmapped anew (~2 ms of kernel time a run, a third of a worker's CPU). Records
 # below 16 MB come from the heap, and up to 64 MB of it is kept between runs.
 WORKER_MALLOC = {"MALLOC_MMAP_THRESHOLD_": 16 * 2**20, "MALLOC_TRIM_THRESHOLD_": 64 * 2**20}
-# Dask's statistical profiler samples every worker thread's stack every 10 ms for the dashboard,
-# which a sweep does not show: a quarter of a worker's Python CPU in a sweep (measured), off.
-WORKER_PROFILE = "distributed.worker.profile.enabled"
+# The settings of the local cluster that a remote one should share (README shows them as a Dask
+# config file), by Dask's dotted keys:
+CLUSTER_SETTINGS = {
+    **{f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()},
+    # Dask's statistical profiler samples every worker thread's stack every 10 ms for the
+    # dashboard, which a sweep does not show: a quarter of a worker's Python CPU in a sweep.
+    "distributed.worker.profile.enabled": False,
+    # Periodic housekeeping, for dashboards and warnings a sweep does not show: an idle local
+    # cluster of 2 workers took about 10 % of a core with Dask's defaults (the event loops' 20 ms
+    # tick monitor, psutil reads every 500 ms, the nannies' memory polls every 100 ms, work
+    # stealing's rebalancing every 100 ms: a sweep keeps two tasks a worker in flight), about 1 %
+    # with these; in a 2-worker sweep the Python processes' CPU fell by about 0.6 ms a run.
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.scheduler.work-stealing": False,
+}
 
 
 def client_for(workers: int, scheduler: str | None):
@@ -446,9 +460,7 @@ def client_for(workers: int, scheduler: str | None):
         return client, None
     # Local workers import armsim from this checkout.
     os.environ["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
-    settings = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, WORKER_PROFILE: False}
-    settings.update({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()})
-    with dask.config.set(settings):
+    with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES, **CLUSTER_SETTINGS}):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
         )

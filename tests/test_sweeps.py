@@ -328,25 +328,39 @@ def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_pa
     assert seen[-1] == (16, 16)
 
 
-def test_local_workers_keep_their_records_in_the_heap_and_do_not_profile():
+def test_local_workers_keep_their_records_in_the_heap_and_run_quiet():
     """The local cluster's workers start with glibc's mmap and trim thresholds above a run's
     record (Dask's own 64 kB trim threshold had every run map and fault its record in anew),
-    and without Dask's statistical profiler."""
+    without Dask's statistical profiler and with its housekeeping slowed; README's config file
+    for a remote cluster is these settings."""
+    import yaml
+
+    environ_key = "distributed.nanny.pre-spawn-environ."
+    config = {k: v for k, v in sw.CLUSTER_SETTINGS.items() if not k.startswith(environ_key)}
 
     def settings():
         import dask
 
-        return {k: os.environ.get(k) for k in sw.WORKER_MALLOC}, dask.config.get(sw.WORKER_PROFILE)
+        return {k: os.environ.get(k) for k in sw.WORKER_MALLOC}, {k: dask.config.get(k) for k in config}
 
     client, cluster = sw.client_for(1, None)
     try:
-        ((environ, profiling),) = client.run(settings).values()
+        ((environ, in_use),) = client.run(settings).values()
     finally:
         sw.disconnect(client, cluster)
     record = 3001 * 85 * 8  # the default scenario's 3 s at 1 ms, every output of both FMUs
     assert environ == {k: str(v) for k, v in sw.WORKER_MALLOC.items()}
-    assert profiling is False
+    assert in_use == config
+    assert in_use["distributed.worker.profile.enabled"] is False
     assert min(sw.WORKER_MALLOC.values()) > 4 * record
-    readme = (ROOT / "README.md").read_text()  # the cluster's settings shown to users are these
-    assert all(f"{k}: {v}" in readme for k, v in sw.WORKER_MALLOC.items())
-    assert "worker: {profile: {enabled: false}}" in readme
+    readme = (ROOT / "README.md").read_text()
+    (line,) = [x for x in readme.splitlines() if x.lstrip().startswith("`distributed: {")]
+    shown = yaml.safe_load(line.strip().split("`")[1])
+    nested: dict = {}
+    for key, value in sw.CLUSTER_SETTINGS.items():
+        *path, leaf = key.split(".")
+        node = nested
+        for part in path:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    assert shown == nested
