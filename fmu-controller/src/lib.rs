@@ -132,8 +132,7 @@ impl SdreControllerFmu {
         };
         let c = self.regulator.command(&measurement);
         v.set_array(D_HAT, c.d_hat.into());
-        v.set_array(V, c.volts.into());
-        v.set_array(TAU, c.tau.into());
+        write_command(v, &c.tau, &c.volts);
         v.set_array(Q_HAT, c.q_hat.into());
         v.set_array(QD_HAT, c.qd_hat.into());
         v.set_array(Q_REF, c.reference.q.into());
@@ -145,6 +144,12 @@ impl SdreControllerFmu {
         v.set_boolean(CONTROLLABLE, c.controllable);
         v.set_boolean(OBSERVABLE, c.observable);
     }
+}
+
+/// The command's outputs: the torque and, in motor mode, the voltage (zero in torque mode).
+fn write_command(v: &mut Values, tau: &Vector3<f64>, volts: &Vector3<f64>) {
+    v.set_array(TAU, (*tau).into());
+    v.set_array(V, (*volts).into());
 }
 
 /// The model identifier (and name): the shared object's and the GUID's.
@@ -189,8 +194,7 @@ impl Model for SdreControllerFmu {
         self.regulator.advance(t, h).map_err(StepFailure::Error)?;
         // With command_delay the next point's command is made now, and shown at once.
         if let Some((tau, volts)) = self.regulator.pending_command() {
-            v.set_array(TAU, tau.into());
-            v.set_array(V, volts.into());
+            write_command(v, &tau, &volts);
         }
         Ok(())
     }
