@@ -407,6 +407,18 @@ class _Server:
 _SERVERS: dict[tuple, _Server] = {}
 
 
+def servers() -> list[_Server]:
+    """The `arm-master --serve` processes this process keeps (armsim.fmu.keep_loaded), oldest
+    first; a server's `loop_seconds` is its last run's loop by arm-master's own clock."""
+    return list(_SERVERS.values())
+
+
+def close_servers():
+    """Ends the kept `arm-master --serve` processes (the next kept-loaded run starts one)."""
+    for server in servers():
+        server.close()
+
+
 def _server(cmd: list[str]) -> _Server:
     key = (threading.get_ident(), *cmd)  # one a thread: a server runs one loop at a time
     server = _SERVERS.get(key)

@@ -168,7 +168,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
     try:
         simulate(s, params, backend=backend)  # loads the FMUs (and starts the server)
         if backend == "native":
-            (server,) = cosim._SERVERS.values()
+            (server,) = cosim.servers()
             loops = []
             for _ in range(repeat):
                 simulate(s, params, backend=backend)
@@ -177,8 +177,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
         return [median_time(lambda: simulate(s, params, backend="fmpy"), 1) for _ in range(repeat)]
     finally:
         fmu.keep_loaded(False)
-        for server in list(cosim._SERVERS.values()):
-            server.close()
+        cosim.close_servers()
 
 
 def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
