@@ -19,6 +19,33 @@ pub const DEFAULT_EXPERIMENT: DefaultExperiment = DefaultExperiment {
 
 pub const AUTHOR: &str = "arm-fmu project";
 
+/// The `fmi_layer::ModelInfo` of one of this project's FMUs: the identifier is also its name;
+/// the GUID and the FMI 3.0 instantiation token are derived from the variable table and the
+/// state version (a serialized state names the GUID it was made by, and another GUID is
+/// refused); the version is the invoking crate's.
+#[macro_export]
+macro_rules! model_info {
+    ($identifier:expr, $table:expr, $state_version:expr, $description:expr, $documentation:expr) => {
+        $crate::fmi_layer::ModelInfo {
+            model_name: $identifier,
+            model_identifier: $identifier,
+            guid: $crate::fmi_layer::guid!($identifier, $table, $state_version),
+            instantiation_token: $crate::fmi_layer::instantiation_token!(
+                $identifier,
+                $table,
+                $state_version
+            ),
+            state_version: $state_version,
+            description: $description,
+            version: env!("CARGO_PKG_VERSION"),
+            author: $crate::AUTHOR,
+            default_experiment: $crate::DEFAULT_EXPERIMENT,
+            documentation: $documentation,
+            variables: $table,
+        }
+    };
+}
+
 /// A fixed parameter with an exact start value.
 pub const PARAMETER: VarDef = VarDef {
     causality: Causality::Parameter,

@@ -160,21 +160,13 @@ const IDENTIFIER: &str = "SdreController";
 const STATE_VERSION: u32 = 11;
 
 impl Model for SdreControllerFmu {
-    const INFO: ModelInfo = ModelInfo {
-        model_name: IDENTIFIER,
-        model_identifier: IDENTIFIER,
-        // Derived from the variable table and the state version: a serialized state names the
-        // GUID it was made by, and another GUID is refused.
-        guid: fmi_layer::guid!(IDENTIFIER, TABLE, STATE_VERSION),
-        instantiation_token: fmi_layer::instantiation_token!(IDENTIFIER, TABLE, STATE_VERSION),
-        state_version: STATE_VERSION,
-        description: "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (docs/model.md 6-8)",
-        version: env!("CARGO_PKG_VERSION"),
-        author: arm_interface::AUTHOR,
-        default_experiment: arm_interface::DEFAULT_EXPERIMENT,
-        documentation: include_str!("documentation.html"),
-        variables: TABLE,
-    };
+    const INFO: ModelInfo = arm_interface::model_info!(
+        IDENTIFIER,
+        TABLE,
+        STATE_VERSION,
+        "SDRE tracking controller with SDRE state observer and quintic reference for the three-joint arm (docs/model.md 6-8)",
+        include_str!("documentation.html")
+    );
 
     /// The FMI 3.0 edition's sample clock ticks every sample_time (docs/interface.md, FMI 3.0).
     const SAMPLE_PERIOD: Option<fmi_layer::Var> = Some(SAMPLE_TIME);

@@ -102,21 +102,13 @@ const IDENTIFIER: &str = "ArmPlant";
 const STATE_VERSION: u32 = 6;
 
 impl Model for ArmPlant {
-    const INFO: ModelInfo = ModelInfo {
-        model_name: IDENTIFIER,
-        model_identifier: IDENTIFIER,
-        // Derived from the variable table and the state version: a serialized state names the
-        // GUID it was made by, and another GUID is refused.
-        guid: fmi_layer::guid!(IDENTIFIER, TABLE, STATE_VERSION),
-        instantiation_token: fmi_layer::instantiation_token!(IDENTIFIER, TABLE, STATE_VERSION),
-        state_version: STATE_VERSION,
-        description: "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, docs/model.md 1-5)",
-        version: env!("CARGO_PKG_VERSION"),
-        author: arm_interface::AUTHOR,
-        default_experiment: arm_interface::DEFAULT_EXPERIMENT,
-        documentation: include_str!("documentation.html"),
-        variables: TABLE,
-    };
+    const INFO: ModelInfo = arm_interface::model_info!(
+        IDENTIFIER,
+        TABLE,
+        STATE_VERSION,
+        "Three-joint planar robot arm on three Pittman GM9413-3 DC gearmotors (Lagrangian rigid-body model, docs/model.md 1-5)",
+        include_str!("documentation.html")
+    );
 
     fn initialize(v: &mut Values, experiment: &Experiment) -> Result<Self, String> {
         let nominal = arm_interface::plant_params(v, &PHYSICAL);
