@@ -180,6 +180,33 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
         cosim.close_servers()
 
 
+def paired_default_sweep(s, backend: str, workers: int, rounds: int, per_round: int):
+    """The default scenario's sweep in `rounds` slices on one cluster, each slice between two
+    timings of one run's loop (3 just before, 3 just after): this machine's speed drifts by tens
+    of percent within a minute, and a share from one sweep against loops timed around it once
+    read 109 %. Returns the runs, their wall time, each slice's share of workers / loop time
+    and the loop times."""
+    from armsim.cosim import CONTROLLER
+    from armsim.sweep import Envelope, connect, disconnect, stream, sweep_files
+
+    client, cluster, keys = connect(workers, None, sweep_files(s, backend, None, CONTROLLER))
+    runs, wall, shares, loops = 0, 0.0, [], []
+    try:
+        client.wait_for_workers(workers, timeout=120)
+        for k in range(rounds):
+            seeds = list(range(1 + k * per_round, 1 + (k + 1) * per_round))
+            rows: list[dict] = []
+            around = scenario_loop_times(s, backend, 3)
+            summary = stream(client, s, seeds, False, keys, rows.extend, Envelope.for_scenario(s), False)
+            around += scenario_loop_times(s, backend, 3)
+            assert all(r["status"] == "ok" for r in rows), [r["message"] for r in rows if r["status"] != "ok"]
+            shares.append(summary["runs_per_s"] * float(np.median(around)) / workers)
+            runs, wall, loops = runs + summary["runs"], wall + summary["wall_time"], loops + around
+    finally:
+        disconnect(client, cluster)
+    return runs, wall, shares, loops
+
+
 def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     """Issue 23's throughput: the 50-step case against the sweep before (one task a seed, the
     FMUs loaded every run), and the default scenario against the loop-limited rate (workers /
@@ -188,23 +215,18 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     throughput = []  # (scenario, backend, workers, runs, wall [s], runs/s)
     default, short = load(ROOT / "scenarios" / "default.toml"), load(SHORT)
     backends = ("native", "fmpy") if MASTER.exists() else ("fmpy",)
-    n_default = {"native": 8 if quick else 150, "fmpy": 4 if quick else 12}
-    # One run's loop by the default sweep it is held against, timed just before and just after
-    # it (this machine's speed drifts by tens of percent within a minute).
+    # (rounds, runs a round): about 6 s of sweep a native row
+    slices = {"native": {1: (4, 40), 2: (4, 80)}, "fmpy": {1: (2, 6), 2: (2, 12)}}
+    shares = {}  # (backend, workers) -> each slice's share of the loop-limited rate
     loops = {}  # (backend, workers) -> median loop time [s]
     for backend in backends:
         for workers in (2,) if quick else (1, 2):  # (the smoke run: each cluster's start costs ~2 s)
-            seeds = list(range(1, n_default[backend] + 1))
-            samples = scenario_loop_times(default, backend, 3)
-            rows_, summary = sweep(default, seeds, workers=workers, progress=False, backend=backend)
-            samples += scenario_loop_times(default, backend, 3)
-            loops[backend, workers] = float(np.median(samples))
-            assert all(r["status"] == "ok" for r in rows_), [
-                r["message"] for r in rows_ if r["status"] != "ok"
-            ]
-            throughput.append(
-                ("default", backend, workers, len(seeds), summary["wall_time"], summary["runs_per_s"])
+            rounds, per_round = (1, 4 * workers) if quick else slices[backend][workers]
+            runs, wall, shares[backend, workers], samples = paired_default_sweep(
+                default, backend, workers, rounds, per_round
             )
+            loops[backend, workers] = float(np.median(samples))
+            throughput.append(("default", backend, workers, runs, wall, runs / wall))
     n_short = 40 if quick else 600
     before, after = {}, {}
     for backend in backends:
@@ -226,7 +248,9 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
         "worker in flight, each worker's FMUs loaded once (the native master: one `arm-master",
         "--serve` a worker). The loop-limited rate is workers / one run's loop time (native:",
         "arm-master's own clock of a loop in a warm `--serve`, every step recorded; fmpy: a whole warm",
-        "run in process), timed around each row's sweep.",
+        "run in process). A default row's sweep runs in slices on one cluster, one run's loop timed",
+        "just before and after each slice; its share is the median of the slices' (their range in",
+        "brackets).",
         "",
         "| scenario | master | workers | runs | wall time | runs per second | speed-up over 1 worker"
         " | share of the loop-limited rate |",
@@ -234,7 +258,10 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     ]
     for name, backend, workers, runs, wall, r in throughput:
         single = rate.get((backend, 1))
-        share = f"{r * loops[backend, workers] / workers:.0%}" if name == "default" else "-"
+        share = "-"
+        if name == "default":
+            each = shares[backend, workers]
+            share = f"{np.median(each):.0%} ({min(each):.0%}–{max(each):.0%})"
         speed_up = f"{r / single:.2f}×" if name == "default" and single else "-"
         lines.append(
             f"| {name} | {backend} | {workers} | {runs} | {wall:.2f} s | {r:.2f} | {speed_up} | {share} |"
@@ -251,12 +278,12 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     ]
     lines += [
         "",
-        "One run's loop, median of 3 just before and 3 just after each default row's sweep: "
+        "One run's loop, median of the timings around a default row's slices: "
         + ", ".join(f"{b} with {w} worker{'s' * (w > 1)} {t * 1e3:.1f} ms" for (b, w), t in loops.items())
         + ".",
     ]
     main_backend = backends[0]
-    share = rate[(main_backend, 2)] * loops[main_backend, 2] / 2
+    share = float(np.median(shares[main_backend, 2]))
     ratio = after[main_backend] / before[main_backend]
     bounds = [
         (f"the 50-step sweep, {main_backend} master (auto's), runs/s over the sweep before issue 23", "≥ 3×",
