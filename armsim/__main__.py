@@ -30,7 +30,7 @@ from armsim.scenario import ScenarioError, check_timing, load
 
 
 def _run(args) -> int:
-    from armsim.run import SimulationError, resolve_backend, run
+    from armsim.run import LOST_ADVICE, SimulationError, lost_the_arm, resolve_backend, run
 
     for path in args.scenario:
         s = _load(path, args)
@@ -53,7 +53,7 @@ def _run(args) -> int:
         print(f"  {s.loop} loop, {s.mode} mode, {s.stop_time} s at {s.step} s ({how})")
         fmus = {"plant_fmu": plant, "controller_fmu": controller}
         try:
-            _, merit, written = run(s, out, progress=not args.quiet, backend=args.backend, **fmus)
+            result, merit, written = run(s, out, progress=not args.quiet, backend=args.backend, **fmus)
         except SimulationError as e:
             print(f"error: {s.name}: the simulation failed: {e}", file=sys.stderr)
             return 1
@@ -61,8 +61,12 @@ def _run(args) -> int:
             print(f"  {label:<40} {value}")
         for p in written:
             print(f"  wrote {_relative(p)}")
-        if not merit.finite:
+        if s.loop == "open" and not merit.finite:
             print(f"error: {s.name}: the simulation produced non-finite angles", file=sys.stderr)
+            return 1
+        if s.loop == "closed" and (why := lost_the_arm(s, result, merit)) is not None:
+            advice = LOST_ADVICE.format(scenario=path)
+            print(f"error: {s.name}: the loop lost the arm: {why}; {advice}", file=sys.stderr)
             return 1
     return 0
 

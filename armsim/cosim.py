@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim import isolated
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
 from armsim.fmu import Fmu, edition, keeps_loaded, open_fmu, vec
 from armsim.paths import CONTROLLER, CONTROLLER3, EDITIONS, NATIVE_MASTER, PLANT, PLANT3, ROOT  # noqa: F401
@@ -151,6 +152,27 @@ def closed_loop(
             raise ValueError("reference_in: the fmpy master only")
         args = (plant_params, controller_params, mode, step, stop_time, spec, controller_fmu, progress)
         return _native_loop(*args, master, limits)
+    loop = dict(mode=mode, step=step, stop_time=stop_time, controller_fmu=controller_fmu, progress=progress)
+    loop.update(abort_error=abort_error, time_limit=time_limit, coupling=coupling, reference_in=reference_in)
+    return isolated.for_plant(spec, _fmpy_closed_loop, plant_params, controller_params, spec, **loop)
+
+
+def _fmpy_closed_loop(
+    plant_params,
+    controller_params,
+    spec: PlantSpec,
+    *,
+    mode,
+    step,
+    stop_time,
+    controller_fmu,
+    progress,
+    abort_error,
+    time_limit,
+    coupling,
+    reference_in,
+) -> dict[str, np.ndarray]:
+    """`closed_loop` in this master, in this process."""
     modes = mode_parameters(mode)
     plant, ctrl = _open_pair(spec, controller_fmu, mode, coupling)
     try:
@@ -471,6 +493,12 @@ def open_loop(
     V = 0). Returns every plant output at every communication point, as `closed_loop` does (a
     plant of another make as there)."""
     spec = PlantSpec(Path(plant_fmu), dict(plant_names or {}), plant_interface, plant_rel_tol)
+    loop = dict(mode=mode, step=step, stop_time=stop_time, progress=progress)
+    return isolated.for_plant(spec, _fmpy_open_loop, plant_params, spec, **loop)
+
+
+def _fmpy_open_loop(plant_params, spec: PlantSpec, *, mode, step, stop_time, progress):
+    """`open_loop` in this process."""
     plant = open_plant(spec, mode)
     try:
         plant.initialize({**_offered(plant, mode_parameters(mode)["plant"]), **(plant_params or {})})

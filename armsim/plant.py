@@ -185,6 +185,15 @@ def interface_of(spec: PlantSpec) -> str:
     return spec.interface
 
 
+def needs_execution_tool(spec: PlantSpec) -> bool:
+    """Whether the plant's interface declares `needsExecutionTool` (pythonfmu's plants: their
+    binary needs the Python interpreter around it). Such a plant is never instantiated twice in
+    one process (armsim.isolated)."""
+    md = description(spec.fmu)
+    interface = md.coSimulation if interface_of(spec) == "CoSimulation" else md.modelExchange
+    return bool(getattr(interface, "needsExecutionTool", False))
+
+
 def open_plant(spec: PlantSpec, mode: str, coupling: str = "sequential", echo: bool = True):
     """An instance of the plant addressed by the coupling's names (and its own, for parameters)."""
     interface = interface_of(spec)

@@ -21,7 +21,7 @@ from armsim.cosim import (
     speeds,
 )
 from armsim.fmu import description, start_values
-from armsim.plant import interface_of
+from armsim.plant import needs_execution_tool
 from armsim.scenario import Scenario
 
 # The motor constants the limits and the torque-mode equivalents need (docs/model.md §3).
@@ -42,12 +42,10 @@ def native_cannot(s: Scenario, master: Path = NATIVE_MASTER) -> str | None:
         return "the native master runs closed loops only"
     if not Path(master).exists():
         return f"{master} is not built (cargo build --release -p fmu-master)"
-    spec = s.plant_spec
-    md = description(spec.fmu)
-    interface = md.coSimulation if interface_of(spec) == "CoSimulation" else md.modelExchange
-    if getattr(interface, "needsExecutionTool", False):
+    if needs_execution_tool(s.plant_spec):
         # pythonfmu's plants, whose binary needs the Python interpreter around it.
-        return f"{spec.fmu.name} needs an execution tool (needsExecutionTool), which arm-master is not"
+        name = s.plant_spec.fmu.name
+        return f"{name} needs an execution tool (needsExecutionTool), which arm-master is not"
     return None
 
 
@@ -201,6 +199,7 @@ class Merit:
     peak_i: float
     peak_tau: float
     saturated_fraction: float
+    beyond_peak_fraction: float
     fallbacks: float
     max_riccati_residual: float
     energy_dissipated: float
@@ -216,6 +215,7 @@ class Merit:
         "peak_i": ("peak |i|", "A"),
         "peak_tau": ("peak |tau|", "N.m"),
         "saturated_fraction": ("time with a voltage at V_max", "fraction"),
+        "beyond_peak_fraction": ("time with the command beyond the peak", "fraction"),
         "fallbacks": ("gain fallbacks", ""),
         "max_riccati_residual": ("max Riccati residual", ""),
         "energy_dissipated": ("energy dissipated", "J"),
@@ -239,6 +239,58 @@ class Merit:
         return out
 
 
+def beyond_peak(s: Scenario, act: dict, motors: dict, saturated: np.ndarray) -> np.ndarray:
+    """Per point and joint, whether the command is beyond what the actuator gives: in torque mode
+    |τ| > tau_peak, in motor mode the voltage at ±V_max with |i| > i_peak."""
+    if s.mode == "torque":
+        return np.abs(act["tau"]) > motors["tau_peak"]
+    return saturated & (np.abs(act["i"]) > motors["i_peak"])
+
+
+# A loop whose tracking error passes this many times [merit] divergence is stopped there.
+ABORT_FACTOR = 100
+# The share of the run at its end over which the tracking error is held against divergence.
+TAIL = 0.1
+
+
+def abort_error(s: Scenario) -> float:
+    """The tracking error at which a run is stopped: it has lost the arm, and the plant's adaptive
+    integrator only slows down on an exploding trajectory."""
+    return ABORT_FACTOR * s.divergence
+
+
+def lost_the_arm(s: Scenario, r: dict, m: Merit, track: np.ndarray | None = None) -> str | None:
+    """Why the closed loop lost the arm, or None when it did not (scenarios/README.md [merit]):
+    non-finite angles; a run stopped at `abort_error`; a tracking error above [merit] divergence
+    in the run's last tenth; the command beyond the actuator's peak (`beyond_peak`) for more than
+    [merit] beyond_peak of the run. `run` fails on it and a sweep records the run as diverged.
+    `track`: the tracking error at every point, where the caller has it."""
+    track = tracking_error(r) if track is None else track
+    if not m.finite or not np.all(np.isfinite(track)):
+        return "non-finite angles"
+    t_end = r["time"][-1]
+    if t_end < s.stop_time * (1 - 1e-12):
+        return f"tracking error {track[-1]:.3g} rad at t = {t_end:g} s: stopped"
+    tail = track[int((1 - TAIL) * len(track)) :].max()
+    if tail > s.divergence:
+        return f"tracking error {tail:.3g} rad at the end"
+    if m.beyond_peak_fraction > s.beyond_peak:
+        what = "|tau| above tau_peak" if s.mode == "torque" else "V at V_max with |i| above i_peak"
+        return (
+            f"the command beyond the actuators' peak ({what}) for {100 * m.beyond_peak_fraction:.0f} % "
+            f"of the run (peak |tau| {m.peak_tau:.3g} N.m, |i| {m.peak_i:.3g} A)"
+        )
+    return None
+
+
+# What `run` tells a user whose loop lost the arm (`.format(scenario=path)`).
+LOST_ADVICE = (
+    "the controller's model likely does not describe this plant (its layout, its friction, its "
+    "parameters): identify it (python -m armsim identify {scenario} --out FILE.toml, docs/model.md "
+    "section 14) and run with --controller FILE.toml, or tell the controller more in [controller]"
+)
+
+
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     t = r["time"]
     nan = float("nan")
@@ -246,7 +298,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     closed = s.loop == "closed"
     if not closed:
         return Merit(
-            *[nan] * 10,
+            *[nan] * 11,
             energy_dissipated=float(r["energy"][0] - r["energy"][-1]) if "energy" in r else nan,
             max_energy_rise=float(np.diff(r["energy"]).max()) if "energy" in r else nan,
             finite=finite,
@@ -258,6 +310,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     else:
         settle = nan
     saturated = np.abs(act["V"]) >= motors["V_max"] * (1 - 1e-12)
+    beyond = beyond_peak(s, act, motors, saturated)
     return Merit(
         max_tracking_error=float(track.max()),
         final_tracking_error=float(track[-1]),
@@ -267,6 +320,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
         peak_i=float(np.abs(act["i"]).max()),
         peak_tau=float(np.abs(act["tau"]).max()),
         saturated_fraction=float(over_joints(np.logical_or, saturated).mean()) if s.mode == "motor" else nan,
+        beyond_peak_fraction=float(over_joints(np.logical_or, beyond).mean()),
         fallbacks=float(r["ctrl.gain_fallbacks"][-1]),
         max_riccati_residual=float(r["ctrl.riccati_residual"].max()),
         energy_dissipated=nan,
@@ -408,7 +462,8 @@ def run(
     `plant_fmu`: another file than the scenario's plant (the FMI 3.0 edition of ArmPlant)."""
     plant_fmu = plant_fmu or s.plant_spec.fmu
     fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
-    r = simulate(s, progress=progress, backend=backend, **fmus)
+    limits = {"abort_error": abort_error(s)} if s.loop == "closed" else None
+    r = simulate(s, progress=progress, backend=backend, limits=limits, **fmus)
     motors = nominal_constants(s, plant_fmu, controller_fmu)
     m = merit(s, r, motors)
     out.mkdir(parents=True, exist_ok=True)

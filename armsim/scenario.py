@@ -178,7 +178,23 @@ PLOT = {
 }
 MERIT = {
     "settle_bound": Field("number", 1e-3, doc="estimation error bound for the settling time", min=1e-300),
+    # When a loop lost the arm (armsim.run.lost_the_arm): `run` fails, a sweep's row is diverged.
+    "divergence": Field(
+        "number",
+        0.5,
+        doc="tracking error [rad] over the run's last tenth above which the arm is lost",
+        min=1e-300,
+    ),
+    "beyond_peak": Field(
+        "number",
+        0.5,
+        doc="fraction of the run with the command beyond the actuator's peak above which the arm is lost",
+        min=0,
+        max=1,
+    ),
 }
+# Fields that moved, and where to (a file that sets the old place is refused with the new).
+MOVED = {("sweep", "divergence"): "[merit] divergence (run and sweep apply it alike)"}
 SWEEP = {
     "runs": Field("int", 20, doc="number of runs (seeds first_seed, first_seed + 1, ...)", min=1),
     "first_seed": Field("int", 1, doc="seed of the first run", min=0),
@@ -186,9 +202,6 @@ SWEEP = {
     "uncertainty_mode": Field("choice", "once", choices=("once", "every_step"), doc="draw once or per step"),
     "noise_q_std": Field("number", 0.0, doc="angle measurement noise [rad] (seeded like the plant)", min=0),
     "noise_qd_std": Field("number", 0.0, doc="speed measurement noise [rad/s]", min=0),
-    "divergence": Field(
-        "number", 0.5, doc="tracking error [rad] above which a run counts as diverged", min=1e-300
-    ),
     "time_limit": Field(
         "number", 300.0, doc="wall time [s] after which a run is stopped and failed", min=1e-3
     ),
@@ -253,6 +266,8 @@ class Scenario:
     controller: dict = field(default_factory=dict)
     panels: tuple = ()
     settle_bound: float = 1e-3
+    divergence: float = 0.5
+    beyond_peak: float = 0.5
     sweep: Sweep | None = None
     thesis: dict = field(default_factory=dict)
     # The plant: its file, names and interface ([plant] fmu, names, interface; armsim.plant).
@@ -557,6 +572,9 @@ def load(
         controller, defaults = table.expand(check, "controller", merged), table.starts
     reference = _reference(check, data.get("reference", {}), sim["loop"])
     plot = check.table("plot", PLOT, data.get("plot", {}))
+    for (table, key), now in MOVED.items():
+        if isinstance(data.get(table), dict) and key in data[table]:
+            check.fail(f"[{table}] {key}", f"moved to {now}")
     merit = check.table("merit", MERIT, data.get("merit", {}))
     sweep = check.table("sweep", SWEEP, data.get("sweep", {}))
     given = data.get("sweep", {})
@@ -596,6 +614,8 @@ def load(
         uses_observer=observer,
         panels=tuple(plot["panels"]) if plot["panels"] else default_panels(sim["loop"], observer),
         settle_bound=merit["settle_bound"],
+        divergence=merit["divergence"],
+        beyond_peak=merit["beyond_peak"],
         sweep=Sweep(**sweep),
         thesis=thesis,
         plant_spec=spec,

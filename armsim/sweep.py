@@ -8,8 +8,9 @@ plugin (`FmuFiles`: every worker, also one restarted after a crash, writes them 
 remote cluster, the armsim package as an uploaded zip. Seeds go in batches (`run_batch`) of
 about TASK_SECONDS of runs, a bounded number of tasks in flight (`stream`); each worker process
 keeps its FMUs loaded from run to run. Every run yields a row, "ok", "diverged" or "failed"
-(with the error), never dropped: a run is stopped once its tracking error exceeds 100 times
-[sweep] divergence, or after [sweep] time_limit seconds. The client keeps no row: `armsim sweep`
+(with the error), never dropped: `armsim.run.lost_the_arm` is the rule of "diverged" (a run is
+stopped once its tracking error exceeds 100 times [merit] divergence), and a run is stopped
+after [sweep] time_limit seconds. The client keeps no row: `armsim sweep`
 appends them to sweep.csv as they arrive (`SweepOutput`, resumable), and the tracking-error
 envelope is a mergeable histogram per point of the time grid (`Envelope`).
 """
@@ -41,7 +42,7 @@ from armsim.cosim import CONTROLLER, NATIVE_MASTER, ROOT
 from armsim.coupling import TABLE as COUPLING_TABLE
 from armsim.fmu import start_values
 from armsim.progress import ProgressLine
-from armsim.run import ACTUAL, Merit, perturbed, resolve_backend
+from armsim.run import ACTUAL, Merit, abort_error, lost_the_arm, perturbed, resolve_backend
 from armsim.scenario import Scenario
 
 _fmu_cache: dict[str, Path] = {}
@@ -149,9 +150,7 @@ def _run(s: Scenario, seed: int, noise: bool, fmus: dict) -> dict:
         else:
             row.update({drawn_column(name): value for name, value in overrides.items()})
         backend = "native" if "master" in fmus else "fmpy"
-        # Stop a diverging run early: its tracking error only grows, and the plant's adaptive
-        # integrator slows down on an exploding trajectory.
-        limits = {"abort_error": 100 * s.sweep.divergence, "time_limit": s.sweep.time_limit}
+        limits = {"abort_error": abort_error(s), "time_limit": s.sweep.time_limit}
         r = simulate(s, plant_params=overrides, backend=backend, limits=limits, **fmus)
         m = merit(s, r, nominal_constants(s, fmus["plant_fmu"], fmus["controller_fmu"]))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
@@ -163,16 +162,8 @@ def _run(s: Scenario, seed: int, noise: bool, fmus: dict) -> dict:
         track = tracking_error(r)
         # After the start's transient: the figure the offset-free control is judged by.
         row["late_tracking_error"] = float(track[r["time"] >= LATE_FROM].max(initial=0.0))
-        tail = track[int(0.9 * len(track)) :]
-        if not m.finite or not np.all(np.isfinite(track)):
-            row.update(status="diverged", message="non-finite angles")
-        elif r["time"][-1] < s.stop_time * (1 - 1e-12):
-            t_end = r["time"][-1]
-            row.update(
-                status="diverged", message=f"tracking error {track[-1]:.3g} rad at t = {t_end:g} s: stopped"
-            )
-        elif tail.max() > s.sweep.divergence:
-            row.update(status="diverged", message=f"tracking error {tail.max():.3g} rad at the end")
+        if (why := lost_the_arm(s, r, m, track)) is not None:
+            row.update(status="diverged", message=why)
         grid = grid_points(len(track))
         row["_time"], row["_track"] = r["time"][grid], track[grid]
     except Exception as e:  # noqa: BLE001 - a failed run is a result, recorded with its error
