@@ -23,6 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from armsim.cosim import CONTROLLER, EDITIONS, ROOT
+from armsim.identify import MAX_RESIDUAL
 from armsim.paths import RESULTS
 from armsim.plant import interface_of
 from armsim.run import BACKENDS
@@ -98,7 +99,7 @@ def _compare(args) -> int:
 
 
 def _identify(args) -> int:
-    from armsim.identify import IdentificationError, identify, toml_table
+    from armsim.identify import IdentificationError, Misfit, identify, misfit_report, toml_table
 
     s = _load(args.scenario, args)
     told = ", ".join(f"{k} = {v:g}" for k, v in s.controller.items() if isinstance(v, float)) or "nothing"
@@ -115,12 +116,29 @@ def _identify(args) -> int:
             amplitude=args.amplitude,
             controller_fmu=_controller_fmu(args) or CONTROLLER,
             progress=not args.quiet,
+            max_residual=args.max_residual,
+            accept_misfit=args.accept_misfit,
         )
+    except Misfit as e:  # the report first: it is the evidence
+        print(
+            "\n".join(
+                [*e.identification.report(), *misfit_report(e.evidence, e.identification.stated_lengths)]
+            )
+        )
+        why = (
+            "no table written (--accept-misfit writes it anyway)"
+            if e.writable
+            else "no table can be written, even with --accept-misfit: no physical model has these parameters"
+        )
+        print(f"error: {s.name}: the plant does not fit the controller's model: {why}", file=sys.stderr)
+        return 1
     except IdentificationError as e:
         print(f"error: {s.name}: {e}", file=sys.stderr)
         return 1
-    for line in result.report():
-        print(line)
+    print("\n".join(result.report()))
+    if result.misfit:
+        print("\n".join(misfit_report(result.misfit, result.stated_lengths)))
+        print(f"warning: {s.name}: writing the table despite the misfit (--accept-misfit)", file=sys.stderr)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(toml_table(result, s.plant_spec.fmu.name))
     print(f"  wrote {_relative(args.out)}: run the scenario with --controller {_relative(args.out)}")
@@ -285,6 +303,17 @@ def main(argv=None) -> int:
         choices=("state", "measured"),
         default="state",
         help="fit to the plant's q, qd where offered (state) or to q_meas, qd_meas (measured)",
+    )
+    p.add_argument(
+        "--max-residual",
+        type=float,
+        default=MAX_RESIDUAL,
+        help=f"the relative residual above which the plant does not fit ({MAX_RESIDUAL:g}; docs/model.md 14)",
+    )
+    p.add_argument(
+        "--accept-misfit",
+        action="store_true",
+        help="write the table of a plant that does not fit the controller's model anyway (it says so)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_plant(p)

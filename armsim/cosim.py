@@ -118,6 +118,7 @@ def closed_loop(
     plant_interface: str = "auto",
     plant_rel_tol: float = DEFAULT_REL_TOL,
     reference_in=None,
+    bounds: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Runs the loop and returns {"time": …, name: values…} with every output of the plant and of
     the controller (prefixed "ctrl."), sampled at every communication point (the command is the
@@ -132,6 +133,10 @@ def closed_loop(
     `reference_in(t)`: the controller's external reference at t (its nine inputs `q_ref_in`,
     `qd_ref_in`, `qdd_ref_in`; set `reference_mode` = 1), set at every point before the command
     is read (armsim.identify's excitation); this master only.
+
+    `bounds`: {recorded name: (low, high)}: end the run early (the record stops there) at the
+    first point where one of them is outside its interval or not finite (armsim.identify's
+    design range); this master only.
 
     With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
     native master runs the same loop: same calling order, same record, bit for bit, faster.
@@ -148,12 +153,13 @@ def closed_loop(
     limits = {"abort_error": abort_error, "time_limit": time_limit, "coupling": coupling}
     spec = PlantSpec(Path(plant_fmu), dict(plant_names or {}), plant_interface, plant_rel_tol)
     if master is not None:
-        if reference_in is not None:
-            raise ValueError("reference_in: the fmpy master only")
+        if reference_in is not None or bounds is not None:
+            raise ValueError("reference_in, bounds: the fmpy master only")
         args = (plant_params, controller_params, mode, step, stop_time, spec, controller_fmu, progress)
         return _native_loop(*args, master, limits)
     loop = dict(mode=mode, step=step, stop_time=stop_time, controller_fmu=controller_fmu, progress=progress)
     loop.update(abort_error=abort_error, time_limit=time_limit, coupling=coupling, reference_in=reference_in)
+    loop["bounds"] = bounds
     return isolated.for_plant(spec, _fmpy_closed_loop, plant_params, controller_params, spec, **loop)
 
 
@@ -171,6 +177,7 @@ def _fmpy_closed_loop(
     time_limit,
     coupling,
     reference_in,
+    bounds,
 ) -> dict[str, np.ndarray]:
     """`closed_loop` in this master, in this process."""
     modes = mode_parameters(mode)
@@ -188,6 +195,7 @@ def _fmpy_closed_loop(
             write_reference = ctrl.writer(vec("q_ref_in") + vec("qd_ref_in") + vec("qdd_ref_in"))
         q_at = [loop.plant_names.index(name) for name in vec(angles(loop.plant_names))]
         q_ref_at = [loop.ctrl_names.index(name) for name in vec("q_ref")]
+        inside = _within(bounds or {}, loop)
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
         bar = Progress(progress, n, stop_time)
@@ -210,6 +218,9 @@ def _fmpy_closed_loop(
                 if not all(e <= abort_error for e in errors):  # NaN fails the test too
                     times = times[: k + 1]
                     break
+            if not inside():
+                times = times[: k + 1]
+                break
             if deadline is not None and k % 100 == 0 and wallclock.monotonic() > deadline:
                 raise TimeoutError(f"stopped at t = {t:g} s after the time limit of {time_limit:g} s")
             if k == n:
@@ -222,6 +233,21 @@ def _fmpy_closed_loop(
         plant.free()
         ctrl.free()
     return loop.table(times)
+
+
+def _within(bounds: dict, loop: _Loop):
+    """A test of the loop's last recorded point against `bounds` (closed_loop's)."""
+    where = {name: (0, j) for j, name in enumerate(loop.plant_names)}
+    where.update({CONTROLLER_PREFIX + name: (1, j) for j, name in enumerate(loop.ctrl_names)})
+    if unknown := sorted(set(bounds) - set(where)):
+        raise ValueError(f"bounds: not recorded: {', '.join(unknown)}")
+    tests = [(*where[name], low, high) for name, (low, high) in bounds.items()]
+
+    def inside() -> bool:
+        rows = (loop.rows_p[-1], loop.rows_c[-1])
+        return all(low <= rows[side][j] <= high for side, j, low, high in tests)  # NaN fails too
+
+    return inside
 
 
 CLOCKED_INTERFACES = ("ScheduledExecution", "CoSimulation")

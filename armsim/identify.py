@@ -27,6 +27,7 @@ import numpy as np
 
 from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix, speeds
 from armsim.fmu import start_values, vec
+from armsim.plant import resolve
 from armsim.scenario import Scenario
 
 S = np.tril(np.ones((3, 3)))
@@ -44,6 +45,8 @@ SCALES = ("c1", "c2")
 
 # Each joint's excitation amplitude in all [rad] (identify's `amplitude` scales them).
 AMPLITUDES = (0.8, 0.9, 1.0)
+# The peaks a report gives: (label, record name, unit).
+PEAKS = (("tau", "ctrl.tau", "N.m"), ("V", "ctrl.V", "V"), ("i", "i", "A"))
 
 
 @dataclass(frozen=True)
@@ -298,6 +301,54 @@ class IdentificationError(ValueError):
     """The plant or the data cannot give the model; the message says what to change."""
 
 
+class LostExcitation(IdentificationError):
+    """The controller lost the arm during an excitation run: the run left its design range and
+    was stopped there; the message gives the figures and what to try."""
+
+
+class Misfit(IdentificationError):
+    """The plant does not fit the controller's model: `identification` is the fit (its report is
+    the evidence), `evidence` the findings, `writable` whether a table could be written anyway
+    (a physical realization exists)."""
+
+    def __init__(self, identification: Identification, evidence: list[str]):
+        super().__init__(MISFIT + ": " + "; ".join(evidence))
+        self.identification, self.evidence = identification, evidence
+
+    @property
+    def writable(self) -> bool:
+        return self.identification.parameters is not None
+
+
+# The verdict on a fit (docs/model.md §14). A relative residual, of the fit or of the validation
+# run, above this is a misfit: arms of the controller's structure fit to 3e-7–2e-6 without
+# noise (the trapezoid's error at the identification step), and measurement noise adds about
+# 70 σ_q/rad to the fit's residual and 130 σ_q/rad to the validation's (6.9e-3 and 1.3e-2 at
+# σ_q = 1e-4 rad): 5e-2 passes encoders of up to about 4e-4 rad of noise (a 12-bit encoder's
+# quantization), while a joint-rate friction or a turned axis gives 1e-1 and more.
+MAX_RESIDUAL = 5e-2
+# Lengths the data give more than this far from the stated ones (relative) are evidence too.
+LENGTH_TOLERANCE = 0.05
+MISFIT = "the plant does not fit the controller's model: a rigid arm of this structure with viscous friction"
+# The likely causes of a misfit, the likeliest first.
+CAUSES = (
+    "the arm's layout: joint axes that are not all parallel and horizontal (a spatial arm, a base "
+    "yaw), which the controller's planar model (docs/model.md section 1) cannot describe",
+    "the friction's form: viscous friction on the joint rates rather than on the absolute link "
+    "speeds (the model's Rayleigh function), or Coulomb friction",
+    "flexibility or backlash in the joints, gears or links",
+    "wrong stated lengths ([controller] l)",
+)
+# The excitation's design range: a joint farther from the start than this many times its
+# amplitude stops the run (the controller lost the arm).
+EXCURSION_FACTOR = 2.0
+
+
+def _numbers(values) -> str:
+    """A vector as plain numbers: [0.157, 0.157, 0.157]."""
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
 def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
     """Masses, centres of mass and centroidal inertias that give the base parameters exactly for
     the stated lengths (docs/model.md §14): the dynamics fix only h_kk, σ_k, so one mass per link
@@ -330,9 +381,9 @@ def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
     high3 = min(base["sigma2"] / lengths[1], base["h22"] / lengths[1] ** 2)
     if low3 is None or low3 >= high3:
         raise IdentificationError(
-            "the identified base parameters have no physical realization with the stated lengths "
-            f"l = {list(lengths)} (link 3: first moment {s3:.4g} kg.m, inertia {j3:.4g} kg.m2): "
-            "check [controller] l"
+            "the base parameters have no physical realization with the stated lengths "
+            f"l = {_numbers(lengths)} m (link 3: first moment {s3:.4g} kg.m, inertia about its joint "
+            f"{j3:.4g} kg.m2): no rigid arm of this structure gives them"
         )
     best = None
     for m3 in np.geomspace(low3 * (1 + 1e-9), high3 * (1 - 1e-9), 400):
@@ -341,8 +392,9 @@ def realize(base: dict, lengths: np.ndarray) -> dict[str, list[float]]:
             best = candidate
     if best is None:
         raise IdentificationError(
-            "the identified base parameters have no physical realization with the stated lengths "
-            f"l = {list(lengths)}: check [controller] l"
+            "the base parameters have no physical realization with the stated lengths "
+            f"l = {_numbers(lengths)} m (links 1 and 2 leave link 3 no mass within its bounds): "
+            "no rigid arm of this structure gives them"
         )
     links = best[1]
     return {
@@ -363,6 +415,57 @@ def stated(s: Scenario, name: str, n: int | None = None, controller_fmu: Path = 
     return np.array([float(s.controller.get(e, defaults[e])) for e in vec(name, n)])
 
 
+def design_bounds(s: Scenario, excitation: Excitation, controller_fmu: Path = CONTROLLER) -> dict:
+    """The excitation run's design range, as closed_loop's `bounds`: each joint within
+    EXCURSION_FACTOR times its amplitude of the start, and the command within the actuator's
+    stated peak (torque mode: |τ| ≤ tau_peak; motor mode: |i| ≤ i_peak, the voltage being
+    saturated at V_max by the controller itself)."""
+    reach = EXCURSION_FACTOR * excitation.amplitude.sum(axis=1)
+    bounds = {
+        f"q_meas[{k + 1}]": (c - d, c + d)
+        for k, (c, d) in enumerate(zip(excitation.centre, reach, strict=True))
+    }
+    name, limit = ("ctrl.tau", "tau_peak") if s.mode == "torque" else ("i", "i_peak")
+    peak = stated(s, limit, controller_fmu=controller_fmu)
+    bounds.update({f"{name}[{k}]": (-peak, peak) for k in (1, 2, 3)})
+    return bounds
+
+
+def lost_excitation(
+    s: Scenario, r: dict, excitation: Excitation, bounds: dict, duration: float, label: str
+) -> str:
+    """The message of a run stopped outside its design range: where, the peaks, what to try."""
+    found = []
+    for name, (low, high) in bounds.items():
+        value, k = r[name][-1], name[-2]
+        if low <= value <= high:
+            continue
+        if name.startswith("q_meas"):
+            found.append(
+                f"joint {k} was {abs(value - (low + high) / 2):.3g} rad from the start (its design range "
+                f"{(high - low) / 2:.3g} rad, {EXCURSION_FACTOR:g}x its amplitude)"
+            )
+        else:
+            what, limit, unit = ("|tau|", "tau_peak", "N.m") if s.mode == "torque" else ("|i|", "i_peak", "A")
+            beyond = f"beyond the stated {limit} = {high:.3g} {unit}"
+            found.append(f"{what} of joint {k} was {abs(value):.3g} {unit}, {beyond}")
+    excursion = np.abs(joint_matrix(r, "q_meas") - excitation.centre).max()
+    peaks = [f"|q - start| {excursion:.3g} rad"]
+    peaks += [
+        f"|{n}| {np.abs(joint_matrix(r, key)).max():.3g} {u}" for n, key, u in PEAKS if f"{key}[1]" in r
+    ]
+    told = ", ".join(sorted({k.split("[")[0] for k in s.controller})) or "nothing"
+    amplitude = float(excitation.amplitude.sum(axis=1).max() / max(AMPLITUDES))
+    return (
+        f"the controller lost the arm during the excitation ({label} run): stopped at "
+        f"t = {r['time'][-1]:.4g} s of {duration:g} s, where "
+        + " and ".join(found or ["an angle or a command was not finite"])
+        + f"; peaks until then: {', '.join(peaks)}. The controller is told {told}: try a smaller "
+        f"--amplitude (now {amplitude:g}), or tell it more of the arm ([controller] m, cm, I, mu; "
+        "tau_peak or i_peak if the actuators allow more)"
+    )
+
+
 def experiment(
     s: Scenario,
     excitation: Excitation,
@@ -371,11 +474,14 @@ def experiment(
     signals: str,
     progress: bool,
     controller_fmu: Path = CONTROLLER,
+    label: str = "fit",
 ):
     """Runs the scenario's plant along the excitation, tracked by the scenario's controller, and
-    returns what the fit reads."""
+    returns what the fit reads; a run that leaves its design range (`design_bounds`) is stopped
+    there and raises LostExcitation."""
     spec = s.plant_spec
     controller = {**s.controller, "reference_mode": 1}
+    bounds = design_bounds(s, excitation, controller_fmu)
     r = closed_loop(
         s.plant,
         controller,
@@ -387,29 +493,36 @@ def experiment(
         plant_interface=spec.interface,
         plant_rel_tol=spec.rel_tol,
         reference_in=excitation,
+        bounds=bounds,
         progress=progress,
         controller_fmu=controller_fmu,
     )
+    if r["time"][-1] < duration * (1 - 1e-12):
+        raise LostExcitation(lost_excitation(s, r, excitation, bounds, duration, label))
     q_name, qd_name = (angles(r), speeds(r)) if signals == "state" else ("q_meas", "qd_meas")
     rec = Record(r["time"], joint_matrix(r, q_name), joint_matrix(r, qd_name))
     if s.mode == "torque":
         return replace(rec, tau=joint_matrix(r, "ctrl.tau"))
-    if "i[1]" not in r:
+    volts = joint_matrix(r, "V_applied" if "V_applied[1]" in r else "ctrl.V")
+    return replace(rec, V=volts, i=joint_matrix(r, "i"))
+
+
+def require_currents(s: Scenario):
+    """Motor mode needs the plant's armature currents: refused before any run without them."""
+    if s.mode == "motor" and "i[1]" not in resolve(s.plant_spec, s.mode):
         raise IdentificationError(
-            f"{spec.fmu.name} offers no armature currents (map them: [plant.names] i = [...]): in "
+            f"{s.plant_spec.fmu.name} offers no armature currents (map them: [plant.names] i = [...]): in "
             "motor mode without currents the motor constants K_m, K_g, R_a, L_a cannot be identified, "
             "nor the arm's parameters apart from them (they enter only as N K_m / R_a); identify in "
             "torque mode instead if the plant has one"
         )
-    volts = joint_matrix(r, "V_applied" if "V_applied[1]" in r else "ctrl.V")
-    return replace(rec, V=volts, i=joint_matrix(r, "i"))
 
 
 @dataclass
 class Identification:
     """The identified SdreController parameters and how well the data determine them."""
 
-    parameters: dict  # SdreController parameters by FMI array name: lists of 3 or scalars
+    parameters: dict | None  # SdreController parameters by FMI array name (None: no realization)
     mechanical: Fit
     free: Fit
     electrical: list[Fit] | None  # one per motor
@@ -419,6 +532,7 @@ class Identification:
     notes: list = field(default_factory=list)
     excursion: list = field(default_factory=list)  # the fit run's largest |q − start| per joint [rad]
     peaks: dict = field(default_factory=dict)  # its largest |τ|, |V|, |i| (what the mode offers)
+    misfit: list = field(default_factory=list)  # the evidence that the plant does not fit (`verdict`)
 
     def report(self) -> list[str]:
         lines = [
@@ -468,22 +582,29 @@ def identify(
     progress: bool = False,
     amplitude: float = 1.0,
     controller_fmu: Path = CONTROLLER,
+    max_residual: float = MAX_RESIDUAL,
+    accept_misfit: bool = False,
 ) -> Identification:
     """Identifies the controller's nominal model from the scenario's plant (module docstring).
-    `amplitude` scales the excitation's AMPLITUDES, for an arm whose joints or motors allow less."""
+    `amplitude` scales the excitation's AMPLITUDES, for an arm whose joints or motors allow less.
+    A plant that does not fit (`verdict`: a residual above `max_residual`, a non-physical base
+    parameter) raises Misfit, which carries the identification and its evidence, unless
+    `accept_misfit` (then `misfit` lists the evidence); a run that leaves its design range
+    raises LostExcitation."""
     if s.loop != "closed":
         raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
     if signals not in SIGNALS:
         raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
+    require_currents(s)
     motor = s.mode == "motor"
     centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
     runs = []
-    for n, (length, base_hz) in enumerate(((duration, 0.23), (validation, 0.19))):
+    for n, (label, length, base_hz) in enumerate((("fit", duration, 0.23), ("validation", validation, 0.19))):
         if progress:
-            print(f"  {'fit' if n == 0 else 'validation'} run: {length:g} s at {step:g} s", file=sys.stderr)
+            print(f"  {label} run: {length:g} s at {step:g} s", file=sys.stderr)
         amplitudes = tuple(amplitude * a for a in AMPLITUDES)
         excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
-        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu))
+        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu, label))
     fit_run, check_run = runs
     lengths, g, gear = (
         stated(s, "l", 3, controller_fmu),
@@ -520,7 +641,7 @@ def identify(
     a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
     validation_residual = residual(constrained(a_v, lengths, g, motor), b_v)
     base = {name: mechanical.value(name) for name in ARM_BASE + (ROTOR_BASE if motor else ())}
-    motors = {}
+    motors, evidence = {}, []
     if motor:
         notes.append(
             "the motors' mean K_m / K_g = 1 is assumed (an ideal DC motor, SI units): currents, voltages "
@@ -532,10 +653,7 @@ def identify(
         j_m = (base["N2_J_m2"] + base["N2_J_m3"]) / 2 / gear**2
         b_v_mean = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
         if j_m <= 0:
-            raise IdentificationError(
-                f"the fitted rotor inertia N² J_m = {gear**2 * j_m:.3g} is not positive: "
-                "excite longer or faster"
-            )
+            evidence.append(f"the rotors' fitted inertia N² J_m = {gear**2 * j_m:.3g} kg.m2 is not positive")
         base.update(h11=base["h11"] - gear**2 * j_m, mu1=base["mu1"] - gear**2 * b_v_mean)
         per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
         per_motor["K_g"], per_motor["K_m"] = k_g, scales * k_g
@@ -548,28 +666,77 @@ def identify(
                 + ", ".join(f"{n} by {100 * v:.2g} %" for n, v in spread.items())
                 + "): the controller's model has one motor type, so it is given their mean"
             )
-    parameters = realize(base, lengths)
-    mu = [base[f"mu{k}"] for k in (1, 2, 3)]
-    if min(mu) < 0:
-        notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
-    parameters["mu"] = [max(0.0, m) for m in mu]
-    parameters["l"] = [float(x) for x in lengths]
-    parameters.update(motors)
+    evidence += verdict(mechanical, validation_residual, base, fitted, lengths, max_residual)
+    try:
+        parameters = realize(base, lengths) if not (motor and j_m <= 0) else None
+    except IdentificationError as e:
+        parameters = None
+        evidence.append(str(e))
+    if parameters is not None:
+        mu = [base[f"mu{k}"] for k in (1, 2, 3)]
+        if min(mu) < 0:
+            notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
+        parameters["mu"] = [max(0.0, m) for m in mu]
+        parameters["l"] = [float(x) for x in lengths]
+        parameters.update(motors)
     excursion = [float(x) for x in np.abs(fit_run.q - np.asarray(centre)).max(axis=0)]
     signals_used = {"tau": (fit_run.tau, "N.m"), "V": (fit_run.V, "V"), "i": (fit_run.i, "A")}
     peaks = {k: (float(np.abs(v).max()), unit) for k, (v, unit) in signals_used.items() if v is not None}
-    return Identification(
+    result = Identification(
         parameters,
         mechanical,
         free,
         electrical,
         validation_residual,
         fitted,
-        list(lengths),
+        [float(x) for x in lengths],
         notes,
         excursion,
         peaks,
+        evidence,
     )
+    if evidence and (not accept_misfit or parameters is None):
+        raise Misfit(result, evidence)
+    return result
+
+
+def verdict(
+    mechanical: Fit, validation_residual: float, base: dict, fitted: dict, lengths, max_residual
+) -> list:
+    """The evidence that the plant does not fit the controller's model (docs/model.md §14): the
+    fit's or the validation's residual above `max_residual`, a first moment or an inertia about
+    a joint that no rigid link has, the lengths the data give far from the stated ones."""
+    out = []
+    for label, value in (("the fit's", mechanical.residual), ("the validation run's", validation_residual)):
+        if not value <= max_residual:
+            out.append(
+                f"{label} relative residual {value:.2e} is above {max_residual:.0e}, more than measurement "
+                "noise and the integration step explain"
+            )
+    for k in (1, 2, 3):
+        if base[f"sigma{k}"] <= 0:
+            out.append(f"link {k}'s first moment sigma{k} = {base[f'sigma{k}']:.4g} kg.m is not positive")
+        if base[f"h{k}{k}"] <= 0:
+            out.append(
+                f"the inertia about joint {k}, h{k}{k} = {base[f'h{k}{k}']:.4g} kg.m2, is not positive"
+            )
+    for k in (1, 2):
+        value, std = fitted[f"l{k}"]
+        if not abs(value / lengths[k - 1] - 1) <= LENGTH_TOLERANCE:
+            out.append(
+                f"the data give l{k} = {value:.4g} m ± {std:.1e}, the stated length is {lengths[k - 1]:.4g} m"
+            )
+    return out
+
+
+def misfit_report(evidence: list[str], stated_lengths) -> list[str]:
+    """What the user is told of a misfit: the finding, the evidence, the likely causes in order."""
+    lines = [f"  {MISFIT}:"]
+    lines += [f"    - {e}" for e in evidence]
+    lines.append("  likely causes, the likeliest first:")
+    causes = [*CAUSES[:-1], f"{CAUSES[-1]}: l = {_numbers(stated_lengths)} m as stated"]
+    lines += [f"    {n}. {cause}" for n, cause in enumerate(causes, start=1)]
+    return lines
 
 
 def toml_table(result: Identification, source: str) -> str:
@@ -585,7 +752,10 @@ def toml_table(result: Identification, source: str) -> str:
         "# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; l as stated.",
         f"# Fit: relative residual {result.mechanical.residual:.2e}, "
         f"validation {result.validation_residual:.2e}.",
-        "[controller]",
     ]
+    if result.misfit:
+        lines.append(f"# WRITTEN DESPITE A MISFIT (--accept-misfit): {MISFIT}:")
+        lines += [f"#   - {e}" for e in result.misfit]
+    lines.append("[controller]")
     lines += [f"{name} = {text(value)}" for name, value in result.parameters.items()]
     return "\n".join(lines) + "\n"

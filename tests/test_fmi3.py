@@ -217,6 +217,19 @@ def test_the_clock_interval_is_the_sample_time_and_ticks_are_enforced():
         ctrl.free()
 
 
+def test_a_step_from_a_tick_that_was_not_set_says_so():
+    ctrl = Fmu3(require(CONTROLLER3), "controller", event_mode_used=True)
+    try:
+        ctrl.initialize({"sample_time": 2e-3})
+        ctrl.fmu.updateDiscreteStates()
+        ctrl.fmu.enterStepMode()  # the tick at t = 0 left unset
+        with pytest.raises(FMICallException):
+            ctrl.fmu.doStep(0.0, 1e-3)
+        assert "starts at the sample clock's tick at t = 0, which was not set" in ctrl.errors()[-1]
+    finally:
+        ctrl.free()
+
+
 def test_a_clocked_co_simulation_step_must_stop_at_the_tick():
     ctrl = Fmu3(require(CONTROLLER3), "controller", event_mode_used=True)
     try:

@@ -627,6 +627,12 @@ impl<M: Model> Instance<M> {
         let period = self.clock_interval(Self::sample_clock_vr())?;
         let tick = self.next_tick(period);
         if t + h > tick && !Self::at_time(t + h, tick) {
+            if Self::at_time(t, tick) {
+                refuse!(
+                    "the step from t = {t} to {} starts at the sample clock's tick at t = {tick}, which was not set: enter Event Mode and set the clock first",
+                    t + h
+                );
+            }
             refuse!(
                 "the step from t = {t} to {} passes the sample clock's tick at t = {tick}: stop there, enter Event Mode and set the clock",
                 t + h

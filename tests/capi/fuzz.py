@@ -14,7 +14,7 @@ with the derivatives of those that are states themselves, the derivatives are fi
 with the derivative variables, and a time set is the time an FMU state of it carries. A crash
 ends the process, and so the test.
 
-Usage: .venv/bin/python -m capi.fuzz --calls 1000000 --seed 7   (from tests/)
+Usage: PYTHONPATH=.. ../.venv/bin/python -m capi.fuzz --calls 1000000 --seed 7   (from tests/)
 """
 
 from __future__ import annotations
