@@ -45,8 +45,8 @@ SCALES = ("c1", "c2")
 
 # Each joint's excitation amplitude in all [rad] (identify's `amplitude` scales them).
 AMPLITUDES = (0.8, 0.9, 1.0)
-# The peaks a report gives: (label, record name, unit).
-PEAKS = (("tau", "ctrl.tau", "N.m"), ("V", "ctrl.V", "V"), ("i", "i", "A"))
+# The commands' peaks a lost excitation reports, by mode: (label, record name, unit).
+PEAKS = {"torque": (("tau", "ctrl.tau", "N.m"),), "motor": (("V", "ctrl.V", "V"), ("i", "i", "A"))}
 
 
 @dataclass(frozen=True)
@@ -452,7 +452,9 @@ def lost_excitation(
     excursion = np.abs(joint_matrix(r, "q_meas") - excitation.centre).max()
     peaks = [f"|q - start| {excursion:.3g} rad"]
     peaks += [
-        f"|{n}| {np.abs(joint_matrix(r, key)).max():.3g} {u}" for n, key, u in PEAKS if f"{key}[1]" in r
+        f"|{n}| {np.abs(joint_matrix(r, key)).max():.3g} {u}"
+        for n, key, u in PEAKS[s.mode]
+        if f"{key}[1]" in r
     ]
     told = ", ".join(sorted({k.split("[")[0] for k in s.controller})) or "nothing"
     amplitude = float(excitation.amplitude.sum(axis=1).max() / max(AMPLITUDES))

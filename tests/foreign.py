@@ -77,9 +77,11 @@ def repackage(
     return target
 
 
-def build_python_plant(script: str, out: Path, units: dict | None = None) -> Path:
-    """Builds tests/third_party/<script> with pythonfmu (with arm_python_plant.py, whose dynamics
-    it uses) and declares `units` on its variables; returns the .fmu."""
+def build_python_plant(
+    script: str, out: Path, units: dict | None = None, uses: str = "arm_python_plant.py"
+) -> Path:
+    """Builds tests/third_party/<script> with pythonfmu (with `uses`, the module of its dynamics)
+    and declares `units` on its variables; returns the .fmu."""
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     subprocess.run(
@@ -90,7 +92,7 @@ def build_python_plant(script: str, out: Path, units: dict | None = None) -> Pat
             "build",
             "-f",
             str(THIRD_PARTY / script),
-            str(THIRD_PARTY / "arm_python_plant.py"),
+            str(THIRD_PARTY / uses),
             "-d",
             str(out),
         ],

@@ -79,6 +79,8 @@ def test_numbers_may_be_expressions_but_nothing_else():
 
 BAD = [
     ('colour = "red"\n', "top level colour: unknown field"),
+    ("[sweep]\ndivergence = 1\n", "[sweep] divergence: moved to [merit] divergence"),
+    ("[merit]\nbeyond_peak = 2\n", "[merit] beyond_peak: 2 is outside [0, 1]"),
     ('[simulation]\nmode = "servo"\n', "[simulation] mode: expected one of 'motor', 'torque'"),
     ('[simulation]\nstep = "fast"\n', "[simulation] step: 'fast' is not a number"),
     ("[controller]\nQx = 1\n", "[controller] Qx: SdreController has no parameter or input 'Qx'"),
@@ -297,7 +299,7 @@ def test_a_diverging_run_is_recorded_as_diverged():
     for master in ([], [NATIVE_MASTER.read_bytes()]):
         row = run_one(s, 1, False, *blobs(), *master)
         assert row["status"] == "diverged", row
-        assert "stopped" in row["message"], "ended early, at 100 times [sweep] divergence"
+        assert "stopped" in row["message"], "ended early, at 100 times [merit] divergence"
         assert row["wall_time"] < 30
 
 
