@@ -7,7 +7,7 @@ segmentation fault that no `except` catches, in identify's validation run, a swe
 seed or a test. An FMU that declares `needsExecutionTool` (pythonfmu's all do) is therefore
 instantiated only in a fresh child process, once: `call` runs a module-level function there and
 brings back its value or its exception; a child that dies (a signal, an exit) is an error that
-says so and names the plant. One process a loop costs the interpreter's start, about 0.3 s, against
+says so and names the plant. One process a loop costs the interpreter's start, about 0.35 s, against
 a pythonfmu loop's seconds. (fmi2Reset of one kept instance would avoid it, but pythonfmu's
 reset builds a new Python object in the same broken module, and a kept instance cannot serve
 two threads of a worker.)
