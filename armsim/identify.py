@@ -324,8 +324,9 @@ class Misfit(IdentificationError):
 # run, above this is a misfit: arms of the controller's structure fit to 3e-7–2e-6 without
 # noise (the trapezoid's error at the identification step), and measurement noise adds about
 # 70 σ_q/rad to the fit's residual and 130 σ_q/rad to the validation's (6.9e-3 and 1.3e-2 at
-# σ_q = 1e-4 rad): 5e-2 passes encoders of up to about 4e-4 rad of noise (a 12-bit encoder's
-# quantization), while a joint-rate friction or a turned axis gives 1e-1 and more.
+# σ_q = 1e-4 rad, with σ_qd = 10 σ_q rad/s): 5e-2 passes encoders of up to about 4e-4 rad of
+# noise (a 12-bit encoder's quantization), while joint-rate friction gives 3e-1 (tests/
+# test_misfit.py; the spatial arm tried there loses its excitation before any fit).
 MAX_RESIDUAL = 5e-2
 # Lengths the data give more than this far from the stated ones (relative) are evidence too.
 LENGTH_TOLERANCE = 0.05
@@ -457,6 +458,7 @@ def lost_excitation(
         if f"{key}[1]" in r
     ]
     told = ", ".join(sorted({k.split("[")[0] for k in s.controller})) or "nothing"
+    # identify's --amplitude: each joint's amplitudes sum to its AMPLITUDES entry times it.
     amplitude = float(excitation.amplitude.sum(axis=1).max() / max(AMPLITUDES))
     return (
         f"the controller lost the arm during the excitation ({label} run): stopped at "
@@ -643,7 +645,7 @@ def identify(
     a_v, b_v = mechanical_system(check_run, window, motor, torque_constant, electrical)
     validation_residual = residual(constrained(a_v, lengths, g, motor), b_v)
     base = {name: mechanical.value(name) for name in ARM_BASE + (ROTOR_BASE if motor else ())}
-    motors, evidence = {}, []
+    motors, evidence, rotors_physical = {}, [], True
     if motor:
         notes.append(
             "the motors' mean K_m / K_g = 1 is assumed (an ideal DC motor, SI units): currents, voltages "
@@ -654,7 +656,8 @@ def identify(
         # into h11 and μ1, is taken to be that mean too.
         j_m = (base["N2_J_m2"] + base["N2_J_m3"]) / 2 / gear**2
         b_v_mean = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
-        if j_m <= 0:
+        rotors_physical = j_m > 0
+        if not rotors_physical:
             evidence.append(f"the rotors' fitted inertia N² J_m = {gear**2 * j_m:.3g} kg.m2 is not positive")
         base.update(h11=base["h11"] - gear**2 * j_m, mu1=base["mu1"] - gear**2 * b_v_mean)
         per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
@@ -670,7 +673,7 @@ def identify(
             )
     evidence += verdict(mechanical, validation_residual, base, fitted, lengths, max_residual)
     try:
-        parameters = realize(base, lengths) if not (motor and j_m <= 0) else None
+        parameters = realize(base, lengths) if rotors_physical else None
     except IdentificationError as e:
         parameters = None
         evidence.append(str(e))

@@ -2,15 +2,17 @@
 
 pythonfmu 0.7's fmi2Instantiate drops a reference to the plant module's globals that it does not
 own (its findClass releases the borrowed dictionary of PyModule_GetDict), so in one process the
-second instance of a plant whose module holds few references fails or crashes the process: a
-segmentation fault that no `except` catches, in identify's validation run, a sweep's second
-seed or a test. An FMU that declares `needsExecutionTool` (pythonfmu's all do) is therefore
-instantiated only in a fresh child process, once: `call` runs a module-level function there and
-brings back its value or its exception; a child that dies (a signal, an exit) is an error that
-says so and names the plant. One process a loop costs the interpreter's start, about 0.35 s, against
-a pythonfmu loop's seconds. (fmi2Reset of one kept instance would avoid it, but pythonfmu's
-reset builds a new Python object in the same broken module, and a kept instance cannot serve
-two threads of a worker.)
+second instance of a plant whose module holds few references fails ("Failed to instantiate
+model" with tests/third_party/misfit_arm.py) or, as users reported, crashes the process with a
+segmentation fault that no `except` catches: identify's validation run, a sweep's second seed.
+An FMU that declares `needsExecutionTool` (pythonfmu's all do) is therefore instantiated only in
+a fresh child process, once: `call` runs a module-level function there and brings back its value
+or its exception; a child that dies (a signal, an exit) is an error that says so and names the
+plant. One process a loop costs the interpreter's start, about 0.35 s, against a pythonfmu
+loop's seconds. (One kept instance reset between runs would avoid the start: pythonfmu's
+fmi2Reset builds a new object of the class without the faulty lookup. But a kept instance
+cannot serve two threads of a worker, and two plant files of one module name would still share
+the first file's module.)
 
 `python -m armsim.isolated REQUEST ANSWER` is the child's side: it unpickles (function, args,
 kwargs) from REQUEST and pickles (True, value) or (False, exception) to ANSWER.
