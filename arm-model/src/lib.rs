@@ -10,6 +10,7 @@
 
 pub mod arm;
 pub mod armature;
+pub mod chain;
 pub mod kinematics;
 pub mod motor;
 pub mod noise;

@@ -1,0 +1,76 @@
+//! The chain model's terms at given states, for the tests that hold them to Pinocchio
+//! (tests/test_chain_reference.py): reads `{"chain": <arm_model::chain::Chain>, "states":
+//! [{"q": [3], "qd": [3], "tau": [3]}, …]}` as JSON on stdin and writes, for each state, M, C,
+//! G, G(0) + G̃ q's G̃ and q̈ = M⁻¹(τ − C q̇ − G) as JSON on stdout. A description the model
+//! refuses is written as `{"error": "<message>"}`.
+
+use arm_model::chain::{Chain, ChainModel};
+use arm_model::spd::Ldl3;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+use std::io::Read;
+
+#[derive(Deserialize)]
+struct State {
+    q: [f64; 3],
+    qd: [f64; 3],
+    tau: [f64; 3],
+}
+
+#[derive(Deserialize)]
+struct Input {
+    chain: Chain,
+    states: Vec<State>,
+}
+
+#[derive(Serialize)]
+struct Terms {
+    mass_matrix: Matrix3<f64>,
+    coriolis_matrix: Matrix3<f64>,
+    gravity: Vector3<f64>,
+    gravity_secant: Matrix3<f64>,
+    acceleration: Option<Vector3<f64>>,
+}
+
+fn main() {
+    let mut text = String::new();
+    std::io::stdin()
+        .read_to_string(&mut text)
+        .expect("stdin is read");
+    let input: Input = serde_json::from_str(&text).expect("the input is the JSON described");
+    let model = match ChainModel::new(&input.chain) {
+        Ok(model) => model,
+        Err(e) => {
+            println!("{}", serde_json::json!({ "error": e.to_string() }));
+            return;
+        }
+    };
+    let terms: Vec<Terms> = input
+        .states
+        .iter()
+        .map(|s| {
+            let (q, qd, tau) = (
+                Vector3::from(s.q),
+                Vector3::from(s.qd),
+                Vector3::from(s.tau),
+            );
+            let data = model.data(&q);
+            let (m, c, g) = (
+                model.mass_matrix(&data),
+                model.coriolis_matrix(&data, &qd),
+                model.gravity(&data),
+            );
+            Terms {
+                mass_matrix: m,
+                coriolis_matrix: c,
+                gravity: g,
+                gravity_secant: model.gravity_secant(&q),
+                acceleration: Ldl3::new(&m).map(|f| f.solve(&(tau - c * qd - g))),
+            }
+        })
+        .collect();
+    println!(
+        "{}",
+        serde_json::to_string(&terms).expect("numbers serialize")
+    );
+}

@@ -1,0 +1,210 @@
+"""An arm's URDF read as the chain the controller's model takes (docs/model.md §2.1): three
+revolute joints from the root to the tip, each with its placement and axis, each moving link with
+its inertial, fixed joints merged into the link they hang from.
+
+The file is parsed by yourdfpy (meshes are not loaded). What a URDF says and this model cannot
+hold is refused with the joint's or link's name: another number of moving joints, a prismatic,
+planar or floating joint, a branch of moving joints, a moving link with no mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+# URDF has no gravity; ROS's convention is z up.
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+MOVING = ("revolute", "continuous")
+JOINTS = 3
+
+
+class UrdfError(ValueError):
+    """A URDF the model cannot take; the message names the joint or link and says what to change."""
+
+
+@dataclass(frozen=True)
+class Body:
+    """A moving link with what is fixed to it: mass, centre of mass and inertia tensor about it
+    [ixx, ixy, ixz, iyy, iyz, izz], both in the link's frame."""
+
+    link: str
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+
+@dataclass(frozen=True)
+class JointPlacement:
+    """A moving joint: its frame in its parent body's frame (xyz, rpy) and its unit axis; its
+    viscous damping [N.m.s/rad] and Coulomb friction [N.m], effort [N.m] and velocity [rad/s]
+    limits (None where the file gives none)."""
+
+    name: str
+    xyz: tuple[float, float, float]
+    rpy: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    damping: float
+    friction: float
+    effort: float | None
+    velocity: float | None
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The three joints and the three bodies they move, root to tip."""
+
+    path: Path
+    joints: tuple[JointPlacement, ...]
+    bodies: tuple[Body, ...]
+    gravity: tuple[float, float, float] = DEFAULT_GRAVITY
+
+    @property
+    def tip(self) -> str:
+        return self.bodies[-1].link
+
+    def model(self) -> dict:
+        """The description arm-model's `Chain` takes (arm-model/src/chain.rs), as plain data."""
+        return {
+            "joints": [{"xyz": list(j.xyz), "rpy": list(j.rpy), "axis": list(j.axis)} for j in self.joints],
+            "links": [
+                {"mass": b.mass, "xyz": list(b.com), "rpy": [0.0, 0.0, 0.0], "inertia": list(b.inertia)}
+                for b in self.bodies
+            ],
+            "gravity": list(self.gravity),
+        }
+
+
+def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
+    """URDF's roll, pitch, yaw of a rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll); at pitch ±π/2,
+    where only roll ∓ yaw is defined, roll = 0."""
+    r = rotation
+    cos_pitch = math.hypot(r[2, 1], r[2, 2])
+    pitch = math.atan2(-r[2, 0], cos_pitch)
+    if cos_pitch < 1e-12:
+        return 0.0, pitch, math.atan2(-r[0, 1], r[1, 1])
+    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
+
+
+def _six(tensor: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(tensor[i, j]) for i, j in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
+
+
+def _floats(values) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
+class _Parts:
+    """The inertials gathered into one body: each as (mass, centre, tensor about it), in the
+    body's frame."""
+
+    def __init__(self, link: str):
+        self.link = link
+        self.parts: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+    def add(self, inertial, to_body: np.ndarray):
+        if inertial is None or not inertial.mass:
+            return
+        origin = np.eye(4) if inertial.origin is None else inertial.origin
+        frame = to_body @ origin
+        rotation = frame[:3, :3]
+        tensor = np.asarray(inertial.inertia, dtype=float)
+        self.parts.append((float(inertial.mass), frame[:3, 3], rotation @ tensor @ rotation.T))
+
+    def _about(self, centre: np.ndarray):
+        return [(m, c - centre, i) for m, c, i in self.parts]
+
+    def body(self, joint: str) -> Body:
+        mass = sum(m for m, _, _ in self.parts)
+        if mass <= 0:
+            raise UrdfError(
+                f"link '{self.link}', moved by joint '{joint}', has no <inertial> with a mass > 0 "
+                f"(nor has any link fixed to it): give it its mass, centre of mass and inertia"
+            )
+        com = sum(m * c for m, c, _ in self.parts) / mass
+        # Parallel axes: each part's tensor moved from its centre to the body's.
+        tensor = sum(i + m * (d @ d * np.eye(3) - np.outer(d, d)) for m, d, i in self._about(com))
+        return Body(self.link, mass, _floats(com), _six(tensor))
+
+
+def read(path: str | Path, gravity=DEFAULT_GRAVITY) -> Chain:
+    """The chain of the URDF at `path` (UrdfError if the model cannot take it)."""
+    import yourdfpy
+
+    path = Path(path)
+    try:
+        robot = yourdfpy.URDF.load(
+            str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
+        ).robot
+    except Exception as e:  # yourdfpy raises whatever its XML parser does
+        raise UrdfError(f"{path}: not a readable URDF ({e})") from e
+    links = {link.name: link for link in robot.links}
+    children: dict[str, list] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    roots = [name for name in links if name not in {j.child for j in robot.joints}]
+    if len(roots) != 1:
+        raise UrdfError(f"{path}: a URDF is one tree with one root link; this one has roots {roots}")
+
+    moving: list[tuple[object, np.ndarray, str | None]] = []  # (joint, placement, parent body)
+    bodies: dict[str, _Parts] = {}
+
+    def walk(link_name: str, body: str | None, to_body: np.ndarray):
+        if body is not None:
+            bodies[body].add(links[link_name].inertial, to_body)
+        for joint in children.get(link_name, []):
+            origin = np.eye(4) if joint.origin is None else joint.origin
+            if joint.type == "fixed":
+                walk(joint.child, body, to_body @ origin)
+            elif joint.type in MOVING:
+                moving.append((joint, to_body @ origin, body))
+                bodies[joint.child] = _Parts(joint.child)
+                walk(joint.child, joint.child, np.eye(4))
+            else:
+                raise UrdfError(
+                    f"{path}: joint '{joint.name}' is {joint.type}; the controller's model takes revolute "
+                    f"or continuous joints only (and fixed ones, which it merges)"
+                )
+
+    walk(roots[0], None, np.eye(4))
+    if len(moving) != JOINTS:
+        names = ", ".join(f"'{j.name}'" for j, _, _ in moving) or "none"
+        raise UrdfError(
+            f"{path}: the arm has {len(moving)} moving joints ({names}); the controller's model takes "
+            f"exactly {JOINTS} revolute joints from the root to the tip"
+        )
+    for k, (joint, _, parent) in enumerate(moving):
+        expected = None if k == 0 else moving[k - 1][0].child
+        if parent != expected:
+            sibling = next(j.name for j, _, p in moving if p == parent and j is not joint)
+            where = f"link '{parent}'" if parent else "the root"
+            raise UrdfError(
+                f"{path}: joints '{sibling}' and '{joint.name}' both hang from {where}: the arm "
+                f"branches, and the controller's model is one serial chain"
+            )
+    placements = []
+    for joint, placement, _ in moving:
+        axis = np.asarray(joint.axis if joint.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+        if not np.linalg.norm(axis) > 0:
+            raise UrdfError(f"{path}: joint '{joint.name}' has a zero axis")
+        dynamics, limit = joint.dynamics, joint.limit
+        placements.append(
+            JointPlacement(
+                name=joint.name,
+                xyz=_floats(placement[:3, 3]),
+                rpy=rpy_of(placement[:3, :3]),
+                axis=_floats(axis / np.linalg.norm(axis)),
+                damping=float(dynamics.damping or 0.0) if dynamics else 0.0,
+                friction=float(dynamics.friction or 0.0) if dynamics else 0.0,
+                effort=float(limit.effort) if limit and limit.effort else None,
+                velocity=float(limit.velocity) if limit and limit.velocity else None,
+            )
+        )
+    return Chain(
+        path=path,
+        joints=tuple(placements),
+        bodies=tuple(bodies[j.child].body(j.name) for j, _, _ in moving),
+        gravity=_floats(gravity),
+    )
