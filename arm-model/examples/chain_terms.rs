@@ -1,11 +1,12 @@
-//! The chain model's terms at given states, for the tests that hold them to Pinocchio
+//! The chain model's terms at given states, through the dynamics the plant and the controller
+//! use (`ArmDynamics::chain`, no damping or rotors), for the tests that hold them to Pinocchio
 //! (tests/test_chain_reference.py): reads `{"chain": <arm_model::chain::Chain>, "states":
 //! [{"q": [3], "qd": [3], "tau": [3]}, …]}` as JSON on stdin and writes, for each state, M, C,
 //! G, G(0) + G̃ q's G̃ and q̈ = M⁻¹(τ − C q̇ − G) as JSON on stdout. A description the model
 //! refuses is written as `{"error": "<message>"}`.
 
+use arm_model::arm::ArmDynamics;
 use arm_model::chain::{Chain, ChainModel};
-use arm_model::spd::Ldl3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 use std::io::Read;
@@ -38,8 +39,8 @@ fn main() {
         .read_to_string(&mut text)
         .expect("stdin is read");
     let input: Input = serde_json::from_str(&text).expect("the input is the JSON described");
-    let model = match ChainModel::new(&input.chain) {
-        Ok(model) => model,
+    let dynamics = match ChainModel::new(&input.chain) {
+        Ok(model) => ArmDynamics::chain(model, Matrix3::zeros(), None),
         Err(e) => {
             println!("{}", serde_json::json!({ "error": e.to_string() }));
             return;
@@ -54,18 +55,13 @@ fn main() {
                 Vector3::from(s.qd),
                 Vector3::from(s.tau),
             );
-            let data = model.data(&q);
-            let (m, c, g) = (
-                model.mass_matrix(&data),
-                model.coriolis_matrix(&data, &qd),
-                model.gravity(&data),
-            );
+            let data = dynamics.data(&q);
             Terms {
-                mass_matrix: m,
-                coriolis_matrix: c,
-                gravity: g,
-                gravity_secant: model.gravity_secant(&q),
-                acceleration: Ldl3::new(&m).map(|f| f.solve(&(tau - c * qd - g))),
+                mass_matrix: dynamics.mass_matrix_at(&data),
+                coriolis_matrix: dynamics.coriolis_matrix_at(&data, &qd),
+                gravity: dynamics.gravity_at(&data),
+                gravity_secant: dynamics.gravity_sdc_at(&q, &data),
+                acceleration: dynamics.acceleration(&q, &qd, &tau),
             }
         })
         .collect();

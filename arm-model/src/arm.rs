@@ -11,6 +11,7 @@
 //! With this C, Ṁ − 2C is skew-symmetric. The motors' reflected rotor inertia and friction
 //! (docs/model.md §3) are added on the diagonals of M and D.
 
+use crate::chain::{ChainData, ChainModel};
 use crate::params::{ArmParams, MotorParams};
 use crate::spd::Ldl3;
 use nalgebra::{Matrix3, Vector3};
@@ -19,6 +20,13 @@ use serde::{Deserialize, Serialize};
 /// S: absolute link angles from relative joint angles, φ = S θ.
 fn s_matrix() -> Matrix3<f64> {
     Matrix3::new(1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 1.0)
+}
+
+/// The thesis's dissipation D_μ = Sᵀ diag(μ) S, from the Rayleigh function ½ Σ μ_k φ̇_k² on the
+/// absolute link speeds (docs/model.md §2).
+pub fn rayleigh_damping(mu: &[f64; 3]) -> Matrix3<f64> {
+    let s = s_matrix();
+    s.transpose() * Matrix3::from_diagonal(&Vector3::from(*mu)) * s
 }
 
 /// Absolute link angles φ = S θ (docs/model.md §1).
@@ -30,17 +38,38 @@ pub fn absolute_angles(theta: &Vector3<f64>) -> Vector3<f64> {
     )
 }
 
-/// The arm's constant coefficients, precomputed from the parameters.
+/// The arm's dynamics: its structure's constants, precomputed, with the damping and the rotors'
+/// share common to every structure.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArmDynamics {
-    /// Kinetic couplings h_ij (symmetric).
-    h: Matrix3<f64>,
-    /// Gravity coefficients γ_j [N m].
-    gamma: Vector3<f64>,
-    /// D_μ + reflected rotor friction.
+    structure: Structure,
+    /// D_μ (or a chain's damping) + reflected rotor friction.
     damping: Matrix3<f64>,
     /// Reflected rotor inertia N² J_m per joint (zero for the bare arm).
     rotor_inertia: Vector3<f64>,
+}
+
+/// What the arm is: the thesis's planar arm in closed form (§2), or any serial chain (§2.1).
+#[allow(clippy::large_enum_variant)] // held by value: the dynamics must stay one `Copy` value
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+enum Structure {
+    Planar {
+        /// Kinetic couplings h_ij (symmetric).
+        h: Matrix3<f64>,
+        /// Gravity coefficients γ_j [N m].
+        gamma: Vector3<f64>,
+    },
+    Chain(ChainModel),
+}
+
+/// The work of one configuration (Pinocchio's Data beside its Model): the planar arm's
+/// trigonometry, or a chain's kinematics and Jacobians. Made by [`ArmDynamics::data`], and
+/// meaningful only to the dynamics that made it.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ArmData {
+    Planar(LinkAngles),
+    Chain(ChainData),
 }
 
 impl ArmDynamics {
@@ -76,86 +105,121 @@ impl ArmDynamics {
             std::cmp::Ordering::Greater => arm.l[j] * moment(i),
         });
         let gamma = Vector3::from_fn(|j, _| arm.g * moment(j));
-        let s = s_matrix();
-        let damping = s.transpose() * Matrix3::from_diagonal(&Vector3::from(arm.mu)) * s
-            + Matrix3::from_diagonal(&rotor_friction);
         ArmDynamics {
-            h,
-            gamma,
-            damping,
+            structure: Structure::Planar { h, gamma },
+            damping: rayleigh_damping(&arm.mu) + Matrix3::from_diagonal(&rotor_friction),
             rotor_inertia,
+        }
+    }
+
+    /// A serial chain (§2.1) with the constant symmetric joint damping `damping` (URDF's joint
+    /// damping on its diagonal; the thesis's dissipation is [`rayleigh_damping`]) and, with
+    /// motors, their reflected rotor inertia and friction.
+    pub fn chain(
+        chain: ChainModel,
+        damping: Matrix3<f64>,
+        motors: Option<&[MotorParams; 3]>,
+    ) -> Self {
+        let rotor = |f: fn(&MotorParams) -> f64| {
+            motors.map_or_else(Vector3::zeros, |m| Vector3::from_fn(|k, _| f(&m[k])))
+        };
+        ArmDynamics {
+            structure: Structure::Chain(chain),
+            damping: damping + Matrix3::from_diagonal(&rotor(MotorParams::reflected_friction)),
+            rotor_inertia: rotor(MotorParams::reflected_inertia),
+        }
+    }
+
+    /// The work of the configuration θ, for the `_at` functions.
+    pub fn data(&self, theta: &Vector3<f64>) -> ArmData {
+        match &self.structure {
+            Structure::Planar { .. } => ArmData::Planar(LinkAngles::new(theta)),
+            Structure::Chain(chain) => ArmData::Chain(chain.data(theta)),
         }
     }
 
     /// M(θ), symmetric positive definite, rotor inertia included.
     pub fn mass_matrix(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
-        self.mass_matrix_at(&LinkAngles::new(theta))
+        self.mass_matrix_at(&self.data(theta))
     }
 
-    /// M at precomputed link angles.
-    pub fn mass_matrix_at(&self, link: &LinkAngles) -> Matrix3<f64> {
-        // (Sᵀ H S)_ij = Σ_{a ≥ i, b ≥ j} H_ab: suffix sums over H's columns, then its rows
-        // (twelve additions in place of two generic matrix products, at every right-hand side).
-        let mut m = self.h.component_mul(&link.cos_diff);
-        for k in 0..3 {
-            m[(k, 1)] += m[(k, 2)];
-            m[(k, 0)] += m[(k, 1)];
-        }
-        for k in 0..3 {
-            m[(1, k)] += m[(2, k)];
-            m[(0, k)] += m[(1, k)];
-        }
-        m + Matrix3::from_diagonal(&self.rotor_inertia)
+    /// M at a configuration's data.
+    pub fn mass_matrix_at(&self, data: &ArmData) -> Matrix3<f64> {
+        let links = match (&self.structure, data) {
+            (Structure::Planar { h, .. }, ArmData::Planar(link)) => planar_mass_matrix(h, link),
+            (Structure::Chain(chain), ArmData::Chain(data)) => chain.mass_matrix(data),
+            _ => unreachable!("{MISMATCH}"),
+        };
+        links + Matrix3::from_diagonal(&self.rotor_inertia)
     }
 
-    /// The factorisation of M at precomputed link angles, for M⁻¹ and its solves (None if M is
+    /// The factorisation of M at a configuration's data, for M⁻¹ and its solves (None if M is
     /// not positive definite, which a validated model's never is).
-    pub fn mass_factor_at(&self, link: &LinkAngles) -> Option<Ldl3> {
-        Ldl3::new(&self.mass_matrix_at(link))
+    pub fn mass_factor_at(&self, data: &ArmData) -> Option<Ldl3> {
+        Ldl3::new(&self.mass_matrix_at(data))
     }
 
     /// C(θ, θ̇), the Christoffel-consistent choice for which Ṁ − 2C is skew-symmetric.
     pub fn coriolis_matrix(&self, theta: &Vector3<f64>, omega: &Vector3<f64>) -> Matrix3<f64> {
-        self.coriolis_matrix_at(&LinkAngles::new(theta), omega)
+        self.coriolis_matrix_at(&self.data(theta), omega)
     }
 
-    /// C at precomputed link angles.
-    pub fn coriolis_matrix_at(&self, link: &LinkAngles, omega: &Vector3<f64>) -> Matrix3<f64> {
-        let phi_dot = absolute_angles(omega);
-        let c_phi = Matrix3::from_fn(|i, j| self.h[(i, j)] * link.sin_diff[(i, j)] * phi_dot[j]);
-        let s = s_matrix();
-        s.transpose() * c_phi * s
+    /// C at a configuration's data.
+    pub fn coriolis_matrix_at(&self, data: &ArmData, omega: &Vector3<f64>) -> Matrix3<f64> {
+        match (&self.structure, data) {
+            (Structure::Planar { h, .. }, ArmData::Planar(link)) => {
+                let phi_dot = absolute_angles(omega);
+                let c_phi = Matrix3::from_fn(|i, j| h[(i, j)] * link.sin_diff[(i, j)] * phi_dot[j]);
+                let s = s_matrix();
+                s.transpose() * c_phi * s
+            }
+            (Structure::Chain(chain), ArmData::Chain(data)) => chain.coriolis_matrix(data, omega),
+            _ => unreachable!("{MISMATCH}"),
+        }
     }
 
     /// G(θ) = ∂V/∂θ.
     pub fn gravity(&self, theta: &Vector3<f64>) -> Vector3<f64> {
-        self.gravity_at(&LinkAngles::new(theta))
+        self.gravity_at(&self.data(theta))
     }
 
-    /// G at precomputed link angles.
-    pub fn gravity_at(&self, link: &LinkAngles) -> Vector3<f64> {
-        s_matrix().transpose() * self.gamma.component_mul(&link.sin)
-    }
-
-    /// G̃(θ) with G(θ) = G̃(θ) θ exactly (docs/model.md §8): Sᵀ diag(γ_j sin φ_j / φ_j) S, which is
-    /// ∫₀¹ ∂G/∂θ(sθ) ds for this gravity model. Finite everywhere (sin x / x → 1 at 0).
-    pub fn gravity_sdc(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
-        self.gravity_sdc_at(&LinkAngles::new(theta))
-    }
-
-    /// G̃ at precomputed link angles.
-    pub fn gravity_sdc_at(&self, link: &LinkAngles) -> Matrix3<f64> {
-        let sinc = |j: usize| {
-            let x = link.phi[j];
-            if x.abs() < 1e-4 {
-                1.0 - x * x / 6.0
-            } else {
-                link.sin[j] / x
+    /// G at a configuration's data.
+    pub fn gravity_at(&self, data: &ArmData) -> Vector3<f64> {
+        match (&self.structure, data) {
+            (Structure::Planar { gamma, .. }, ArmData::Planar(link)) => {
+                s_matrix().transpose() * gamma.component_mul(&link.sin)
             }
-        };
-        let diag = Vector3::from_fn(|j, _| self.gamma[j] * sinc(j));
-        let s = s_matrix();
-        s.transpose() * Matrix3::from_diagonal(&diag) * s
+            (Structure::Chain(chain), ArmData::Chain(data)) => chain.gravity(data),
+            _ => unreachable!("{MISMATCH}"),
+        }
+    }
+
+    /// G̃(θ) with G(θ) = G(0) + G̃(θ) θ exactly (docs/model.md §8, §2.1): the mean value
+    /// ∫₀¹ ∂G/∂θ(sθ) ds. For the planar arm G(0) = 0 and G̃ = Sᵀ diag(γ_j sin φ_j / φ_j) S,
+    /// finite everywhere (sin x / x → 1 at 0); for a chain it is a quadrature.
+    pub fn gravity_sdc(&self, theta: &Vector3<f64>) -> Matrix3<f64> {
+        self.gravity_sdc_at(theta, &self.data(theta))
+    }
+
+    /// G̃ at θ and its configuration's data.
+    pub fn gravity_sdc_at(&self, theta: &Vector3<f64>, data: &ArmData) -> Matrix3<f64> {
+        match (&self.structure, data) {
+            (Structure::Planar { gamma, .. }, ArmData::Planar(link)) => {
+                let sinc = |j: usize| {
+                    let x = link.phi[j];
+                    if x.abs() < 1e-4 {
+                        1.0 - x * x / 6.0
+                    } else {
+                        link.sin[j] / x
+                    }
+                };
+                let diag = Vector3::from_fn(|j, _| gamma[j] * sinc(j));
+                let s = s_matrix();
+                s.transpose() * Matrix3::from_diagonal(&diag) * s
+            }
+            (Structure::Chain(chain), ArmData::Chain(_)) => chain.gravity_secant(theta),
+            _ => unreachable!("{MISMATCH}"),
+        }
     }
 
     /// D: joint dissipation plus reflected rotor friction (constant).
@@ -163,16 +227,23 @@ impl ArmDynamics {
         self.damping
     }
 
-    /// ∂(C θ̇ + D θ̇)/∂θ̇: the speed Jacobian of the velocity-dependent torques, Sᵀ (h ∘ sin(φ_i − φ_j))
-    /// diag(2 φ̇) S + D (the plant's integrator linearises with it, docs/model.md §15).
-    pub fn speed_jacobian_at(&self, link: &LinkAngles, omega: &Vector3<f64>) -> Matrix3<f64> {
-        let phi_dot = absolute_angles(omega);
-        let s = s_matrix();
-        s.transpose()
-            * self.h.component_mul(&link.sin_diff)
-            * Matrix3::from_diagonal(&(2.0 * phi_dot))
-            * s
-            + self.damping
+    /// ∂(C θ̇ + D θ̇)/∂θ̇ = 2C + D, the speed Jacobian of the velocity-dependent torques (C θ̇ is
+    /// quadratic in θ̇ with Christoffel symbols symmetric in their speeds); for the planar arm
+    /// Sᵀ (h ∘ sin(φ_i − φ_j)) diag(2 φ̇) S + D (the plant's integrator linearises with it,
+    /// docs/model.md §15).
+    pub fn speed_jacobian_at(&self, data: &ArmData, omega: &Vector3<f64>) -> Matrix3<f64> {
+        match (&self.structure, data) {
+            (Structure::Planar { h, .. }, ArmData::Planar(link)) => {
+                let phi_dot = absolute_angles(omega);
+                let s = s_matrix();
+                s.transpose()
+                    * h.component_mul(&link.sin_diff)
+                    * Matrix3::from_diagonal(&(2.0 * phi_dot))
+                    * s
+                    + self.damping
+            }
+            _ => 2.0 * self.coriolis_matrix_at(data, omega) + self.damping,
+        }
     }
 
     /// Kinetic energy ½ θ̇ᵀ M θ̇ (the rotors' share included when they are modelled).
@@ -180,30 +251,66 @@ impl ArmDynamics {
         0.5 * omega.dot(&(self.mass_matrix(theta) * omega))
     }
 
-    /// Potential energy V = Σ m_k g (c_k)_y, zero at the height of the base.
+    /// Potential energy V: for the planar arm Σ m_k g (c_k)_y, zero at the height of the base;
+    /// for a chain −Σ m_k gᵀ c_k.
     pub fn potential_energy(&self, theta: &Vector3<f64>) -> f64 {
-        -self.gamma.dot(&LinkAngles::new(theta).cos)
+        match &self.structure {
+            Structure::Planar { gamma, .. } => -gamma.dot(&LinkAngles::new(theta).cos),
+            Structure::Chain(chain) => chain.potential_energy(&chain.data(theta)),
+        }
     }
 
     /// θ̈ from M θ̈ = τ − C θ̇ − G − D θ̇. M is positive definite for physical parameters, so
-    /// the Cholesky factorisation cannot fail for a validated model; `None` means it did.
+    /// the factorisation cannot fail for a validated model; `None` means it did.
     pub fn acceleration(
         &self,
         theta: &Vector3<f64>,
         omega: &Vector3<f64>,
         tau: &Vector3<f64>,
     ) -> Option<Vector3<f64>> {
-        let link = LinkAngles::new(theta);
-        // C θ̇ = Sᵀ (C_φ φ̇), (C_φ φ̇)_i = Σ_j h_ij sin(φ_i − φ_j) φ̇_j²: a vector, no matrix.
-        let phi_dot = absolute_angles(omega);
-        let phi_dot_sq = phi_dot.component_mul(&phi_dot);
-        let coriolis = self.h.component_mul(&link.sin_diff) * phi_dot_sq;
-        let rhs = tau
-            - s_matrix().transpose() * (coriolis + self.gamma.component_mul(&link.sin))
-            - self.damping * omega;
-        self.mass_factor_at(&link).map(|m| m.solve(&rhs))
+        match &self.structure {
+            Structure::Planar { h, gamma } => {
+                let link = LinkAngles::new(theta);
+                // C θ̇ = Sᵀ (C_φ φ̇), (C_φ φ̇)_i = Σ_j h_ij sin(φ_i − φ_j) φ̇_j²: a vector, no
+                // matrix.
+                let phi_dot = absolute_angles(omega);
+                let phi_dot_sq = phi_dot.component_mul(&phi_dot);
+                let coriolis = h.component_mul(&link.sin_diff) * phi_dot_sq;
+                let rhs = tau
+                    - s_matrix().transpose() * (coriolis + gamma.component_mul(&link.sin))
+                    - self.damping * omega;
+                let m = planar_mass_matrix(h, &link) + Matrix3::from_diagonal(&self.rotor_inertia);
+                Ldl3::new(&m).map(|m| m.solve(&rhs))
+            }
+            Structure::Chain(chain) => {
+                let data = ArmData::Chain(chain.data(theta));
+                let rhs = tau
+                    - (self.coriolis_matrix_at(&data, omega) + self.damping) * omega
+                    - self.gravity_at(&data);
+                self.mass_factor_at(&data).map(|m| m.solve(&rhs))
+            }
+        }
     }
 }
+
+/// The planar arm's M without rotors, Sᵀ H S: (Sᵀ H S)_ij = Σ_{a ≥ i, b ≥ j} H_ab, suffix sums
+/// over H's columns, then its rows (twelve additions in place of two generic matrix products,
+/// at every right-hand side).
+fn planar_mass_matrix(h: &Matrix3<f64>, link: &LinkAngles) -> Matrix3<f64> {
+    let mut m = h.component_mul(&link.cos_diff);
+    for k in 0..3 {
+        m[(k, 1)] += m[(k, 2)];
+        m[(k, 0)] += m[(k, 1)];
+    }
+    for k in 0..3 {
+        m[(1, k)] += m[(2, k)];
+        m[(0, k)] += m[(1, k)];
+    }
+    m
+}
+
+/// What the `_at` functions say when handed another structure's data (a programming error).
+const MISMATCH: &str = "configuration data made by an arm of another structure";
 
 /// The trigonometry of one configuration: the absolute link angles φ = S θ, their sines and
 /// cosines, and those of their differences φ_i − φ_j, which are everything M, C, G and G̃
@@ -403,7 +510,7 @@ mod tests {
         for (q, w) in states() {
             let torque =
                 |w: &Vector3<f64>| arm.coriolis_matrix(&q, w) * w + arm.damping_matrix() * w;
-            let j = arm.speed_jacobian_at(&LinkAngles::new(&q), &w);
+            let j = arm.speed_jacobian_at(&arm.data(&q), &w);
             for k in 0..3 {
                 let d = Vector3::from_fn(|i, _| if i == k { 1e-6 } else { 0.0 });
                 // C θ̇ is quadratic in θ̇: the central difference is exact up to rounding.
@@ -412,6 +519,47 @@ mod tests {
                     (fd - j.column(k)).norm() < 1e-8 * (1.0 + j.norm()),
                     "{fd} {j}"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_planar_arm_as_a_chain_has_the_same_dynamics() {
+        use crate::chain::{Chain, ChainModel};
+        let p = PlantParams::default();
+        let chain = ChainModel::new(&Chain::planar(&p.arm)).unwrap();
+        let pairs = [
+            (
+                arm(),
+                ArmDynamics::chain(chain, rayleigh_damping(&p.arm.mu), None),
+            ),
+            (
+                ArmDynamics::with_motors(&p.arm, &p.motors),
+                ArmDynamics::chain(chain, rayleigh_damping(&p.arm.mu), Some(&p.motors)),
+            ),
+        ];
+        let close = |a: Matrix3<f64>, b: Matrix3<f64>| (a - b).norm() <= 1e-12 * b.norm().max(1.0);
+        for (planar, general) in pairs {
+            assert_eq!(planar.damping_matrix(), general.damping_matrix());
+            for (q, qd) in states() {
+                let (pd, gd) = (planar.data(&q), general.data(&q));
+                assert!(close(
+                    planar.mass_matrix_at(&pd),
+                    general.mass_matrix_at(&gd)
+                ));
+                assert!(close(
+                    planar.speed_jacobian_at(&pd, &qd),
+                    general.speed_jacobian_at(&gd, &qd)
+                ));
+                assert!(close(planar.gravity_sdc(&q), general.gravity_sdc(&q)));
+                let tau = Vector3::new(qd[2], -q[0], 0.5);
+                let (a, b) = (
+                    planar.acceleration(&q, &qd, &tau).unwrap(),
+                    general.acceleration(&q, &qd, &tau).unwrap(),
+                );
+                assert!((a - b).norm() <= 1e-12 * a.norm().max(1.0), "{a} {b}");
+                let energy = |d: &ArmDynamics| d.kinetic_energy(&q, &qd) + d.potential_energy(&q);
+                assert!((energy(&planar) - energy(&general)).abs() <= 1e-13);
             }
         }
     }

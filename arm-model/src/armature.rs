@@ -12,7 +12,6 @@
 //! if the frozen model were poor, DP5 would take smaller steps, never return a less accurate x.
 //! Hand-written for the reasons of `ode.rs` (no allocation, serializable memory), in 3×3 blocks.
 
-use crate::arm::LinkAngles;
 use crate::ode::{Dopri5, OdeError, Stats, Tolerance};
 use crate::plant::{self, Actuation, KnownRate, Plant, PlantState};
 use nalgebra::{Matrix3, SMatrix, Vector3};
@@ -201,7 +200,7 @@ impl FastMode {
     ) -> Option<Self> {
         let motors = &plant.params().motors;
         let (theta, omega) = (plant::theta(x), plant::omega(x));
-        let link = LinkAngles::new(&theta);
+        let link = plant.dynamics().data(&theta);
         let m_inv = plant.dynamics().mass_factor_at(&link)?.inverse();
         let a11 = -m_inv * plant.dynamics().speed_jacobian_at(&link, &omega);
         let a12 =

@@ -157,7 +157,7 @@ const IDENTIFIER: &str = "SdreController";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 11;
+const STATE_VERSION: u32 = 12;
 
 impl Model for SdreControllerFmu {
     const INFO: ModelInfo = arm_interface::model_info!(

@@ -99,7 +99,7 @@ const IDENTIFIER: &str = "ArmPlant";
 
 /// The version of the FMU state's layout: raise it whenever a field of the model (and so of a
 /// serialized state) is added, removed or retyped; the GUID changes with it.
-const STATE_VERSION: u32 = 6;
+const STATE_VERSION: u32 = 7;
 
 impl Model for ArmPlant {
     const INFO: ModelInfo = arm_interface::model_info!(

@@ -24,7 +24,7 @@ use crate::sdc::{
     assemble, on_speeds, spans_state_space, split, tracking_error_blocks, Gain, SdcBlocks, Vector6,
 };
 use crate::trajectory::Reference;
-use arm_model::arm::{ArmDynamics, LinkAngles};
+use arm_model::arm::ArmDynamics;
 use arm_model::params::MotorParams;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::{Deserialize, Serialize};
@@ -303,7 +303,7 @@ impl SdreController {
     ) -> Vector3<f64> {
         let (q, qd) = split(x);
         let d = &self.dynamics;
-        let link = LinkAngles::new(&q);
+        let link = d.data(&q);
         let mut tau = d.mass_matrix_at(&link) * feedforward.qdd
             + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * feedforward.qd
             + d.gravity_at(&link);
@@ -455,7 +455,7 @@ mod tests {
         let qd = Vector3::new(0.1, 0.2, -0.5);
         let x = thesis_state(&q, &qd);
         let tau = c.torque(&x, &r, &r, None, None);
-        let link = LinkAngles::new(&q);
+        let link = d.data(&q);
         let want = d.mass_matrix_at(&link) * r.qdd
             + (d.coriolis_matrix_at(&link, &qd) + d.damping_matrix()) * r.qd
             + d.gravity_at(&link)

@@ -3,7 +3,7 @@
 //! and 8.
 
 use crate::riccati::Matrix6;
-use arm_model::arm::{ArmDynamics, LinkAngles};
+use arm_model::arm::ArmDynamics;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 pub type Vector6 = SVector<f64, 6>;
@@ -94,7 +94,7 @@ pub fn tracking_error_blocks(
     q: &Vector3<f64>,
     qd: &Vector3<f64>,
 ) -> Option<(Matrix3<f64>, Matrix3<f64>)> {
-    let link = LinkAngles::new(q);
+    let link = dynamics.data(q);
     let m_inv = dynamics.mass_factor_at(&link)?.inverse();
     let mut damping = dynamics.coriolis_matrix_at(&link, qd) + dynamics.damping_matrix();
     if let Some(emf) = back_emf {
@@ -111,9 +111,9 @@ pub fn plant_sdc(
     q: &Vector3<f64>,
     qd: &Vector3<f64>,
 ) -> Option<Matrix6> {
-    let link = LinkAngles::new(q);
+    let link = dynamics.data(q);
     let m_inv = dynamics.mass_factor_at(&link)?.inverse();
-    let pos = -m_inv * dynamics.gravity_sdc_at(&link);
+    let pos = -m_inv * dynamics.gravity_sdc_at(q, &link);
     let vel = -m_inv
         * (dynamics.coriolis_matrix_at(&link, qd)
             + dynamics.damping_matrix()
