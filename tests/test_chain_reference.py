@@ -157,4 +157,4 @@ def test_a_non_physical_inertia_is_refused_by_the_model_by_name():
     model = urdf.read(ARMS / "scara.urdf").model()
     model["links"][1]["inertia"] = [1e-4, 0, 0, 1e-4, 0, 5e-4]  # izz above ixx + iyy
     refused = terms(model, [])
-    assert "link_inertia[2]" in refused["error"], refused
+    assert "link2_inertia" in refused["error"], refused

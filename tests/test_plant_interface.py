@@ -10,7 +10,7 @@ from support import PLANT, description, require, unzipped, vec
 INPUTS = vec("V") + vec("tau")
 OUTPUTS = (
     vec("q") + vec("qd") + vec("q_meas") + vec("qd_meas") + vec("i") + vec("tau_motor") + vec("V_applied")
-) + ["tip_x", "tip_y", "tip_phi", "energy"]
+) + ["tip_x", "tip_y", "tip_z", "tip_phi", "energy"]
 # Added beyond docs/interface.md: the parameters in use (the uncertainty's draw).
 DRAWN = [
     f"{name}_actual[{k}]"

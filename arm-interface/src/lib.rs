@@ -7,7 +7,7 @@
 pub use arm_model;
 pub use fmi_layer;
 
-use arm_model::params::{ArmParams, MotorParams, PlantParams, Rule};
+use arm_model::params::{ArmParams, ChainParams, MotorParams, PlantParams, Rule, Structure};
 use fmi_layer::{Causality, DefaultExperiment, Initial, Start, Values, Var, VarDef, Variability};
 
 /// Both FMUs' default experiment: the thesis's 3 s runs at the 1 ms communication step.
@@ -92,6 +92,36 @@ const fn physical(
     }
 }
 
+/// A chain parameter's variable: start values element by element (docs/model.md §2.1), no bounds
+/// (the chain's validation says what is not physical, and why).
+const fn chain_parameter(
+    name: &'static str,
+    description: &'static str,
+    unit: Option<&'static str>,
+    start: Start,
+    source: &'static str,
+) -> VarDef {
+    VarDef {
+        name,
+        description,
+        unit,
+        start,
+        source,
+        ..PARAMETER
+    }
+}
+
+/// Which description of the arm both FMUs use (docs/interface.md).
+pub const STRUCTURE: VarDef = VarDef {
+    name: "structure",
+    description: "The arm's description: 0 = the thesis's planar arm (m, l, cm, I, mu, g), 1 = a serial chain of three revolute joints as a URDF gives it (joint*_xyz, joint*_rpy, joint*_axis, link*_mass, link*_com, link*_rpy, link*_inertia, gravity, damping, tip_xyz); the other description's parameters must stay at their defaults",
+    start: Start::Integer(0),
+    min: Some(0.0),
+    max: Some(1.0),
+    source: "docs/model.md 2.1",
+    ..PARAMETER
+};
+
 /// Reads a parameter field from an FMU's values.
 trait Read {
     fn read(v: &Values, var: Var) -> Self;
@@ -103,7 +133,7 @@ impl Read for f64 {
     }
 }
 
-impl Read for [f64; 3] {
+impl<const N: usize> Read for [f64; N] {
     fn read(v: &Values, var: Var) -> Self {
         v.array(var)
     }
@@ -118,24 +148,46 @@ macro_rules! physical_interface {
                  $asrc:literal, $adesc:literal; )* }
         motor { $( $mf:ident : $mty:ty => $mh:ident $mn:literal, $mu:expr, $md:expr, $mr:ident,
                    $msrc:literal, $mdesc:literal; )* }
+        chain { $( $cf:ident : $cty:ty => $ch:ident $cn:literal, $cu:expr, $cd:tt,
+                   $csrc:literal, $cdesc:literal; )* }
     ) => {
         $( pub const $ah: VarDef = physical($an, $adesc, $au, $ad, Rule::$ar, $asrc); )*
         $( pub const $mh: VarDef = physical($mn, $mdesc, $mu, $md, Rule::$mr, $msrc); )*
+        $( pub const $ch: VarDef = chain_parameter($cn, $cdesc, $cu, $crate::chain_start!($cd), $csrc); )*
 
         /// Where an FMU's table put the physical parameters.
         pub struct PhysicalVars {
+            pub structure: Var,
             $( pub $af: Var, )*
             $( pub $mf: Var, )*
+            $( pub $cf: Var, )*
         }
 
         /// The parameters as set, unvalidated (the three motors alike).
         pub fn plant_params(v: &Values, p: &PhysicalVars) -> PlantParams {
             let motor = MotorParams { $( $mf: Read::read(v, p.$mf), )* };
             PlantParams {
+                structure: match v.integer(p.structure) {
+                    0 => Structure::Planar,
+                    _ => Structure::Chain,
+                },
                 arm: ArmParams { $( $af: Read::read(v, p.$af), )* },
+                chain: ChainParams { $( $cf: Read::read(v, p.$cf), )* },
                 motors: [motor; 3],
             }
         }
+    };
+}
+
+/// A chain parameter's default as its variable's start: one value, or one per element.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! chain_start {
+    ([$($x:expr),*]) => {
+        Start::Reals(&[$($x),*])
+    };
+    ($x:literal) => {
+        Start::Real($x)
     };
 }
 
@@ -160,16 +212,22 @@ macro_rules! __arm_variables {
                  $asrc:literal, $adesc:literal; )* }
         motor { $( $mf:ident : $mty:ty => $mh:ident $mn:literal, $mu:expr, $md:expr, $mr:ident,
                    $msrc:literal, $mdesc:literal; )* }
+        chain { $( $cf:ident : $cty:ty => $ch:ident $cn:literal, $cu:expr, $cd:tt,
+                   $csrc:literal, $cdesc:literal; )* }
     ) => {
         $crate::fmi_layer::variables! {
             $($entries)*
+            STRUCTURE: Integer[1] as $crate::STRUCTURE {}
             $( $ah: Real[<$aty as $crate::arm_model::params::Field>::LEN] as $crate::$ah {} )*
             $( $mh: Real[<$mty as $crate::arm_model::params::Field>::LEN] as $crate::$mh {} )*
+            $( $ch: Real[<$cty as $crate::arm_model::params::Field>::LEN] as $crate::$ch {} )*
         }
         /// Handles of the physical parameters in this table.
         pub const PHYSICAL: $crate::PhysicalVars = $crate::PhysicalVars {
+            structure: STRUCTURE,
             $( $af: $ah, )*
             $( $mf: $mh, )*
+            $( $cf: $ch, )*
         };
     };
 }

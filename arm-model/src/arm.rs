@@ -12,7 +12,7 @@
 //! (docs/model.md §3) are added on the diagonals of M and D.
 
 use crate::chain::{ChainData, ChainModel};
-use crate::params::{ArmParams, MotorParams};
+use crate::params::{ArmParams, MotorParams, ParamError, PlantParams, Structure};
 use crate::spd::Ldl3;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -42,7 +42,7 @@ pub fn absolute_angles(theta: &Vector3<f64>) -> Vector3<f64> {
 /// share common to every structure.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArmDynamics {
-    structure: Structure,
+    form: Form,
     /// D_μ (or a chain's damping) + reflected rotor friction.
     damping: Matrix3<f64>,
     /// Reflected rotor inertia N² J_m per joint (zero for the bare arm).
@@ -52,7 +52,7 @@ pub struct ArmDynamics {
 /// What the arm is: the thesis's planar arm in closed form (§2), or any serial chain (§2.1).
 #[allow(clippy::large_enum_variant)] // held by value: the dynamics must stay one `Copy` value
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-enum Structure {
+enum Form {
     Planar {
         /// Kinetic couplings h_ij (symmetric).
         h: Matrix3<f64>,
@@ -73,6 +73,26 @@ pub enum ArmData {
 }
 
 impl ArmDynamics {
+    /// The dynamics `params` describe, by their `structure`, with the rotors of `motors` when
+    /// the motors are modelled (the parameters validated first).
+    pub fn new(
+        params: &PlantParams,
+        motors: Option<&[MotorParams; 3]>,
+    ) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(match params.structure {
+            Structure::Planar => match motors {
+                Some(m) => ArmDynamics::with_motors(&params.arm, m),
+                None => ArmDynamics::bare(&params.arm),
+            },
+            Structure::Chain => ArmDynamics::chain(
+                ChainModel::new(&params.chain.chain())?,
+                params.chain.damping_matrix(),
+                motors,
+            ),
+        })
+    }
+
     /// The bare arm, driven by ideal joint torques.
     pub fn bare(arm: &ArmParams) -> Self {
         Self::with_rotors(arm, Vector3::zeros(), Vector3::zeros())
@@ -106,7 +126,7 @@ impl ArmDynamics {
         });
         let gamma = Vector3::from_fn(|j, _| arm.g * moment(j));
         ArmDynamics {
-            structure: Structure::Planar { h, gamma },
+            form: Form::Planar { h, gamma },
             damping: rayleigh_damping(&arm.mu) + Matrix3::from_diagonal(&rotor_friction),
             rotor_inertia,
         }
@@ -124,7 +144,7 @@ impl ArmDynamics {
             motors.map_or_else(Vector3::zeros, |m| Vector3::from_fn(|k, _| f(&m[k])))
         };
         ArmDynamics {
-            structure: Structure::Chain(chain),
+            form: Form::Chain(chain),
             damping: damping + Matrix3::from_diagonal(&rotor(MotorParams::reflected_friction)),
             rotor_inertia: rotor(MotorParams::reflected_inertia),
         }
@@ -132,9 +152,9 @@ impl ArmDynamics {
 
     /// The work of the configuration θ, for the `_at` functions.
     pub fn data(&self, theta: &Vector3<f64>) -> ArmData {
-        match &self.structure {
-            Structure::Planar { .. } => ArmData::Planar(LinkAngles::new(theta)),
-            Structure::Chain(chain) => ArmData::Chain(chain.data(theta)),
+        match &self.form {
+            Form::Planar { .. } => ArmData::Planar(LinkAngles::new(theta)),
+            Form::Chain(chain) => ArmData::Chain(chain.data(theta)),
         }
     }
 
@@ -145,9 +165,9 @@ impl ArmDynamics {
 
     /// M at a configuration's data.
     pub fn mass_matrix_at(&self, data: &ArmData) -> Matrix3<f64> {
-        let links = match (&self.structure, data) {
-            (Structure::Planar { h, .. }, ArmData::Planar(link)) => planar_mass_matrix(h, link),
-            (Structure::Chain(chain), ArmData::Chain(data)) => chain.mass_matrix(data),
+        let links = match (&self.form, data) {
+            (Form::Planar { h, .. }, ArmData::Planar(link)) => planar_mass_matrix(h, link),
+            (Form::Chain(chain), ArmData::Chain(data)) => chain.mass_matrix(data),
             _ => unreachable!("{MISMATCH}"),
         };
         links + Matrix3::from_diagonal(&self.rotor_inertia)
@@ -166,14 +186,14 @@ impl ArmDynamics {
 
     /// C at a configuration's data.
     pub fn coriolis_matrix_at(&self, data: &ArmData, omega: &Vector3<f64>) -> Matrix3<f64> {
-        match (&self.structure, data) {
-            (Structure::Planar { h, .. }, ArmData::Planar(link)) => {
+        match (&self.form, data) {
+            (Form::Planar { h, .. }, ArmData::Planar(link)) => {
                 let phi_dot = absolute_angles(omega);
                 let c_phi = Matrix3::from_fn(|i, j| h[(i, j)] * link.sin_diff[(i, j)] * phi_dot[j]);
                 let s = s_matrix();
                 s.transpose() * c_phi * s
             }
-            (Structure::Chain(chain), ArmData::Chain(data)) => chain.coriolis_matrix(data, omega),
+            (Form::Chain(chain), ArmData::Chain(data)) => chain.coriolis_matrix(data, omega),
             _ => unreachable!("{MISMATCH}"),
         }
     }
@@ -185,11 +205,11 @@ impl ArmDynamics {
 
     /// G at a configuration's data.
     pub fn gravity_at(&self, data: &ArmData) -> Vector3<f64> {
-        match (&self.structure, data) {
-            (Structure::Planar { gamma, .. }, ArmData::Planar(link)) => {
+        match (&self.form, data) {
+            (Form::Planar { gamma, .. }, ArmData::Planar(link)) => {
                 s_matrix().transpose() * gamma.component_mul(&link.sin)
             }
-            (Structure::Chain(chain), ArmData::Chain(data)) => chain.gravity(data),
+            (Form::Chain(chain), ArmData::Chain(data)) => chain.gravity(data),
             _ => unreachable!("{MISMATCH}"),
         }
     }
@@ -203,8 +223,8 @@ impl ArmDynamics {
 
     /// G̃ at θ and its configuration's data.
     pub fn gravity_sdc_at(&self, theta: &Vector3<f64>, data: &ArmData) -> Matrix3<f64> {
-        match (&self.structure, data) {
-            (Structure::Planar { gamma, .. }, ArmData::Planar(link)) => {
+        match (&self.form, data) {
+            (Form::Planar { gamma, .. }, ArmData::Planar(link)) => {
                 let sinc = |j: usize| {
                     let x = link.phi[j];
                     if x.abs() < 1e-4 {
@@ -217,7 +237,7 @@ impl ArmDynamics {
                 let s = s_matrix();
                 s.transpose() * Matrix3::from_diagonal(&diag) * s
             }
-            (Structure::Chain(chain), ArmData::Chain(_)) => chain.gravity_secant(theta),
+            (Form::Chain(chain), ArmData::Chain(_)) => chain.gravity_secant(theta),
             _ => unreachable!("{MISMATCH}"),
         }
     }
@@ -232,8 +252,8 @@ impl ArmDynamics {
     /// Sᵀ (h ∘ sin(φ_i − φ_j)) diag(2 φ̇) S + D (the plant's integrator linearises with it,
     /// docs/model.md §15).
     pub fn speed_jacobian_at(&self, data: &ArmData, omega: &Vector3<f64>) -> Matrix3<f64> {
-        match (&self.structure, data) {
-            (Structure::Planar { h, .. }, ArmData::Planar(link)) => {
+        match (&self.form, data) {
+            (Form::Planar { h, .. }, ArmData::Planar(link)) => {
                 let phi_dot = absolute_angles(omega);
                 let s = s_matrix();
                 s.transpose()
@@ -254,9 +274,9 @@ impl ArmDynamics {
     /// Potential energy V: for the planar arm Σ m_k g (c_k)_y, zero at the height of the base;
     /// for a chain −Σ m_k gᵀ c_k.
     pub fn potential_energy(&self, theta: &Vector3<f64>) -> f64 {
-        match &self.structure {
-            Structure::Planar { gamma, .. } => -gamma.dot(&LinkAngles::new(theta).cos),
-            Structure::Chain(chain) => chain.potential_energy(&chain.data(theta)),
+        match &self.form {
+            Form::Planar { gamma, .. } => -gamma.dot(&LinkAngles::new(theta).cos),
+            Form::Chain(chain) => chain.potential_energy(&chain.data(theta)),
         }
     }
 
@@ -268,8 +288,8 @@ impl ArmDynamics {
         omega: &Vector3<f64>,
         tau: &Vector3<f64>,
     ) -> Option<Vector3<f64>> {
-        match &self.structure {
-            Structure::Planar { h, gamma } => {
+        match &self.form {
+            Form::Planar { h, gamma } => {
                 let link = LinkAngles::new(theta);
                 // C θ̇ = Sᵀ (C_φ φ̇), (C_φ φ̇)_i = Σ_j h_ij sin(φ_i − φ_j) φ̇_j²: a vector, no
                 // matrix.
@@ -282,7 +302,7 @@ impl ArmDynamics {
                 let m = planar_mass_matrix(h, &link) + Matrix3::from_diagonal(&self.rotor_inertia);
                 Ldl3::new(&m).map(|m| m.solve(&rhs))
             }
-            Structure::Chain(chain) => {
+            Form::Chain(chain) => {
                 let data = ArmData::Chain(chain.data(theta));
                 let rhs = tau
                     - (self.coriolis_matrix_at(&data, omega) + self.damping) * omega

@@ -15,7 +15,7 @@
 //! Hand-written: no maintained Rust crate computes the Christoffel C of a URDF chain in fixed-size
 //! nalgebra types without allocating (the FMU's state must stay one `Copy` value).
 
-use crate::params::{check, ArmParams, ParamError, Rule};
+use crate::params::{check, ArmParams, ChainParams, ParamError, Rule};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -74,6 +74,75 @@ impl Chain {
     }
 }
 
+impl ChainParams {
+    /// The chain these parameters describe.
+    pub fn chain(&self) -> Chain {
+        let joint = |xyz: [f64; 3], rpy: [f64; 3], axis: [f64; 3]| Joint { xyz, rpy, axis };
+        let link = |mass: f64, xyz: [f64; 3], rpy: [f64; 3], inertia: [f64; 6]| Inertial {
+            mass,
+            xyz,
+            rpy,
+            inertia,
+        };
+        Chain {
+            joints: [
+                joint(self.joint1_xyz, self.joint1_rpy, self.joint1_axis),
+                joint(self.joint2_xyz, self.joint2_rpy, self.joint2_axis),
+                joint(self.joint3_xyz, self.joint3_rpy, self.joint3_axis),
+            ],
+            links: [
+                link(
+                    self.link1_mass,
+                    self.link1_com,
+                    self.link1_rpy,
+                    self.link1_inertia,
+                ),
+                link(
+                    self.link2_mass,
+                    self.link2_com,
+                    self.link2_rpy,
+                    self.link2_inertia,
+                ),
+                link(
+                    self.link3_mass,
+                    self.link3_com,
+                    self.link3_rpy,
+                    self.link3_inertia,
+                ),
+            ],
+            gravity: self.gravity,
+        }
+    }
+
+    /// The symmetric damping matrix of (d11, d12, d13, d22, d23, d33).
+    pub fn damping_matrix(&self) -> Matrix3<f64> {
+        tensor(&self.damping)
+    }
+
+    /// Refuses a chain that is not physical (see [`ChainModel::new`]), a damping matrix that
+    /// is not positive semi-definite (it would feed energy in) and a tip point not finite.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        ChainModel::new(&self.chain())?;
+        for (k, d) in self.damping.iter().enumerate() {
+            check(&format!("damping[{}]", k + 1), *d, Rule::Finite)?;
+        }
+        let damping = self.damping_matrix();
+        let least = damping.symmetric_eigenvalues().min();
+        if least < -1e-12 * damping.norm() {
+            return Err(ParamError {
+                name: "damping".into(),
+                value: least,
+                rule: "is not physical: the matrix must be positive semi-definite, or it feeds \
+                       energy in (its smallest eigenvalue is the value)",
+            });
+        }
+        for (k, x) in self.tip_xyz.iter().enumerate() {
+            check(&format!("tip_xyz[{}]", k + 1), *x, Rule::Finite)?;
+        }
+        Ok(())
+    }
+}
+
 /// The chain's constants in the form the algorithms use: each joint's placement (rotation and
 /// translation in its parent's frame) and unit axis, each link's mass, centre of mass and
 /// inertia about it in the link's frame.
@@ -120,15 +189,15 @@ fn check_inertia(name: &str, inertia: &Matrix3<f64>) -> Result<(), ParamError> {
     if principal.min() < -slack {
         return Err(fails(
             principal.min(),
-            "must be positive semi-definite (its smallest principal moment is the value)",
+            "is not physical: it must be positive semi-definite (its smallest principal moment is the value)",
         ));
     }
     let widest = principal.max();
     if widest > sum - widest + slack {
         return Err(fails(
             widest,
-            "must satisfy the triangle inequalities (its largest principal moment, the value, \
-             exceeds the sum of the other two)",
+            "is not physical: it must satisfy the triangle inequalities (its largest principal \
+             moment, the value, exceeds the sum of the other two)",
         ));
     }
     Ok(())
@@ -136,24 +205,24 @@ fn check_inertia(name: &str, inertia: &Matrix3<f64>) -> Result<(), ParamError> {
 
 impl ChainModel {
     /// The model of `chain`, refusing a non-physical or degenerate description by the name of
-    /// its parameter (docs/interface.md): a mass ≤ 0, an inertia tensor no body has, a zero
+    /// its FMI parameter (docs/interface.md): a mass ≤ 0, an inertia tensor no body has, a zero
     /// axis, anything not finite.
     pub fn new(chain: &Chain) -> Result<Self, ParamError> {
         for (k, joint) in chain.joints.iter().enumerate() {
             let j = k + 1;
             for c in 0..3 {
                 check(
-                    &format!("joint_xyz[{j},{}]", c + 1),
+                    &format!("joint{j}_xyz[{}]", c + 1),
                     joint.xyz[c],
                     Rule::Finite,
                 )?;
                 check(
-                    &format!("joint_rpy[{j},{}]", c + 1),
+                    &format!("joint{j}_rpy[{}]", c + 1),
                     joint.rpy[c],
                     Rule::Finite,
                 )?;
                 check(
-                    &format!("joint_axis[{j},{}]", c + 1),
+                    &format!("joint{j}_axis[{}]", c + 1),
                     joint.axis[c],
                     Rule::Finite,
                 )?;
@@ -161,35 +230,35 @@ impl ChainModel {
             let norm = Vector3::from(joint.axis).norm();
             if norm <= 0.0 {
                 return Err(ParamError {
-                    name: format!("joint_axis[{j}]"),
+                    name: format!("joint{j}_axis"),
                     value: norm,
-                    rule: "must be a nonzero vector (the value is its length)",
+                    rule: "is not physical: it must be a nonzero vector (the value is its length)",
                 });
             }
         }
         for (k, link) in chain.links.iter().enumerate() {
             let j = k + 1;
-            check(&format!("link_mass[{j}]"), link.mass, Rule::Positive)?;
+            check(&format!("link{j}_mass"), link.mass, Rule::Positive)?;
             for c in 0..3 {
                 check(
-                    &format!("link_com[{j},{}]", c + 1),
+                    &format!("link{j}_com[{}]", c + 1),
                     link.xyz[c],
                     Rule::Finite,
                 )?;
                 check(
-                    &format!("link_rpy[{j},{}]", c + 1),
+                    &format!("link{j}_rpy[{}]", c + 1),
                     link.rpy[c],
                     Rule::Finite,
                 )?;
             }
             for c in 0..6 {
                 check(
-                    &format!("link_inertia[{j},{}]", c + 1),
+                    &format!("link{j}_inertia[{}]", c + 1),
                     link.inertia[c],
                     Rule::Finite,
                 )?;
             }
-            check_inertia(&format!("link_inertia[{j}]"), &tensor(&link.inertia))?;
+            check_inertia(&format!("link{j}_inertia"), &tensor(&link.inertia))?;
         }
         for c in 0..3 {
             check(
@@ -214,22 +283,35 @@ impl ChainModel {
         })
     }
 
+    /// Each link's frame in the base frame at the joint angles `q`: its rotation and origin
+    /// (joint i's origin), with joint i's axis there.
+    fn frames(&self, q: &Vector3<f64>) -> [(Matrix3<f64>, Vector3<f64>, Vector3<f64>); 3] {
+        let (mut rotation, mut position) = (Matrix3::identity(), Vector3::zeros());
+        std::array::from_fn(|i| {
+            position += rotation * self.placement_translation[i];
+            let joint_frame = rotation * self.placement_rotation[i];
+            let axis = joint_frame * self.axis[i].into_inner();
+            rotation = joint_frame * Rotation3::from_axis_angle(&self.axis[i], q[i]).matrix();
+            (rotation, position, axis)
+        })
+    }
+
+    /// The point `local` of link 3's frame in the base frame at `q` (the tip, `tip_xyz`).
+    pub fn point_of_last_link(&self, q: &Vector3<f64>, local: &Vector3<f64>) -> Vector3<f64> {
+        let (rotation, origin, _) = self.frames(q)[2];
+        origin + rotation * local
+    }
+
     /// The kinematics and Jacobians at the joint angles `q`.
     pub fn data(&self, q: &Vector3<f64>) -> ChainData {
-        let (mut rotation, mut position) = (Matrix3::identity(), Vector3::zeros());
-        let mut axis = [Vector3::zeros(); 3];
-        let mut origin = [Vector3::zeros(); 3];
-        let mut com = [Vector3::zeros(); 3];
-        let mut inertia = [Matrix3::zeros(); 3];
-        for i in 0..3 {
-            origin[i] = position + rotation * self.placement_translation[i];
-            let joint_frame = rotation * self.placement_rotation[i];
-            axis[i] = joint_frame * self.axis[i].into_inner();
-            rotation = joint_frame * Rotation3::from_axis_angle(&self.axis[i], q[i]).matrix();
-            position = origin[i];
-            com[i] = origin[i] + rotation * self.com[i];
-            inertia[i] = rotation * self.inertia[i] * rotation.transpose();
-        }
+        let frames = self.frames(q);
+        let axis = frames.map(|(_, _, z)| z);
+        let origin = frames.map(|(_, o, _)| o);
+        let com = std::array::from_fn(|i| frames[i].1 + frames[i].0 * self.com[i]);
+        let inertia = std::array::from_fn(|i| {
+            let rotation = frames[i].0;
+            rotation * self.inertia[i] * rotation.transpose()
+        });
         // J_vi's column j ≤ i: z_j × (c_i − o_j); J_ωi's: z_j.
         let jv = std::array::from_fn(|i| {
             Matrix3::from_fn(|r, j| {
@@ -650,20 +732,17 @@ mod tests {
             edit(&mut chain);
             ChainModel::new(&chain).unwrap_err().name
         };
-        assert_eq!(refused(&|c| c.links[1].mass = -0.1), "link_mass[2]");
-        assert_eq!(refused(&|c| c.joints[2].axis = [0.0; 3]), "joint_axis[3]");
-        assert_eq!(
-            refused(&|c| c.joints[0].xyz[1] = f64::NAN),
-            "joint_xyz[1,2]"
-        );
+        assert_eq!(refused(&|c| c.links[1].mass = -0.1), "link2_mass");
+        assert_eq!(refused(&|c| c.joints[2].axis = [0.0; 3]), "joint3_axis");
+        assert_eq!(refused(&|c| c.joints[0].xyz[1] = f64::NAN), "joint1_xyz[2]");
         // A rod heavier across than along: izz above ixx + iyy.
         assert_eq!(
             refused(&|c| c.links[0].inertia = [0.001, 0.0, 0.0, 0.001, 0.0, 0.003]),
-            "link_inertia[1]"
+            "link1_inertia"
         );
         assert_eq!(
             refused(&|c| c.links[2].inertia = [0.001, 0.0, 0.0, -0.001, 0.0, 0.001]),
-            "link_inertia[3]"
+            "link3_inertia"
         );
         // A thin rod along z (its moment about z zero, the other two equal) is a body.
         let mut rod = oblique_chain();

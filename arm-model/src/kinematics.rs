@@ -4,11 +4,13 @@ use crate::arm::absolute_angles;
 use crate::params::ArmParams;
 use nalgebra::Vector3;
 
-/// End-effector pose: tip position (x, y) [m] and orientation θ4 = φ3 [rad].
+/// End-effector pose: tip position (x, y, z) [m] (z = 0 in the planar arm's plane) and the
+/// planar arm's orientation θ4 = φ3 [rad].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TipPose {
     pub x: f64,
     pub y: f64,
+    pub z: f64,
     pub phi: f64,
 }
 
@@ -20,7 +22,12 @@ pub fn tip_pose(arm: &ArmParams, theta: &Vector3<f64>) -> TipPose {
         x += arm.l[k] * phi[k].sin();
         y -= arm.l[k] * phi[k].cos();
     }
-    TipPose { x, y, phi: phi[2] }
+    TipPose {
+        x,
+        y,
+        z: 0.0,
+        phi: phi[2],
+    }
 }
 
 /// Why a Cartesian goal has no joint solution.

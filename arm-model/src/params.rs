@@ -92,6 +92,60 @@ macro_rules! physical_parameters {
                 tau_peak: f64 => TAU_PEAK "tau_peak", Some("N.m"), 2.3, Positive, "thesis Table 1",
                     "Peak output torque (data sheet; for reference)";
             }
+            chain {
+                joint1_xyz: [f64; 3] => JOINT1_XYZ "joint1_xyz", Some("m"), [0.0, 0.0, 0.0],
+                    "URDF joint origin xyz", "Joint 1 frame's origin in the base frame, coordinate {k} of (x, y, z)";
+                joint1_rpy: [f64; 3] => JOINT1_RPY "joint1_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF joint origin rpy", "Joint 1 frame's orientation in the base frame, angle {k} of (roll, pitch, yaw)";
+                joint1_axis: [f64; 3] => JOINT1_AXIS "joint1_axis", None, [0.0, -1.0, 0.0],
+                    "URDF joint axis", "Joint 1's axis in its frame, component {k} (any nonzero vector)";
+                joint2_xyz: [f64; 3] => JOINT2_XYZ "joint2_xyz", Some("m"), [0.0, 0.0, -0.157],
+                    "URDF joint origin xyz", "Joint 2 frame's origin in link 1's frame, coordinate {k} of (x, y, z)";
+                joint2_rpy: [f64; 3] => JOINT2_RPY "joint2_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF joint origin rpy", "Joint 2 frame's orientation in link 1's frame, angle {k} of (roll, pitch, yaw)";
+                joint2_axis: [f64; 3] => JOINT2_AXIS "joint2_axis", None, [0.0, -1.0, 0.0],
+                    "URDF joint axis", "Joint 2's axis in its frame, component {k} (any nonzero vector)";
+                joint3_xyz: [f64; 3] => JOINT3_XYZ "joint3_xyz", Some("m"), [0.0, 0.0, -0.157],
+                    "URDF joint origin xyz", "Joint 3 frame's origin in link 2's frame, coordinate {k} of (x, y, z)";
+                joint3_rpy: [f64; 3] => JOINT3_RPY "joint3_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF joint origin rpy", "Joint 3 frame's orientation in link 2's frame, angle {k} of (roll, pitch, yaw)";
+                joint3_axis: [f64; 3] => JOINT3_AXIS "joint3_axis", None, [0.0, -1.0, 0.0],
+                    "URDF joint axis", "Joint 3's axis in its frame, component {k} (any nonzero vector)";
+                link1_mass: f64 => LINK1_MASS "link1_mass", Some("kg"), 0.275,
+                    "URDF inertial mass", "Mass of link 1";
+                link1_com: [f64; 3] => LINK1_COM "link1_com", Some("m"), [0.0, 0.0, -0.0785],
+                    "URDF inertial origin xyz", "Link 1's centre of mass in its frame, coordinate {k} of (x, y, z)";
+                link1_rpy: [f64; 3] => LINK1_RPY "link1_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF inertial origin rpy", "Orientation of link 1's inertia frame in its frame, angle {k} of (roll, pitch, yaw)";
+                link1_inertia: [f64; 6] => LINK1_INERTIA "link1_inertia", Some("kg.m2"),
+                    [5.6487e-4, 0.0, 0.0, 5.6487e-4, 0.0, 0.0], "URDF inertia",
+                    "Link 1's inertia tensor about its centre of mass, entry {k} of (ixx, ixy, ixz, iyy, iyz, izz)";
+                link2_mass: f64 => LINK2_MASS "link2_mass", Some("kg"), 0.275,
+                    "URDF inertial mass", "Mass of link 2";
+                link2_com: [f64; 3] => LINK2_COM "link2_com", Some("m"), [0.0, 0.0, -0.0785],
+                    "URDF inertial origin xyz", "Link 2's centre of mass in its frame, coordinate {k} of (x, y, z)";
+                link2_rpy: [f64; 3] => LINK2_RPY "link2_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF inertial origin rpy", "Orientation of link 2's inertia frame in its frame, angle {k} of (roll, pitch, yaw)";
+                link2_inertia: [f64; 6] => LINK2_INERTIA "link2_inertia", Some("kg.m2"),
+                    [5.6487e-4, 0.0, 0.0, 5.6487e-4, 0.0, 0.0], "URDF inertia",
+                    "Link 2's inertia tensor about its centre of mass, entry {k} of (ixx, ixy, ixz, iyy, iyz, izz)";
+                link3_mass: f64 => LINK3_MASS "link3_mass", Some("kg"), 0.275,
+                    "URDF inertial mass", "Mass of link 3";
+                link3_com: [f64; 3] => LINK3_COM "link3_com", Some("m"), [0.0, 0.0, -0.0785],
+                    "URDF inertial origin xyz", "Link 3's centre of mass in its frame, coordinate {k} of (x, y, z)";
+                link3_rpy: [f64; 3] => LINK3_RPY "link3_rpy", Some("rad"), [0.0, 0.0, 0.0],
+                    "URDF inertial origin rpy", "Orientation of link 3's inertia frame in its frame, angle {k} of (roll, pitch, yaw)";
+                link3_inertia: [f64; 6] => LINK3_INERTIA "link3_inertia", Some("kg.m2"),
+                    [5.6487e-4, 0.0, 0.0, 5.6487e-4, 0.0, 0.0], "URDF inertia",
+                    "Link 3's inertia tensor about its centre of mass, entry {k} of (ixx, ixy, ixz, iyy, iyz, izz)";
+                gravity: [f64; 3] => GRAVITY "gravity", Some("m/s2"), [0.0, 0.0, -9.81],
+                    "URDF convention: z up", "Gravitational acceleration in the base frame, component {k}";
+                damping: [f64; 6] => DAMPING "damping", Some("N.m.s/rad"),
+                    [0.45, 0.3, 0.15, 0.3, 0.15, 0.15], "URDF joint damping on the diagonal; the default is the thesis's mu as S^T diag(mu) S",
+                    "Joint damping matrix, entry {k} of (d11, d12, d13, d22, d23, d33): symmetric, positive semi-definite";
+                tip_xyz: [f64; 3] => TIP_XYZ "tip_xyz", Some("m"), [0.0, 0.0, -0.157],
+                    "the URDF's tip link origin", "The tip point in link 3's frame, coordinate {k} of (x, y, z)";
+            }
         }
     };
 }
@@ -116,10 +170,10 @@ impl Field for f64 {
     }
 }
 
-impl Field for [f64; 3] {
-    const LEN: usize = 3;
+impl<const N: usize> Field for [f64; N] {
+    const LEN: usize = N;
     fn filled(x: f64) -> Self {
-        [x; 3]
+        [x; N]
     }
     fn check(&self, name: &str, rule: Rule) -> Result<(), ParamError> {
         for (k, &v) in self.iter().enumerate() {
@@ -137,7 +191,39 @@ macro_rules! defaults_and_validation {
                  $asrc:literal, $adesc:literal; )* }
         motor { $( $mf:ident : $mty:ty => $mh:ident $mn:literal, $mu:expr, $md:expr, $mr:ident,
                    $msrc:literal, $mdesc:literal; )* }
+        chain { $( $cf:ident : $cty:ty => $ch:ident $cn:literal, $cu:expr, $cd:tt,
+                   $csrc:literal, $cdesc:literal; )* }
     ) => {
+        /// A serial chain's description (docs/model.md §2.1) as the FMUs' parameters hold it,
+        /// each joint's and link's URDF values, gravity, the damping matrix and the tip point.
+        #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+        pub struct ChainParams {
+            $( pub $cf: $cty, )*
+        }
+
+        impl Default for ChainParams {
+            /// The thesis's arm in URDF's frame (scenarios/arms/thesis.urdf).
+            fn default() -> Self {
+                ChainParams { $( $cf: $cd, )* }
+            }
+        }
+
+        impl ChainParams {
+            /// The first value set away from its default, by its variable's name.
+            pub fn first_set(&self) -> Option<(String, f64)> {
+                let default = ChainParams::default();
+                None$( .or_else(|| first_difference($cn, &self.$cf, &default.$cf)) )*
+            }
+        }
+
+        impl ArmParams {
+            /// The first value set away from its default, by its variable's name.
+            pub fn first_set(&self) -> Option<(String, f64)> {
+                let default = ArmParams::default();
+                None$( .or_else(|| first_difference($an, &self.$af, &default.$af)) )*
+            }
+        }
+
         impl Default for ArmParams {
             fn default() -> Self {
                 ArmParams { $( $af: Field::filled($ad), )* }
@@ -170,21 +256,52 @@ macro_rules! defaults_and_validation {
 
 physical_parameters!(defaults_and_validation {});
 
-/// A parameter that is not physical, named as in docs/interface.md.
+/// A field's first value that differs from `default`'s, named `name` or `name[k]`.
+fn first_difference<F: Field + AsValues>(
+    name: &str,
+    value: &F,
+    default: &F,
+) -> Option<(String, f64)> {
+    let (values, defaults) = (value.values(), default.values());
+    let k = (0..F::LEN).find(|&k| values[k] != defaults[k])?;
+    let label = if F::LEN == 1 {
+        name.to_string()
+    } else {
+        format!("{name}[{}]", k + 1)
+    };
+    Some((label, values[k]))
+}
+
+/// A field's values as a slice.
+trait AsValues {
+    fn values(&self) -> &[f64];
+}
+
+impl AsValues for f64 {
+    fn values(&self) -> &[f64] {
+        std::slice::from_ref(self)
+    }
+}
+
+impl<const N: usize> AsValues for [f64; N] {
+    fn values(&self) -> &[f64] {
+        self
+    }
+}
+
+/// A parameter that is not physical, or not used by the arm's description, named as in
+/// docs/interface.md.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamError {
     pub name: String,
     pub value: f64,
+    /// What is wrong, after "parameter NAME = VALUE".
     pub rule: &'static str,
 }
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "parameter {} = {} is not physical: it {}",
-            self.name, self.value, self.rule
-        )
+        write!(f, "parameter {} = {} {}", self.name, self.value, self.rule)
     }
 }
 
@@ -215,10 +332,13 @@ impl Rule {
 /// Checks `value` against `rule`, naming it `name` in the error.
 pub fn check(name: &str, value: f64, rule: Rule) -> Result<(), ParamError> {
     let (ok, text) = match rule {
-        Rule::Positive => (value > 0.0, "must be finite and > 0"),
-        Rule::NonNegative => (value >= 0.0, "must be finite and >= 0"),
-        Rule::Fraction => (value > 0.0 && value <= 1.0, "must lie in (0, 1]"),
-        Rule::Finite => (true, "must be finite"),
+        Rule::Positive => (value > 0.0, "is not physical: it must be finite and > 0"),
+        Rule::NonNegative => (value >= 0.0, "is not physical: it must be finite and >= 0"),
+        Rule::Fraction => (
+            value > 0.0 && value <= 1.0,
+            "is not physical: it must lie in (0, 1]",
+        ),
+        Rule::Finite => (true, "is not physical: it must be finite"),
     };
     if ok && value.is_finite() {
         Ok(())
@@ -243,17 +363,61 @@ impl MotorParams {
     }
 }
 
-/// Everything the plant needs: the arm and one motor per joint (the motors differ only when
-/// parametric uncertainty perturbs them independently).
+/// Which description of the arm the parameters give (docs/interface.md `structure`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Structure {
+    /// The thesis's planar arm: m, l, cm, I, mu, g (docs/model.md §1, §2).
+    #[default]
+    Planar,
+    /// A serial chain: the joint*, link*, gravity, damping and tip_xyz parameters (§2.1).
+    Chain,
+}
+
+/// Everything the plant needs: the arm, by one of its two descriptions, and one motor per joint
+/// (the motors differ only when parametric uncertainty perturbs them independently).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlantParams {
+    pub structure: Structure,
+    /// The planar arm (`structure` = 0).
     pub arm: ArmParams,
+    /// The chain (`structure` = 1).
+    pub chain: ChainParams,
     pub motors: [MotorParams; 3],
 }
 
 impl PlantParams {
+    /// Refuses a non-physical parameter, and one of the description `structure` does not use
+    /// that is set away from its default (each quantity has one way to be set), naming it.
     pub fn validate(&self) -> Result<(), ParamError> {
-        self.arm.validate()?;
+        let unused = |(name, value)| ParamError {
+            name,
+            value,
+            rule: match self.structure {
+                Structure::Planar => {
+                    "is set, but structure = 0 (the planar arm of m, l, cm, I, mu, g) does not use \
+                     it: set structure = 1 to describe a chain, or leave it at its default"
+                }
+                Structure::Chain => {
+                    "is set, but structure = 1 (a chain: joint*, link*, gravity, damping, \
+                     tip_xyz) does not use it: set the chain's own parameter, or leave it at \
+                     its default"
+                }
+            },
+        };
+        match self.structure {
+            Structure::Planar => {
+                self.arm.validate()?;
+                self.chain
+                    .first_set()
+                    .map_or(Ok(()), |set| Err(unused(set)))?;
+            }
+            Structure::Chain => {
+                self.arm
+                    .first_set()
+                    .map_or(Ok(()), |set| Err(unused(set)))?;
+                self.chain.validate()?;
+            }
+        }
         // All three motors carry the same user-set constants; the first names them.
         self.motors.iter().try_for_each(MotorParams::validate)
     }

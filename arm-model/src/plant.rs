@@ -5,8 +5,9 @@
 //! input the currents stay zero and the rotors are not modelled (docs/model.md §3, last item).
 
 use crate::arm::ArmDynamics;
+use crate::chain::ChainModel;
 use crate::kinematics::{tip_pose, TipPose};
-use crate::params::{ParamError, PlantParams};
+use crate::params::{ParamError, PlantParams, Structure};
 use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -105,11 +106,8 @@ pub fn initial_state(theta0: &Vector3<f64>, omega0: &Vector3<f64>) -> PlantState
 impl Plant {
     /// Validates the parameters and precomputes the dynamics.
     pub fn new(params: PlantParams, actuation: Actuation) -> Result<Self, ParamError> {
-        params.validate()?;
-        let dynamics = match actuation {
-            Actuation::Motors => ArmDynamics::with_motors(&params.arm, &params.motors),
-            Actuation::Torques => ArmDynamics::bare(&params.arm),
-        };
+        let motors = (actuation == Actuation::Motors).then_some(&params.motors);
+        let dynamics = ArmDynamics::new(&params, motors)?;
         Ok(Plant {
             params,
             dynamics,
@@ -189,8 +187,23 @@ impl Plant {
         self.dynamics.kinetic_energy(&q, &omega(x)) + self.dynamics.potential_energy(&q)
     }
 
+    /// The tip: the planar arm's pose (docs/model.md §1), or a chain's `tip_xyz` point of link
+    /// 3 in the base frame (its orientation angle is the planar arm's only: 0).
     pub fn tip(&self, x: &PlantState) -> TipPose {
-        tip_pose(&self.params.arm, &theta(x))
+        match self.params.structure {
+            Structure::Planar => tip_pose(&self.params.arm, &theta(x)),
+            Structure::Chain => {
+                let chain = ChainModel::new(&self.params.chain.chain())
+                    .expect("the plant's parameters were validated");
+                let p = chain.point_of_last_link(&theta(x), &self.params.chain.tip_xyz.into());
+                TipPose {
+                    x: p[0],
+                    y: p[1],
+                    z: p[2],
+                    phi: 0.0,
+                }
+            }
+        }
     }
 }
 
@@ -223,6 +236,52 @@ mod tests {
         let drift = ((plant.energy(&x) - e0) / e0.abs()).abs();
         println!("relative energy drift over 5 s: {drift:e}");
         assert!(drift <= 1e-8, "relative energy drift {drift:e}");
+    }
+
+    #[test]
+    fn the_default_chain_is_the_planar_arm() {
+        // structure = 1 with every chain parameter at its default (the thesis's arm in URDF's
+        // frame, scenarios/arms/thesis.urdf): the same motion as structure = 0, and the same tip
+        // (the planar plane x-y is the chain's x-z).
+        let chain = PlantParams {
+            structure: Structure::Chain,
+            ..PlantParams::default()
+        };
+        for actuation in [Actuation::Torques, Actuation::Motors] {
+            let planar = Plant::new(PlantParams::default(), actuation).unwrap();
+            let general = Plant::new(chain, actuation).unwrap();
+            let start = initial_state(&Vector3::new(0.4, -0.9, 1.3), &Vector3::new(1.0, 0.0, -2.0));
+            let (mut a, mut b) = (start, start);
+            swing(&planar, &mut a, 1.0);
+            swing(&general, &mut b, 1.0);
+            assert!((a - b).amax() < 1e-9, "{a} {b}");
+            let (p, g) = (planar.tip(&a), general.tip(&a));
+            assert!((p.x - g.x).abs() < 1e-15 && (p.y - g.z).abs() < 1e-15 && g.y.abs() < 1e-15);
+            assert!((planar.energy(&a) - general.energy(&a)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn each_quantity_has_one_way_to_be_set() {
+        let mut p = PlantParams::default();
+        p.chain.link2_com[1] = 0.01;
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.name, "link2_com[2]");
+        assert!(e.to_string().contains("structure = 0"), "{e}");
+        let mut p = PlantParams {
+            structure: Structure::Chain,
+            ..PlantParams::default()
+        };
+        p.arm.mu[2] = 0.2;
+        let e = p.validate().unwrap_err();
+        assert_eq!(e.name, "mu[3]");
+        assert!(e.to_string().contains("structure = 1"), "{e}");
+        p.arm.mu[2] = PlantParams::default().arm.mu[2];
+        p.chain.damping = [0.1, 0.3, 0.0, 0.1, 0.0, 0.1];
+        assert_eq!(p.validate().unwrap_err().name, "damping");
+        p.chain.damping = [0.0; 6];
+        p.chain.link3_mass = 0.0;
+        assert_eq!(p.validate().unwrap_err().name, "link3_mass");
     }
 
     #[test]

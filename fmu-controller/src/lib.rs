@@ -12,6 +12,7 @@
 pub mod variables;
 
 use arm_model::kinematics::inverse_kinematics;
+use arm_model::params::{PlantParams, Structure};
 use arm_model::Vector3;
 use fmi_layer::{Experiment, Model, ModelInfo, StepFailure, Values};
 use sdre_control::controller::Design;
@@ -30,16 +31,19 @@ fn vec3(v: &Values, var: fmi_layer::Var) -> Vector3<f64> {
     Vector3::from(v.array::<3>(var))
 }
 
-fn joint_goal(v: &Values, arm: &arm_model::params::ArmParams) -> Result<Vector3<f64>, String> {
+fn joint_goal(v: &Values, plant: &PlantParams) -> Result<Vector3<f64>, String> {
     if v.integer(TARGET_SPACE) == 0 {
         return Ok(vec3(v, Q_GOAL));
+    }
+    if plant.structure == Structure::Chain {
+        return Err("target_space = 1 with structure = 1: the inverse kinematics is the planar arm's (docs/model.md 1); give a chain's goal in joints (target_space = 0, q_goal)".into());
     }
     let elbow = v.integer(ELBOW);
     if elbow == 0 {
         return Err("elbow = 0: choose +1 or -1".into());
     }
     inverse_kinematics(
-        arm,
+        &plant.arm,
         v.real(TIP_GOAL_X),
         v.real(TIP_GOAL_Y),
         v.real(TIP_GOAL_PHI),
@@ -55,10 +59,7 @@ fn joint_goal(v: &Values, arm: &arm_model::params::ArmParams) -> Result<Vector3<
     })
 }
 
-fn reference_source(
-    v: &Values,
-    arm: &arm_model::params::ArmParams,
-) -> Result<ReferenceSource, String> {
+fn reference_source(v: &Values, plant: &PlantParams) -> Result<ReferenceSource, String> {
     if v.integer(REFERENCE_MODE) == 1 {
         return Ok(ReferenceSource::External);
     }
@@ -66,7 +67,7 @@ fn reference_source(
     if tf <= t0 {
         return Err(format!("t_final = {tf} must be after t_start = {t0}"));
     }
-    let goal = joint_goal(v, arm)?;
+    let goal = joint_goal(v, plant)?;
     let (q0, qd0, qdd0) = (vec3(v, Q_START), vec3(v, QD_START), vec3(v, QDD_START));
     let (qdf, qddf) = (vec3(v, QD_GOAL), vec3(v, QDD_GOAL));
     let start = std::array::from_fn(|k| Boundary {
@@ -106,7 +107,7 @@ pub fn config(v: &Values) -> Result<Config, String> {
         q_obs: v.array(Q_OBS),
         r_obs: v.array(R_OBS),
         x_hat0: v.array(X_HAT0),
-        reference: reference_source(v, &plant.arm)?,
+        reference: reference_source(v, &plant)?,
         limit_current: v.boolean(LIMIT_CURRENT),
         current_measured: v.boolean(CURRENT_MEASURED),
         estimate_disturbance: v.boolean(ESTIMATE_DISTURBANCE),

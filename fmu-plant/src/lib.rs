@@ -8,7 +8,7 @@ pub mod variables;
 use arm_model::armature::PlantIntegrator;
 use arm_model::noise::GaussianNoise;
 use arm_model::ode::Tolerance;
-use arm_model::params::PlantParams;
+use arm_model::params::{PlantParams, Structure};
 use arm_model::plant::{self, Actuation, KnownRate, Plant, PlantState};
 use arm_model::uncertainty::{Uncertainty, UncertaintyMode};
 use arm_model::Vector3;
@@ -67,6 +67,7 @@ impl ArmPlant {
         let tip = self.plant.tip(x);
         v.set_real(TIP_X, tip.x);
         v.set_real(TIP_Y, tip.y);
+        v.set_real(TIP_Z, tip.z);
         v.set_real(TIP_PHI, tip.phi);
         v.set_real(ENERGY, self.plant.energy(x));
         let dx = self
@@ -118,6 +119,9 @@ impl Model for ArmPlant {
             _ => Actuation::Torques,
         };
         let fraction = v.real(UNCERTAINTY);
+        if fraction > 0.0 && nominal.structure == Structure::Chain {
+            return Err(format!("uncertainty = {fraction} with structure = 1: the parametric uncertainty draws the planar arm's m, l, cm and the motors (docs/model.md 5); a chain's is not drawn yet, so set uncertainty = 0"));
+        }
         let mut uncertainty = (fraction > 0.0).then(|| {
             let mode = match v.integer(UNCERTAINTY_MODE) {
                 0 => UncertaintyMode::OncePerRun,

@@ -23,13 +23,47 @@ const DRAWN: VarDef = VarDef {
 /// Everything the initial pose depends on: the angles and, through uncertainty, the lengths.
 const POSE_DEPS: &[Dep] = &[
     Dep::All(Q0),
+    Dep::All(STRUCTURE),
     Dep::All(L),
+    Dep::All(JOINT1_XYZ),
+    Dep::All(JOINT1_RPY),
+    Dep::All(JOINT1_AXIS),
+    Dep::All(JOINT2_XYZ),
+    Dep::All(JOINT2_RPY),
+    Dep::All(JOINT2_AXIS),
+    Dep::All(JOINT3_XYZ),
+    Dep::All(JOINT3_RPY),
+    Dep::All(JOINT3_AXIS),
+    Dep::All(TIP_XYZ),
     Dep::All(UNCERTAINTY),
     Dep::All(UNCERTAINTY_SEED),
     Dep::All(UNCERTAINTY_MODE),
 ];
 const ENERGY_DEPS: &[Dep] = &[
     Dep::All(ACTUATOR_MODE),
+    Dep::All(STRUCTURE),
+    Dep::All(JOINT1_XYZ),
+    Dep::All(JOINT1_RPY),
+    Dep::All(JOINT1_AXIS),
+    Dep::All(JOINT2_XYZ),
+    Dep::All(JOINT2_RPY),
+    Dep::All(JOINT2_AXIS),
+    Dep::All(JOINT3_XYZ),
+    Dep::All(JOINT3_RPY),
+    Dep::All(JOINT3_AXIS),
+    Dep::All(LINK1_MASS),
+    Dep::All(LINK1_COM),
+    Dep::All(LINK1_RPY),
+    Dep::All(LINK1_INERTIA),
+    Dep::All(LINK2_MASS),
+    Dep::All(LINK2_COM),
+    Dep::All(LINK2_RPY),
+    Dep::All(LINK2_INERTIA),
+    Dep::All(LINK3_MASS),
+    Dep::All(LINK3_COM),
+    Dep::All(LINK3_RPY),
+    Dep::All(LINK3_INERTIA),
+    Dep::All(GRAVITY),
     Dep::All(M),
     Dep::All(L),
     Dep::All(CM),
@@ -55,9 +89,10 @@ arm_interface::arm_variables! {
     CURRENT: Real[3] as OUT { name: "i", description: "Armature current of motor {k} (0 in torque mode); a continuous state", unit: Some("A"), depends: &[Dep::Same(CURRENT)] }
     TAU_MOTOR: Real[3] as OUT { name: "tau_motor", description: "Torque delivered to joint {k}: N K_m i, or the torque input in torque mode", unit: Some("N.m"), depends: &[Dep::Same(TAU), Dep::Same(CURRENT)], initial_depends: &[Dep::Same(TAU), Dep::All(ACTUATOR_MODE)] }
     V_APPLIED: Real[3] as OUT { name: "V_applied", description: "Terminal voltage of motor {k} after saturation (0 in torque mode)", unit: Some("V"), depends: &[Dep::Same(V)], initial_depends: &[Dep::Same(V), Dep::All(V_MAX), Dep::All(ACTUATOR_MODE)] }
-    TIP_X: Real[1] as OUT { name: "tip_x", description: "End-effector x position", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
-    TIP_Y: Real[1] as OUT { name: "tip_y", description: "End-effector y position (up is positive; the base is at 0)", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
-    TIP_PHI: Real[1] as OUT { name: "tip_phi", description: "End-effector orientation theta4 = theta1 + theta2 + theta3", unit: Some("rad"), depends: &[Dep::All(Q)], initial_depends: &[Dep::All(Q0)] }
+    TIP_X: Real[1] as OUT { name: "tip_x", description: "End-effector x position (structure = 1: of tip_xyz in the base frame)", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
+    TIP_Y: Real[1] as OUT { name: "tip_y", description: "End-effector y position (structure = 0: up is positive; the base is at 0)", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
+    TIP_Z: Real[1] as OUT { name: "tip_z", description: "End-effector z position (structure = 0: 0, the arm's plane)", unit: Some("m"), depends: &[Dep::All(Q)], initial_depends: POSE_DEPS }
+    TIP_PHI: Real[1] as OUT { name: "tip_phi", description: "End-effector orientation theta4 = theta1 + theta2 + theta3 (structure = 0; 0 for a chain)", unit: Some("rad"), depends: &[Dep::All(Q)], initial_depends: &[Dep::All(Q0), Dep::All(STRUCTURE)] }
     QDD: Real[3] as LOCAL { name: "qdd", description: "Joint acceleration of joint {k}: the derivative of qd[{k}]", unit: Some("rad/s2"), derivative_of: Some(QD), depends: &[Dep::All(Q), Dep::All(QD), Dep::All(CURRENT), Dep::All(TAU)], initial_depends: &[Dep::AllKnowns] }
     DI: Real[3] as LOCAL { name: "di", description: "Rate of change of the armature current of motor {k}: the derivative of i[{k}] (0 in torque mode)", unit: Some("A/s"), derivative_of: Some(CURRENT), depends: &[Dep::Same(V), Dep::Same(CURRENT), Dep::Same(QD)], initial_depends: &[Dep::AllKnowns] }
     ENERGY: Real[1] as OUT { name: "energy", description: "Total mechanical energy T + V (rotor kinetic energy included in motor mode)", unit: Some("J"), depends: &[Dep::All(Q), Dep::All(QD)], initial_depends: ENERGY_DEPS }

@@ -282,14 +282,10 @@ impl Regulator {
     /// refused with a message that names it.
     pub fn new(config: &Config, start_time: f64) -> Result<Self, String> {
         let params = &config.plant;
-        params.validate().map_err(|e| e.to_string())?;
+        let motors = config.drive_motors.then_some(params.motors);
+        let dynamics = ArmDynamics::new(params, motors.as_ref()).map_err(|e| e.to_string())?;
         let measured = config.measured;
         check_weights(config)?;
-        let motors = config.drive_motors.then_some(params.motors);
-        let dynamics = match &motors {
-            Some(m) => ArmDynamics::with_motors(&params.arm, m),
-            None => ArmDynamics::bare(&params.arm),
-        };
         let sample_time = config.sample_time;
         check("sample_time", sample_time, Rule::Positive).map_err(|e| e.to_string())?;
         let delayed = config.command_delay;
