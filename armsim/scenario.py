@@ -16,6 +16,7 @@ import tomllib
 from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 
+from armsim import urdf
 from armsim.cosim import CONTROLLER, PLANT
 from armsim.coupling import COUPLINGS
 from armsim.coupling import table as coupling_table
@@ -506,11 +507,42 @@ def _check_perturb(check: _Checker, spec: PlantSpec, sweep: dict):
             )
 
 
-def _merged_controller(data: dict, controller_file: Path | None) -> dict:
+# What a table may set beside `urdf`: what a URDF cannot state in full.
+BESIDE_URDF = ("gravity", "damping")
+
+
+def _with_urdf(check: _Checker, table: str, base: Path, data: dict) -> dict:
+    """`data` with its `urdf` key (a path relative to `base`) replaced by the chain's parameters
+    (armsim.urdf, docs/interface.md `structure` = 1). A parameter the URDF gives may not be set
+    beside it, so that each has one way to be set, except the two a URDF cannot state in full:
+    `gravity` (it has none) and `damping` (only the diagonal: the thesis's dissipation is not)."""
+    if "urdf" not in data:
+        return data
+    data = dict(data)
+    given = data.pop("urdf")
+    if not isinstance(given, str):
+        check.fail(f"[{table}] urdf", f"expected a path, got {given!r}")
+    try:
+        chain = urdf.read(base / given)
+    except urdf.UrdfError as e:
+        check.fail(f"[{table}] urdf", str(e))
+    parameters = chain.parameters()
+    for key in data:
+        if key in parameters and key not in BESIDE_URDF:
+            check.fail(
+                f"[{table}] {key}",
+                f"given by [{table}] urdf ({given}): change it in the URDF, or leave urdf out and set "
+                "every chain parameter here",
+            )
+    return {**parameters, **data}
+
+
+def _merged_controller(check: _Checker, data: dict, controller_file: Path | None) -> dict:
     """The scenario's [controller] with the [controller] table of `controller_file` (--controller,
-    e.g. `armsim identify`'s output) over it."""
+    e.g. `armsim identify`'s output) over it; a `urdf` in either is read relative to its file."""
+    own = _with_urdf(check, "controller", check.path.parent, data.get("controller", {}))
     if controller_file is None:
-        return data.get("controller", {})
+        return own
     try:
         extra = tomllib.loads(Path(controller_file).read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
@@ -519,7 +551,10 @@ def _merged_controller(data: dict, controller_file: Path | None) -> dict:
         raise ScenarioError(
             f"{controller_file}: expected one [controller] table of SdreController parameters"
         )
-    return {**data.get("controller", {}), **extra["controller"]}
+    extra = _with_urdf(
+        _Checker(Path(controller_file)), "controller", Path(controller_file).parent, extra["controller"]
+    )
+    return {**own, **extra}
 
 
 def load(
@@ -556,6 +591,7 @@ def load(
         check.fail("[simulation]", str(e))
     given_plant = dict(data.get("plant", {}))
     spec = _plant_spec(check, path, given_plant, plant_fmu, sim["plant_rel_tol"])
+    given_plant = _with_urdf(check, "plant", path.parent, given_plant)
     try:
         interface_of(spec)
         resolve(spec, sim["mode"], sim["coupling"])
@@ -568,7 +604,7 @@ def load(
         controller, defaults = {}, {}
     else:
         table = ParameterTable(controller_fmu)
-        merged = _merged_controller(data, controller_file)
+        merged = _merged_controller(check, data, controller_file)
         controller, defaults = table.expand(check, "controller", merged), table.starts
     reference = _reference(check, data.get("reference", {}), sim["loop"])
     plot = check.table("plot", PLOT, data.get("plot", {}))

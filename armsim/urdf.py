@@ -4,7 +4,8 @@ its inertial, fixed joints merged into the link they hang from.
 
 The file is parsed by yourdfpy (meshes are not loaded). What a URDF says and this model cannot
 hold is refused with the joint's or link's name: another number of moving joints, a prismatic,
-planar or floating joint, a branch of moving joints, a moving link with no mass.
+planar or floating joint, a branch of moving joints, a moving link with no mass, Coulomb friction.
+`Chain.parameters()` gives both FMUs' parameters for it (`structure` = 1, docs/interface.md).
 """
 
 from __future__ import annotations
@@ -54,16 +55,33 @@ class JointPlacement:
 
 @dataclass(frozen=True)
 class Chain:
-    """The three joints and the three bodies they move, root to tip."""
+    """The three joints and the three bodies they move, root to tip; the tip is the link at the
+    end of the fixed joints below link 3 (link 3 itself where none or several hang from it), at
+    `tip_xyz` in link 3's frame."""
 
     path: Path
     joints: tuple[JointPlacement, ...]
     bodies: tuple[Body, ...]
+    tip: str
+    tip_xyz: tuple[float, float, float]
     gravity: tuple[float, float, float] = DEFAULT_GRAVITY
 
-    @property
-    def tip(self) -> str:
-        return self.bodies[-1].link
+    def parameters(self) -> dict:
+        """The FMUs' parameters of this chain (docs/interface.md, `structure` = 1), by their array
+        names, gravity left out (a URDF has none)."""
+        out: dict = {"structure": 1}
+        for k, (joint, body) in enumerate(zip(self.joints, self.bodies, strict=True), start=1):
+            out[f"joint{k}_xyz"] = list(joint.xyz)
+            out[f"joint{k}_rpy"] = list(joint.rpy)
+            out[f"joint{k}_axis"] = list(joint.axis)
+            out[f"link{k}_mass"] = body.mass
+            out[f"link{k}_com"] = list(body.com)
+            out[f"link{k}_rpy"] = [0.0, 0.0, 0.0]
+            out[f"link{k}_inertia"] = list(body.inertia)
+        d = [j.damping for j in self.joints]
+        out["damping"] = [d[0], 0.0, 0.0, d[1], 0.0, d[2]]
+        out["tip_xyz"] = list(self.tip_xyz)
+        return out
 
     def model(self) -> dict:
         """The description arm-model's `Chain` takes (arm-model/src/chain.rs), as plain data."""
@@ -190,6 +208,11 @@ def read(path: str | Path, gravity=DEFAULT_GRAVITY) -> Chain:
         if not np.linalg.norm(axis) > 0:
             raise UrdfError(f"{path}: joint '{joint.name}' has a zero axis")
         dynamics, limit = joint.dynamics, joint.limit
+        if dynamics is not None and float(dynamics.friction or 0.0):
+            raise UrdfError(
+                f"{path}: joint '{joint.name}' has Coulomb friction {dynamics.friction} N.m, which the "
+                f'controller\'s model has not (only viscous damping): set friction="0" or remove it'
+            )
         placements.append(
             JointPlacement(
                 name=joint.name,
@@ -202,9 +225,19 @@ def read(path: str | Path, gravity=DEFAULT_GRAVITY) -> Chain:
                 velocity=float(limit.velocity) if limit and limit.velocity else None,
             )
         )
+    last = moving[-1][0].child
+    tip, frame = last, np.eye(4)
+    while True:
+        below = [j for j in children.get(tip, []) if j.type == "fixed"]
+        if len(below) != 1:
+            break
+        tip = below[0].child
+        frame = frame @ (np.eye(4) if below[0].origin is None else below[0].origin)
     return Chain(
         path=path,
         joints=tuple(placements),
         bodies=tuple(bodies[j.child].body(j.name) for j, _, _ in moving),
+        tip=tip,
+        tip_xyz=_floats(frame[:3, 3]),
         gravity=_floats(gravity),
     )

@@ -1,0 +1,175 @@
+"""Arms from their URDF through both FMUs (`structure` = 1, docs/model.md §2.1): ArmPlant's
+forward dynamics against Pinocchio's, the thesis's URDF against the planar default, and the
+shipped spatial and SCARA-like scenarios tracking with the same controller FMU."""
+
+from __future__ import annotations
+
+from ctypes import c_double
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Model
+from support import PLANT, ROOT, armsim, require, unzipped
+from test_chain_reference import ARMS, URDFS, configuration, pinocchio_model
+
+from armsim import run, scenario, urdf
+
+RAYLEIGH = [0.45, 0.3, 0.15, 0.3, 0.15, 0.15]  # the thesis's mu = 0.15 as S^T diag(mu) S
+
+
+def fmi_values(parameters: dict) -> dict:
+    """Array parameters by their FMI names: {"link1_com": [a, b, c]} → {"link1_com[1]": a, …}."""
+    out = {}
+    for name, value in parameters.items():
+        if isinstance(value, list):
+            out |= {f"{name}[{k}]": v for k, v in enumerate(value, start=1)}
+        else:
+            out[name] = value
+    return out
+
+
+class ModelExchangePlant:
+    """ArmPlant in Model Exchange, torque mode, for its derivatives at chosen states."""
+
+    def __init__(self, parameters: dict):
+        md = read_model_description(str(require(PLANT)))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.fmu = FMU2Model(
+            guid=md.guid,
+            unzipDirectory=unzipped(PLANT),
+            modelIdentifier=md.modelExchange.modelIdentifier,
+            instanceName="urdf-plant",
+        )
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        values = fmi_values({"actuator_mode": 1, **parameters})
+        ints = {k: v for k, v in values.items() if isinstance(v, int)}
+        reals = {k: float(v) for k, v in values.items() if k not in ints}
+        self.fmu.setInteger([self.vr[k] for k in ints], list(ints.values()))
+        self.fmu.setReal([self.vr[k] for k in reals], list(reals.values()))
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.fmu.enterContinuousTimeMode()
+
+    def acceleration(self, q, qd, tau) -> np.ndarray:
+        self.fmu.setReal([self.vr[f"tau[{k}]"] for k in (1, 2, 3)], list(tau))
+        self.fmu.setContinuousStates((c_double * 9)(*q, *qd, 0.0, 0.0, 0.0), 9)
+        dx = (c_double * 9)()
+        self.fmu.getDerivatives(dx, 9)
+        return np.asarray(dx[3:6])
+
+    def free(self):
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("path", URDFS, ids=lambda p: p.stem)
+def test_armplant_from_a_urdf_moves_as_pinocchio_says(path):
+    """ArmPlant's q̈ (Model Exchange derivatives) with the URDF's parameters is Pinocchio's
+    forward dynamics with the URDF's joint damping, to 1e-10 relative, at random states."""
+    chain = urdf.read(path)
+    reference = pinocchio_model(path)
+    data = reference.createData()
+    damping = np.array([j.damping for j in chain.joints])
+    plant = ModelExchangePlant(chain.parameters())
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    try:
+        for _ in range(25):
+            q, qd, tau = rng.uniform(-np.pi, np.pi, 3), rng.uniform(-4, 4, 3), rng.uniform(-1, 1, 3)
+            want = pin.aba(reference, data, configuration(reference, q), qd, tau - damping * qd)
+            got = plant.acceleration(q, qd, tau)
+            worst = max(worst, np.abs(got - want).max() / np.abs(want).max())
+    finally:
+        plant.free()
+    print(f"{path.name}: ArmPlant's q̈ against Pinocchio's, largest relative difference {worst:.1e}")
+    assert worst <= 1e-10
+
+
+def simulate(s: scenario.Scenario) -> tuple[dict, run.Merit]:
+    r = run.simulate(s, backend="auto", limits={"abort_error": run.abort_error(s)})
+    return r, run.merit(s, r, run.nominal_constants(s))
+
+
+THESIS_BY_URDF = f"""
+format = 1
+title = "the default through the thesis's URDF"
+[plant]
+urdf = "{ARMS / "thesis.urdf"}"
+damping = {RAYLEIGH}
+[reference]
+q_goal = ["pi/6", "pi/6", "pi/6"]
+t_final = 2.0
+[controller]
+urdf = "{ARMS / "thesis.urdf"}"
+damping = {RAYLEIGH}
+use_observer = true
+measured = [true, false, true, false, true, false]
+x_hat0 = [0.1, 0.05, 0.1, 0.05, 0.1, 0.05]
+"""
+
+
+def test_the_thesis_urdf_runs_the_default_as_the_planar_arm(tmp_path):
+    """The default scenario with both FMUs given scenarios/arms/thesis.urdf (the chain's code, the
+    gravity's quadrature secant in the observer) instead of the planar closed form: the same run
+    to 1e-12 rad (2.8e-15 measured)."""
+    path = tmp_path / "thesis-urdf.toml"
+    path.write_text(THESIS_BY_URDF)
+    chain, _ = simulate(scenario.load(path))
+    planar, _ = simulate(scenario.load(ROOT / "scenarios" / "default.toml"))
+    diff = max(np.abs(np.asarray(chain[f"q[{k}]"]) - planar[f"q[{k}]"]).max() for k in (1, 2, 3))
+    print(f"the default through the thesis's URDF: largest angle difference {diff:.1e} rad")
+    assert diff <= 1e-12
+    assert np.abs(planar["q[1]"]).max() > 0.4, "the arm must move"
+
+
+@pytest.mark.parametrize(
+    "name, bound", [("anthropomorphic", 1e-5), ("scara", 1e-5)], ids=["anthropomorphic", "scara"]
+)
+def test_the_shipped_urdf_arms_track_with_the_same_controller(name, bound):
+    """scenarios/anthropomorphic.toml and scara.toml: the controller told the URDF tracks the
+    quintic (3.7e-6 and 1.2e-6 rad measured) within the actuators' peak, the arm kept."""
+    s = scenario.load(ROOT / "scenarios" / f"{name}.toml")
+    r, merit = simulate(s)
+    print(
+        f"{name}: max tracking error {merit.max_tracking_error:.2e} rad, peak |tau| {merit.peak_tau:.3f} N.m"
+    )
+    assert merit.max_tracking_error <= bound
+    assert merit.peak_tau <= 2.3
+    assert run.lost_the_arm(s, r, merit) is None
+
+
+def test_a_parameter_beside_the_urdf_is_refused_by_name(tmp_path):
+    text = f'format = 1\ntitle = "x"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\nlink2_mass = 0.5\n'
+    path = tmp_path / "both.toml"
+    path.write_text(text)
+    with pytest.raises(scenario.ScenarioError, match=r"\[plant\] link2_mass: given by \[plant\] urdf"):
+        scenario.load(path)
+
+
+def test_a_urdf_the_model_cannot_take_names_the_table_and_the_joint(tmp_path):
+    bad = tmp_path / "prismatic.urdf"
+    bad.write_text(
+        (ARMS / "scara.urdf")
+        .read_text()
+        .replace('name="elbow" type="revolute"', 'name="elbow" type="prismatic"')
+    )
+    path = tmp_path / "bad.toml"
+    path.write_text(f'format = 1\ntitle = "x"\n[controller]\nurdf = "{bad.name}"\n')
+    with pytest.raises(scenario.ScenarioError, match=r"\[controller\] urdf: .*joint 'elbow' is prismatic"):
+        scenario.load(path)
+
+
+def test_a_chain_with_what_only_the_planar_arm_has_is_refused_with_what_to_do(tmp_path):
+    """Uncertainty draws and Cartesian goals are the planar arm's: with a chain the FMU refuses
+    them at initialization, and armsim run says so and exits 1."""
+    base = (
+        f'format = 1\ntitle = "x"\n[simulation]\nmode = "torque"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\n'
+    )
+    path = tmp_path / "uncertain.toml"
+    path.write_text(base + "uncertainty = 0.2\n")
+    out = armsim("run", path, "--out", tmp_path / "out")
+    assert out.returncode == 1, out.stderr
+    assert "uncertainty = 0.2 with structure = 1" in out.stderr + out.stdout
