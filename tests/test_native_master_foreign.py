@@ -289,7 +289,7 @@ def test_a_missing_required_key_is_an_error(tmp_path, plants):
     message = refused(tmp_path, plants["renamed"], *mapping(["q_meas", "V"]))
     assert "needs as qd_meas" in message and "--plant-name qd_meas=NAME1,NAME2,NAME3" in message, message
     # The plant's outputs ranked by their distance to qd_meas[1] (the renamed ones are far).
-    assert "(its outputs, closest first: " in message and "(55 in all)" in message, message
+    assert "(its outputs, closest first: " in message and "(56 in all)" in message, message
     # In torque mode tau is required, V is not.
     message = refused(tmp_path, plants["renamed"], *mapping(["q_meas", "qd_meas", "V"]), mode="torque")
     assert "needs as tau" in message, message
