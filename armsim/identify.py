@@ -427,8 +427,8 @@ def design_bounds(s: Scenario, excitation: Excitation, controller_fmu: Path = CO
         for k, (c, d) in enumerate(zip(excitation.centre, reach, strict=True))
     }
     name, limit = ("ctrl.tau", "tau_peak") if s.mode == "torque" else ("i", "i_peak")
-    peak = stated(s, limit, controller_fmu=controller_fmu)
-    bounds.update({f"{name}[{k}]": (-peak, peak) for k in (1, 2, 3)})
+    peak = stated(s, limit, 3, controller_fmu)
+    bounds.update({f"{name}[{k + 1}]": (-p, p) for k, p in enumerate(peak)})
     return bounds
 
 
@@ -613,7 +613,7 @@ def identify(
     lengths, g, gear = (
         stated(s, "l", 3, controller_fmu),
         stated(s, "g", controller_fmu=controller_fmu),
-        stated(s, "N_gear", controller_fmu=controller_fmu),
+        stated(s, "N_gear", 3, controller_fmu),
     )
     notes = []
     electrical, torque_constant, scale_names = None, 1.0, ()
@@ -652,25 +652,25 @@ def identify(
             "and angles fix each motor's ratio to the mean "
             f"({', '.join(f'{c:.5f}' for c in scales)}) but not the mean's against the arm's inertias"
         )
-        # One motor type in the controller's model: the motors' mean; joint 1's rotor, merged
-        # into h11 and μ1, is taken to be that mean too.
-        j_m = (base["N2_J_m2"] + base["N2_J_m3"]) / 2 / gear**2
-        b_v_mean = max(0.0, (base["N2_b_v2"] + base["N2_b_v3"]) / 2 / gear**2)
-        rotors_physical = j_m > 0
+        # Each motor's own constants (the controller's model has one motor per joint). Joints 2
+        # and 3's rotors are separate base parameters; joint 1's, merged into h11 and μ1, is
+        # taken to be theirs on average (the data cannot tell it from link 1's inertia).
+        j_m = np.array([base[f"N2_J_m{k}"] for k in (2, 3)]) / gear[1:] ** 2
+        b_v = np.array([base[f"N2_b_v{k}"] for k in (2, 3)]) / gear[1:] ** 2
+        j_m, b_v = np.concatenate([[j_m.mean()], j_m]), np.maximum(0.0, np.concatenate([[b_v.mean()], b_v]))
+        rotors_physical = bool(j_m.min() > 0)
         if not rotors_physical:
-            evidence.append(f"the rotors' fitted inertia N² J_m = {gear**2 * j_m:.3g} kg.m2 is not positive")
-        base.update(h11=base["h11"] - gear**2 * j_m, mu1=base["mu1"] - gear**2 * b_v_mean)
+            least = (gear**2 * j_m).min()
+            evidence.append(f"a rotor's fitted inertia N² J_m = {least:.3g} kg.m2 is not positive")
+        base.update(h11=base["h11"] - gear[0] ** 2 * j_m[0], mu1=base["mu1"] - gear[0] ** 2 * b_v[0])
+        notes.append(
+            "joint 1's rotor (J_m[1], b_v[1]) is merged with link 1 in the data: it is taken as the mean of "
+            "joints 2 and 3's"
+        )
         per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
         per_motor["K_g"], per_motor["K_m"] = k_g, scales * k_g
-        motors = {name: float(per_motor[name].mean()) for name in ("L_a", "R_a", "K_g", "K_m")}
-        motors.update(J_m=j_m, b_v=b_v_mean)
-        spread = {name: float(np.ptp(v) / abs(v.mean())) for name, v in per_motor.items() if name != "K_g_N"}
-        if max(spread.values()) > 1e-3:
-            notes.append(
-                "the motors differ ("
-                + ", ".join(f"{n} by {100 * v:.2g} %" for n, v in spread.items())
-                + "): the controller's model has one motor type, so it is given their mean"
-            )
+        motors = {name: [float(x) for x in per_motor[name]] for name in ("L_a", "R_a", "K_g", "K_m")}
+        motors.update(J_m=[float(x) for x in j_m], b_v=[float(x) for x in b_v])
     evidence += verdict(mechanical, validation_residual, base, fitted, lengths, max_residual)
     try:
         parameters = realize(base, lengths) if rotors_physical else None
@@ -681,7 +681,7 @@ def identify(
         mu = [base[f"mu{k}"] for k in (1, 2, 3)]
         if min(mu) < 0:
             notes.append(f"a fitted dissipation is negative ({min(mu):.2e}): set to 0")
-        parameters["mu"] = [max(0.0, m) for m in mu]
+        parameters["mu"] = [max(0.0, float(m)) for m in mu]
         parameters["l"] = [float(x) for x in lengths]
         parameters.update(motors)
     excursion = [float(x) for x in np.abs(fit_run.q - np.asarray(centre)).max(axis=0)]

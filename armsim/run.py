@@ -20,7 +20,7 @@ from armsim.cosim import (
     open_loop,
     speeds,
 )
-from armsim.fmu import description, start_values
+from armsim.fmu import description, start_values, vec
 from armsim.plant import needs_execution_tool
 from armsim.scenario import Scenario
 
@@ -107,16 +107,19 @@ def perturbed(plant_fmu: str = str(PLANT)) -> tuple[str, ...]:
 def nominal_constants(s: Scenario, plant_fmu: Path | None = None, controller_fmu: Path = CONTROLLER) -> dict:
     """The scenario's nominal plant constants by FMI name (the modelDescription's defaults unless
     the scenario sets them): the motor constants of the limits and the perturbed parameters. A
-    plant without the motor constants (a foreign arm) is held against the controller's."""
+    plant without the motor constants (a foreign arm) is held against the controller's. A motor
+    constant is an array of its three joints' values."""
     plant_fmu = plant_fmu or s.plant_spec.fmu
     starts = {name: float(text) for name, text in start_values(plant_fmu).items() if _is_number(text)}
     drawn = perturbed(str(plant_fmu))
     names = [*(n for n in starts if n.split("[")[0] in drawn)]
     out = {name: float(s.plant.get(name, starts[name])) for name in dict.fromkeys(names)}
-    missing = [name for name in MOTOR_CONSTANTS if name not in s.plant and name not in starts]
+    elements = {name: vec(name) for name in MOTOR_CONSTANTS}
+    missing = [e for names in elements.values() for e in names if e not in s.plant and e not in starts]
     told = {**start_values(controller_fmu), **s.controller} if missing else {}
-    for name in MOTOR_CONSTANTS:
-        out[name] = float(s.plant.get(name, starts[name] if name in starts else told[name]))
+    # Each joint's motor (docs/interface.md: one value per joint), as a row against (n, 3) signals.
+    for name, names in elements.items():
+        out[name] = np.array([float(s.plant.get(e, starts[e] if e in starts else told[e])) for e in names])
     return out
 
 
@@ -436,8 +439,9 @@ def plot(s: Scenario, r: dict, motors: dict, out: Path) -> list[Path]:
         (axes[2], "tau", "N.m", motors["tau_peak"]),
     ):
         _joints(ax, r["time"], act[key], key)
-        ax.axhline(limit, color="r", lw=0.8)
-        ax.axhline(-limit, color="r", lw=0.8)
+        for value in np.unique(limit):  # one line where the joints' motors share the limit
+            ax.axhline(value, color="r", lw=0.8)
+            ax.axhline(-value, color="r", lw=0.8)
         ax.set_ylabel(f"{key} [{unit}]")
         ax.grid(True)
         ax.legend(fontsize=7, loc="best")

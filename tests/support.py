@@ -25,6 +25,11 @@ PLANT3 = FMU_DIR / "fmi3" / "ArmPlant.fmu"
 CONTROLLER3 = FMU_DIR / "fmi3" / "SdreController.fmu"
 
 
+# Both FMUs' motor constants, one per joint (docs/interface.md).
+MOTOR_NAMES = ("b_v", "J_m", "K_m", "K_g", "R_a", "L_a", "N_gear", "V_max", "i_peak", "tau_peak")
+MOTOR_PARAMETERS = [e for n in MOTOR_NAMES for e in vec(n)]
+
+
 def armsim(*args, cwd=ROOT, **kw) -> subprocess.CompletedProcess:
     """`python -m armsim ARGS` (the CLI as a user runs it), its output captured as text."""
     return subprocess.run(

@@ -5,7 +5,7 @@ import math
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
-from support import CONTROLLER, FMI_ERROR, Slave, description, require, vec
+from support import CONTROLLER, FMI_ERROR, MOTOR_PARAMETERS, Slave, description, require, vec
 
 INPUTS = (
     vec("q_meas") + vec("qd_meas") + vec("q_ref_in") + vec("qd_ref_in") + vec("qdd_ref_in") + vec("i_meas")
@@ -20,7 +20,7 @@ PARAMETERS = (
     + ["tip_goal_x", "tip_goal_y", "tip_goal_phi", "elbow", "gain_update_every"]
     + ["design", "sample_time", "limit_current", "current_measured"]
     + vec("m") + vec("l") + vec("cm") + vec("I") + vec("mu")
-    + ["g", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a", "N_gear", "V_max", "i_peak", "tau_peak"]
+    + ["g"] + MOTOR_PARAMETERS
 )  # fmt: skip
 FULL_STATE = {"use_observer": False, **{f"measured[{k}]": True for k in range(1, 7)}}
 
@@ -64,7 +64,7 @@ def test_validation_and_interface():
         ({"target_space": 1, "tip_goal_x": 0.6, "tip_goal_y": 0.0}, "out of reach"),
         ({"target_space": 1, "elbow": 0}, "elbow = 0"),
         ({"m[1]": -1.0}, "m[1] = -1"),
-        ({"L_a": 0.0}, "L_a = 0"),
+        ({"L_a[2]": 0.0}, "L_a[2] = 0"),
         ({"gain_update_every": 0}, "gain_update_every = 0"),
         ({"command_delay": 2}, "command_delay = 2"),
         ({"command_delay": 1, "current_measured": True}, "set current_measured = false"),

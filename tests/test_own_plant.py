@@ -280,11 +280,12 @@ def test_motor_mode_identification_fits_the_motor_constants(tmp_path):
     motors = {"K_m": 0.042, "K_g": 0.042, "R_a": 7.5, "L_a": 5.5e-3, "J_m": 3.3e-6, "b_v": 9e-7}
     s = scenario(tmp_path, "motor", "motor", {**OTHER_ARM, **motors}, {"l": [0.157] * 3})
     fit = identify(load(s), **QUICK)
-    print("motor constants:", {k: f"{fit.parameters[k]:.6g}" for k in motors})
+    print("motor constants:", {k: [f"{x:.6g}" for x in fit.parameters[k]] for k in motors})
+    # Each motor's own constants (here all alike).
     for name in ("K_m", "K_g", "R_a", "J_m", "b_v"):
-        assert fit.parameters[name] == pytest.approx(motors[name], rel=2e-4), name
+        assert fit.parameters[name] == pytest.approx([motors[name]] * 3, rel=2e-4), name
     # L_a from the current's fast transient (L/R = 0.73 ms against the 0.5 ms step).
-    assert fit.parameters["L_a"] == pytest.approx(motors["L_a"], rel=2e-3)
+    assert fit.parameters["L_a"] == pytest.approx([motors["L_a"]] * 3, rel=2e-3)
     assert any("mean K_m / K_g = 1 is assumed" in n for n in fit.notes)
     # Each motor's K_m / K_g, fitted: 1 for these ideal motors.
     assert np.allclose(torque_scales(fit.mechanical), 1, atol=2e-4)

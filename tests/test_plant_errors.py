@@ -111,8 +111,8 @@ def test_resource_locations_masters_pass(location):
 @pytest.mark.parametrize(
     "name, value",
     [
-        ("m[1]", -0.1), ("l[2]", 0.0), ("I[3]", 0.0), ("L_a", 0.0), ("R_a", -8.0), ("N_gear", 0.0),
-        ("J_m", 0.0), ("cm[1]", 1.5), ("cm[2]", 0.0), ("g", math.nan), ("mu[1]", math.inf),
+        ("m[1]", -0.1), ("l[2]", 0.0), ("I[3]", 0.0), ("L_a[1]", 0.0), ("R_a[3]", -8.0), ("N_gear[2]", 0.0),
+        ("J_m[1]", 0.0), ("cm[1]", 1.5), ("cm[2]", 0.0), ("g", math.nan), ("mu[1]", math.inf),
         ("q0[2]", math.nan),
     ],
 )  # fmt: skip

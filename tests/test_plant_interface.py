@@ -5,7 +5,7 @@ import subprocess
 import zipfile
 
 from fmpy.validation import validate_fmu
-from support import PLANT, description, require, unzipped, vec
+from support import MOTOR_PARAMETERS, PLANT, description, require, unzipped, vec
 
 INPUTS = vec("V") + vec("tau")
 OUTPUTS = (
@@ -20,14 +20,14 @@ DRAWN = [
 PARAMETERS = (
     ["actuator_mode"]
     + vec("m") + vec("l") + vec("cm") + vec("I") + vec("mu")
-    + ["g", "b_v", "J_m", "K_m", "K_g", "R_a", "L_a", "N_gear", "V_max", "i_peak", "tau_peak"]
+    + ["g"] + MOTOR_PARAMETERS
     + vec("q0") + vec("qd0")
     + ["uncertainty", "uncertainty_seed", "uncertainty_mode", "noise_q_std", "noise_qd_std", "noise_seed"]
 )  # fmt: skip
 DEFAULTS = {
     "m[1]": 0.275, "l[2]": 0.157, "cm[3]": 0.5, "I[1]": 5.6487e-4, "mu[2]": 0.15, "g": 9.81,
-    "b_v": 7.6e-7, "J_m": 2.8e-6, "K_m": 3.95e-2, "K_g": 3.95e-2, "R_a": 8.33, "L_a": 6.17e-3,
-    "N_gear": 40.0, "V_max": 12.0, "i_peak": 1.44, "tau_peak": 2.3,
+    "b_v[1]": 7.6e-7, "J_m[2]": 2.8e-6, "K_m[3]": 3.95e-2, "K_g[1]": 3.95e-2, "R_a[2]": 8.33,
+    "L_a[3]": 6.17e-3, "N_gear[1]": 40.0, "V_max[2]": 12.0, "i_peak[3]": 1.44, "tau_peak[1]": 2.3,
 }  # fmt: skip
 
 

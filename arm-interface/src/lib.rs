@@ -163,9 +163,10 @@ macro_rules! physical_interface {
             $( pub $cf: Var, )*
         }
 
-        /// The parameters as set, unvalidated (the three motors alike).
+        /// The parameters as set, unvalidated: each motor's constants from its element of the
+        /// motor variables (one per joint).
         pub fn plant_params(v: &Values, p: &PhysicalVars) -> PlantParams {
-            let motor = MotorParams { $( $mf: Read::read(v, p.$mf), )* };
+            $( let $mf: [f64; 3] = Read::read(v, p.$mf); )*
             PlantParams {
                 structure: match v.integer(p.structure) {
                     0 => Structure::Planar,
@@ -173,7 +174,7 @@ macro_rules! physical_interface {
                 },
                 arm: ArmParams { $( $af: Read::read(v, p.$af), )* },
                 chain: ChainParams { $( $cf: Read::read(v, p.$cf), )* },
-                motors: [motor; 3],
+                motors: std::array::from_fn(|k| MotorParams { $( $mf: $mf[k], )* }),
             }
         }
     };
@@ -219,7 +220,7 @@ macro_rules! __arm_variables {
             $($entries)*
             STRUCTURE: Integer[1] as $crate::STRUCTURE {}
             $( $ah: Real[<$aty as $crate::arm_model::params::Field>::LEN] as $crate::$ah {} )*
-            $( $mh: Real[<$mty as $crate::arm_model::params::Field>::LEN] as $crate::$mh {} )*
+            $( $mh: Real[3] as $crate::$mh {} )*
             $( $ch: Real[<$cty as $crate::arm_model::params::Field>::LEN] as $crate::$ch {} )*
         }
         /// Handles of the physical parameters in this table.

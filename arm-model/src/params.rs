@@ -48,8 +48,9 @@ pub struct MotorParams {
     pub tau_peak: f64,
 }
 
-/// The physical parameters, listed once (docs/model.md §4): for each, its field in [`ArmParams`]
-/// or [`MotorParams`] and the field's type (per link, or one value), the handle and the FMI
+/// The physical parameters, listed once (docs/model.md §4): for each, its field in [`ArmParams`],
+/// [`MotorParams`] (one motor's: the FMUs hold one value per joint) or [`ChainParams`] and the
+/// field's type (per link, or one value), the handle and the FMI
 /// variable name that arm-interface gives it (the name in error messages too), its unit,
 /// default, rule, source and description. The macro hands the list, after the tokens in braces,
 /// to the callback macro named first: this module makes the defaults and the validation from it,
@@ -75,22 +76,25 @@ macro_rules! physical_parameters {
             }
             motor {
                 b_v: f64 => B_V "b_v", Some("N.m.s"), 7.6e-7, NonNegative,
-                    "thesis Table 1 (Pittman GM9413-3)", "Rotor viscous friction";
-                j_m: f64 => J_M "J_m", Some("kg.m2"), 2.8e-6, Positive, "thesis Table 1", "Rotor inertia";
+                    "thesis Table 1 (Pittman GM9413-3)", "Rotor viscous friction of motor {k}";
+                j_m: f64 => J_M "J_m", Some("kg.m2"), 2.8e-6, Positive, "thesis Table 1",
+                    "Rotor inertia of motor {k}";
                 k_m: f64 => K_M "K_m", Some("N.m/A"), 3.95e-2, Positive, "thesis Table 1",
-                    "Motor torque constant";
+                    "Torque constant of motor {k}";
                 k_g: f64 => K_G "K_g", Some("V.s/rad"), 3.95e-2, Positive, "thesis Table 1",
-                    "Motor back-EMF constant";
-                r_a: f64 => R_A "R_a", Some("Ohm"), 8.33, Positive, "thesis Table 1", "Armature resistance";
-                l_a: f64 => L_A "L_a", Some("H"), 6.17e-3, Positive, "thesis Table 1", "Armature inductance";
+                    "Back-EMF constant of motor {k}";
+                r_a: f64 => R_A "R_a", Some("Ohm"), 8.33, Positive, "thesis Table 1",
+                    "Armature resistance of motor {k}";
+                l_a: f64 => L_A "L_a", Some("H"), 6.17e-3, Positive, "thesis Table 1",
+                    "Armature inductance of motor {k}";
                 n_gear: f64 => N_GEAR "N_gear", None, 40.0, Positive,
-                    "docs/model.md 3: tau_p/(K_m i_ap) = 40.4, rounded", "Gear ratio N";
+                    "docs/model.md 3: tau_p/(K_m i_ap) = 40.4, rounded", "Gear ratio N of joint {k}";
                 v_max: f64 => V_MAX "V_max", Some("V"), 12.0, Positive, "thesis Table 1",
-                    "Supply voltage limit";
+                    "Supply voltage limit of motor {k}";
                 i_peak: f64 => I_PEAK "i_peak", Some("A"), 1.44, Positive, "thesis Table 1",
-                    "Peak armature current (data sheet; for reference)";
+                    "Peak armature current of motor {k} (data sheet; for reference)";
                 tau_peak: f64 => TAU_PEAK "tau_peak", Some("N.m"), 2.3, Positive, "thesis Table 1",
-                    "Peak output torque (data sheet; for reference)";
+                    "Peak output torque of joint {k}'s gearmotor (data sheet; for reference)";
             }
             chain {
                 joint1_xyz: [f64; 3] => JOINT1_XYZ "joint1_xyz", Some("m"), [0.0, 0.0, 0.0],
@@ -418,8 +422,13 @@ impl PlantParams {
                 self.chain.validate()?;
             }
         }
-        // All three motors carry the same user-set constants; the first names them.
-        self.motors.iter().try_for_each(MotorParams::validate)
+        for (k, motor) in self.motors.iter().enumerate() {
+            motor.validate().map_err(|e| ParamError {
+                name: format!("{}[{}]", e.name, k + 1),
+                ..e
+            })?;
+        }
+        Ok(())
     }
 }
 
@@ -446,7 +455,7 @@ mod tests {
 
         let mut p = PlantParams::default();
         p.motors[0].l_a = 0.0;
-        assert_eq!(p.validate().unwrap_err().name, "L_a");
+        assert_eq!(p.validate().unwrap_err().name, "L_a[1]");
 
         let mut p = PlantParams::default();
         p.arm.mu[0] = f64::NAN;
@@ -454,7 +463,7 @@ mod tests {
 
         let mut p = PlantParams::default();
         p.motors[2].n_gear = f64::INFINITY;
-        assert_eq!(p.validate().unwrap_err().name, "N_gear");
+        assert_eq!(p.validate().unwrap_err().name, "N_gear[3]");
     }
 
     #[test]
