@@ -154,6 +154,21 @@ def _ssp(args) -> int:
     return 0
 
 
+def _urdf(args) -> int:
+    from armsim import urdf
+
+    try:
+        chain = urdf.read(args.urdf)
+    except urdf.UrdfError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(urdf.parameter_tables(chain))
+    print(f"{args.urdf}: joints {', '.join(j.name for j in chain.joints)}, tip {chain.tip}")
+    print(f"wrote {_relative(args.out)} ([plant] and [controller]: both FMUs' parameters, structure = 1)")
+    return 0
+
+
 def _relative(p: Path) -> str:
     try:
         return str(p.resolve().relative_to(Path.cwd()))
@@ -285,6 +300,12 @@ def main(argv=None) -> int:
     add_plant(p)
     add_controller(p)
     p.set_defaults(func=_ssp)
+    p = sub.add_parser("urdf", help="write both FMUs' parameter tables for an arm's URDF (structure = 1)")
+    p.add_argument("urdf", type=Path)
+    p.add_argument(
+        "--out", type=Path, required=True, help="the TOML file to write ([plant] and [controller])"
+    )
+    p.set_defaults(func=_urdf)
     p = sub.add_parser("identify", help="identify the controller's model from the scenario's plant")
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", type=Path, required=True, help="the TOML file to write ([controller] table)")

@@ -28,7 +28,7 @@ import numpy as np
 from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix, speeds
 from armsim.fmu import start_values, vec
 from armsim.plant import resolve
-from armsim.scenario import Scenario
+from armsim.scenario import Scenario, toml_value
 
 S = np.tril(np.ones((3, 3)))
 # The base parameters of the fit (docs/model.md §14): h11, h22, h33, σ_k = γ_k/g (the first
@@ -747,11 +747,6 @@ def misfit_report(evidence: list[str], stated_lengths) -> list[str]:
 def toml_table(result: Identification, source: str) -> str:
     """The [controller] table of SdreController parameters (FMI names), for --controller."""
 
-    def text(value) -> str:
-        if isinstance(value, list):
-            return "[" + ", ".join(repr(float(v)) for v in value) + "]"
-        return repr(float(value))
-
     lines = [
         f"# SdreController's nominal model identified from {source} (python -m armsim identify).",
         "# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; l as stated.",
@@ -762,5 +757,5 @@ def toml_table(result: Identification, source: str) -> str:
         lines.append(f"# WRITTEN DESPITE A MISFIT (--accept-misfit): {MISFIT}:")
         lines += [f"#   - {e}" for e in result.misfit]
     lines.append("[controller]")
-    lines += [f"{name} = {text(value)}" for name, value in result.parameters.items()]
+    lines += [f"{name} = {toml_value(value)}" for name, value in result.parameters.items()]
     return "\n".join(lines) + "\n"

@@ -507,6 +507,18 @@ def _check_perturb(check: _Checker, spec: PlantSpec, sweep: dict):
             )
 
 
+def toml_value(value) -> str:
+    """A parameter's value as TOML, as `load` reads it back: integers and booleans as such (an
+    FMU's Integer and Boolean), every other number a float, lists element by element."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    return repr(float(value))
+
+
 # What a table may set beside `urdf`: what a URDF cannot state in full.
 BESIDE_URDF = ("gravity", "damping")
 
@@ -547,7 +559,8 @@ def _merged_controller(check: _Checker, data: dict, controller_file: Path | None
         extra = tomllib.loads(Path(controller_file).read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{controller_file}: cannot read it as TOML: {e}") from None
-    if set(extra) != {"controller"} or not isinstance(extra["controller"], dict):
+    # `armsim urdf`'s tables also hold the plant's: --controller reads the controller's only.
+    if set(extra) - {"plant"} != {"controller"} or not isinstance(extra["controller"], dict):
         raise ScenarioError(
             f"{controller_file}: expected one [controller] table of SdreController parameters"
         )

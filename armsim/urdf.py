@@ -95,12 +95,32 @@ class Chain:
         }
 
 
+def parameter_tables(chain: Chain) -> str:
+    """The `[plant]` and `[controller]` tables of `chain` (`armsim urdf`): both FMUs take the same
+    parameters, for any FMI tool or SSP ParameterSet, or `--controller` (its [controller] table)."""
+    from armsim.scenario import toml_value
+
+    body = [f"{name} = {toml_value(value)}" for name, value in chain.parameters().items()]
+    joints = ", ".join(f"{j.name}" for j in chain.joints)
+    lines = [
+        f"# The arm of {chain.path.name} (python -m armsim urdf): joints {joints}, tip {chain.tip}.",
+        "# ArmPlant's and SdreController's parameters (docs/interface.md, structure = 1); gravity is the",
+        "# FMUs' default, 9.81 m/s2 along -z (a URDF states none).",
+        "[plant]",
+        *body,
+        "",
+        "[controller]",
+        *body,
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
     """URDF's roll, pitch, yaw of a rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll); at pitch ±π/2,
     where only roll ∓ yaw is defined, roll = 0."""
     r = rotation
     cos_pitch = math.hypot(r[2, 1], r[2, 2])
-    pitch = math.atan2(-r[2, 0], cos_pitch)
+    pitch = math.atan2(-r[2, 0], cos_pitch) + 0.0  # no -0.0 in the tables
     if cos_pitch < 1e-12:
         return 0.0, pitch, math.atan2(-r[0, 1], r[1, 1])
     return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])

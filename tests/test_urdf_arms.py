@@ -4,6 +4,7 @@ shipped spatial and SCARA-like scenarios tracking with the same controller FMU."
 
 from __future__ import annotations
 
+import tomllib
 from ctypes import c_double
 
 import numpy as np
@@ -139,6 +140,24 @@ def test_the_shipped_urdf_arms_track_with_the_same_controller(name, bound):
     assert merit.max_tracking_error <= bound
     assert merit.peak_tau <= 2.3
     assert run.lost_the_arm(s, r, merit) is None
+
+
+def test_armsim_urdf_writes_both_tables_and_the_controller_table_tells_the_controller(tmp_path):
+    """`armsim urdf ARM.urdf --out T.toml`: [plant] and [controller] hold the chain's parameters;
+    `--controller T.toml` tells the controller what `[controller] urdf` does, bit for bit."""
+    table = tmp_path / "anthropomorphic-parameters.toml"
+    out = armsim("urdf", ARMS / "anthropomorphic.urdf", "--out", table)
+    assert out.returncode == 0, out.stderr
+    written = tomllib.loads(table.read_text())
+    assert written["plant"] == written["controller"] == urdf.read(ARMS / "anthropomorphic.urdf").parameters()
+    shipped = ROOT / "scenarios" / "anthropomorphic.toml"
+    text = shipped.read_text().replace('[controller]\nurdf = "arms/anthropomorphic.urdf"\n', "[controller]\n")
+    assert text != shipped.read_text()
+    told = tmp_path / "told-by-table.toml"
+    told.write_text(text.replace('"arms/', f'"{ARMS}/'))
+    by_table, _ = simulate(scenario.load(told, controller_file=table))
+    by_urdf, _ = simulate(scenario.load(shipped))
+    assert all(np.array_equal(by_table[f"q[{k}]"], by_urdf[f"q[{k}]"]) for k in (1, 2, 3))
 
 
 def test_a_parameter_beside_the_urdf_is_refused_by_name(tmp_path):
