@@ -143,7 +143,11 @@ REFERENCE = {
     # fixed_point
     "goal": Field("vec3", None, doc="fixed set point [rad] (a step: no path)"),
     # cartesian
-    "tip_goal": Field("vec3", None, doc="Cartesian goal (x [m], y [m], phi [rad])"),
+    "tip_goal": Field(
+        "vec3",
+        None,
+        doc="Cartesian goal (x [m], y [m], phi [rad]); of a chain (structure = 1), the tip's (x, y, z) [m]",
+    ),
     "elbow": Field("int", None, doc="elbow branch, +1 or -1"),
 }
 # Which reference fields each kind accepts.
@@ -398,8 +402,9 @@ class ParameterTable:
 _FMI_KINDS = {"Real": Field("number"), "Integer": Field("int"), "Boolean": Field("bool")}
 
 
-def _reference(check: _Checker, data: dict, loop: str) -> dict:
-    """The [reference] table as controller start values."""
+def _reference(check: _Checker, data: dict, loop: str, chain: bool = False) -> dict:
+    """The [reference] table as controller start values; `chain`: the controller is told a chain
+    (`structure` = 1), whose Cartesian goal is the tip's point (x, y, z)."""
     if loop == "open":
         if data:
             check.fail("[reference]", "an open-loop scenario has no reference (remove the table)")
@@ -424,7 +429,8 @@ def _reference(check: _Checker, data: dict, loop: str) -> dict:
         if ref["tip_goal"] is None:
             check.fail("[reference] tip_goal", "missing (required for kind = 'cartesian')")
         out["target_space"] = 1
-        for name, value in zip(("tip_goal_x", "tip_goal_y", "tip_goal_phi"), ref["tip_goal"], strict=True):
+        names = ("tip_goal_x", "tip_goal_y", "tip_goal_z" if chain else "tip_goal_phi")
+        for name, value in zip(names, ref["tip_goal"], strict=True):
             out[name] = value
         if ref["elbow"] is not None:
             if ref["elbow"] not in (-1, 1):
@@ -619,7 +625,7 @@ def load(
         table = ParameterTable(controller_fmu)
         merged = _merged_controller(check, data, controller_file)
         controller, defaults = table.expand(check, "controller", merged), table.starts
-    reference = _reference(check, data.get("reference", {}), sim["loop"])
+    reference = _reference(check, data.get("reference", {}), sim["loop"], controller.get("structure") == 1)
     plot = check.table("plot", PLOT, data.get("plot", {}))
     for (table, key), now in MOVED.items():
         if isinstance(data.get(table), dict) and key in data[table]:

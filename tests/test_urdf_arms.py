@@ -192,3 +192,57 @@ def test_a_chain_with_what_only_the_planar_arm_has_is_refused_with_what_to_do(tm
     out = armsim("run", path, "--out", tmp_path / "out")
     assert out.returncode == 1, out.stderr
     assert "uncertainty = 0.2 with structure = 1" in out.stderr + out.stdout
+
+
+def test_a_cartesian_goal_of_a_spatial_arm_is_reached(tmp_path):
+    """[reference] kind = "cartesian" with the anthropomorphic arm: tip_goal is the gripper's
+    point, Pinocchio's placement of the URDF's gripper frame at q = (0.4, 0.3, 0.5); the loop ends
+    with ArmPlant's tip there, and Pinocchio puts the gripper there at the final angles."""
+    path = ARMS / "anthropomorphic.urdf"
+    model = pinocchio_model(path)
+    data = model.createData()
+    frame = model.getFrameId("gripper")
+
+    def gripper(q) -> np.ndarray:
+        pin.framesForwardKinematics(model, data, configuration(model, np.asarray(q)))
+        return data.oMf[frame].translation.copy()
+
+    goal = gripper([0.4, 0.3, 0.5])
+    text = f"""format = 1
+title = "a Cartesian goal"
+[simulation]
+mode = "torque"
+[plant]
+urdf = "{path}"
+[reference]
+kind = "cartesian"
+tip_goal = {scenario.toml_value([float(x) for x in goal])}
+elbow = 1
+t_final = 2.0
+[controller]
+urdf = "{path}"
+"""
+    (tmp_path / "cartesian.toml").write_text(text)
+    r, merit = simulate(scenario.load(tmp_path / "cartesian.toml"))
+    tip = np.array([r[f"tip_{c}"][-1] for c in "xyz"])
+    final = [r[f"q[{k}]"][-1] for k in (1, 2, 3)]
+    print(f"goal {goal}, ArmPlant's tip {tip}, Pinocchio's gripper {gripper(final)} at q = {final}")
+    assert np.abs(tip - goal).max() < 1e-9
+    assert np.abs(gripper(final) - goal).max() < 1e-9
+    assert final[2] > 0, "elbow = +1: theta3 > 0"
+    assert merit.max_tracking_error < 1e-4
+
+
+def test_an_unreachable_cartesian_goal_of_a_chain_says_how_close(tmp_path):
+    path = ARMS / "anthropomorphic.urdf"
+    text = (
+        f'format = 1\ntitle = "far"\n[simulation]\nmode = "torque"\n[plant]\nurdf = "{path}"\n'
+        f'[reference]\nkind = "cartesian"\ntip_goal = [1.0, 0.0, 0.2]\n[controller]\nurdf = "{path}"\n'
+    )
+    (tmp_path / "far.toml").write_text(text)
+    out = armsim("run", tmp_path / "far.toml", "--out", tmp_path / "out")
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert (
+        "(tip_goal_x, tip_goal_y, tip_goal_z) = (1, 0, 0.2): the goal is out of reach"
+        in out.stderr + out.stdout
+    )

@@ -446,38 +446,13 @@ mod tests {
     }
 
     #[test]
-    fn mdot_minus_two_c_is_skew_symmetric() {
+    fn coriolis_is_the_christoffel_form() {
         let a = arm();
-        for (q, qd) in states() {
-            let eps = 1e-6;
-            let mdot =
-                (a.mass_matrix(&(q + qd * eps)) - a.mass_matrix(&(q - qd * eps))) / (2.0 * eps);
-            let n = mdot - 2.0 * a.coriolis_matrix(&q, &qd);
-            assert!(
-                (n + n.transpose()).norm() < 1e-7,
-                "{}",
-                (n + n.transpose()).norm()
-            );
-        }
-    }
-
-    #[test]
-    fn coriolis_matches_the_lagrangian_by_finite_differences() {
-        // C θ̇ = Ṁ θ̇ − ½ ∂(θ̇ᵀ M θ̇)/∂θ, computed independently from M alone.
-        let a = arm();
-        for (q, qd) in states() {
-            let eps = 1e-6;
-            let mdot =
-                (a.mass_matrix(&(q + qd * eps)) - a.mass_matrix(&(q - qd * eps))) / (2.0 * eps);
-            let grad = Vector3::from_fn(|k, _| {
-                let mut e = Vector3::zeros();
-                e[k] = eps;
-                (a.kinetic_energy(&(q + e), &qd) - a.kinetic_energy(&(q - e), &qd)) / (2.0 * eps)
-            });
-            let expected = mdot * qd - grad;
-            let got = a.coriolis_matrix(&q, &qd) * qd;
-            assert!((expected - got).norm() < 1e-6 * (1.0 + got.norm()));
-        }
+        crate::testing::assert_christoffel(
+            |q| a.mass_matrix(q),
+            |q, qd| a.coriolis_matrix(q, qd),
+            &states(),
+        );
     }
 
     #[test]

@@ -302,6 +302,113 @@ impl ChainModel {
         origin + rotation * local
     }
 
+    /// Whether every joint axis is parallel to the others (a planar chain: the tip's position
+    /// then moves in a plane, and three joints set it with an angle, not a point in space).
+    pub fn is_planar(&self) -> bool {
+        let frames = self.frames(&Vector3::zeros());
+        let z = frames[0].2;
+        frames
+            .iter()
+            .all(|(_, _, axis)| axis.cross(&z).norm() < 1e-9)
+    }
+
+    /// The tip point `local` of link 3 and its Jacobian (column j: z_j × (p − o_j)) at `q`.
+    fn tip_and_jacobian(
+        &self,
+        q: &Vector3<f64>,
+        local: &Vector3<f64>,
+    ) -> (Vector3<f64>, Matrix3<f64>) {
+        let frames = self.frames(q);
+        let tip = frames[2].1 + frames[2].0 * local;
+        let jacobian = Matrix3::from_columns(&frames.map(|(_, o, z)| z.cross(&(tip - o))));
+        (tip, jacobian)
+    }
+
+    /// Joint angles that put the tip point `local` of link 3 at `goal` (docs/model.md §2.1): a
+    /// damped Newton iteration from a grid of starts, every solution kept (angles in (−π, π]);
+    /// `elbow` = +1 or −1 picks the sign of θ3, and among those the solution nearest `near` (the
+    /// trajectory's start). No closed form serves a general chain, hence the search.
+    pub fn inverse_kinematics(
+        &self,
+        local: &Vector3<f64>,
+        goal: &Vector3<f64>,
+        elbow: f64,
+        near: &Vector3<f64>,
+    ) -> Result<Vector3<f64>, ChainUnreachable> {
+        const STARTS: [f64; 4] = [-2.4, -0.8, 0.8, 2.4];
+        let scale = 1.0 + goal.norm();
+        let mut closest = f64::INFINITY;
+        let mut best: Option<(f64, Vector3<f64>)> = None;
+        let mut other_branch = false;
+        let starts =
+            (0..64).map(|n| Vector3::new(STARTS[n % 4], STARTS[(n / 4) % 4], STARTS[n / 16]));
+        for start in std::iter::once(*near).chain(starts) {
+            let (q, miss) = self.newton(local, goal, start);
+            closest = closest.min(miss);
+            if miss > 1e-12 * scale {
+                continue;
+            }
+            let q = q.map(|a| {
+                let wrapped = a.rem_euclid(std::f64::consts::TAU);
+                if wrapped > std::f64::consts::PI {
+                    wrapped - std::f64::consts::TAU
+                } else {
+                    wrapped
+                }
+            });
+            if q[2] * elbow.signum() < 0.0 {
+                other_branch = true;
+                continue;
+            }
+            let distance = (q - near).norm();
+            if best.is_none_or(|(d, _)| distance < d) {
+                best = Some((distance, q));
+            }
+        }
+        best.map(|(_, q)| q).ok_or(ChainUnreachable {
+            closest,
+            other_branch,
+        })
+    }
+
+    /// Damped Newton (Levenberg–Marquardt) on tip(q) = goal from `q`: the angles reached and
+    /// the distance left.
+    fn newton(
+        &self,
+        local: &Vector3<f64>,
+        goal: &Vector3<f64>,
+        mut q: Vector3<f64>,
+    ) -> (Vector3<f64>, f64) {
+        let (mut tip, mut jacobian) = self.tip_and_jacobian(&q, local);
+        let mut miss = (goal - tip).norm();
+        let mut damping = 1e-3;
+        for _ in 0..200 {
+            if miss <= 1e-14 * (1.0 + goal.norm()) {
+                break;
+            }
+            let normal = jacobian.transpose() * jacobian + Matrix3::from_diagonal_element(damping);
+            let Some(step) = normal
+                .cholesky()
+                .map(|c| c.solve(&(jacobian.transpose() * (goal - tip))))
+            else {
+                break;
+            };
+            let trial = q + step;
+            let (trial_tip, trial_jacobian) = self.tip_and_jacobian(&trial, local);
+            let trial_miss = (goal - trial_tip).norm();
+            if trial_miss < miss {
+                (q, tip, jacobian, miss) = (trial, trial_tip, trial_jacobian, trial_miss);
+                damping = (damping * 0.1).max(1e-15);
+            } else {
+                damping *= 10.0;
+                if damping > 1e6 {
+                    break;
+                }
+            }
+        }
+        (q, miss)
+    }
+
     /// The kinematics and Jacobians at the joint angles `q`.
     pub fn data(&self, q: &Vector3<f64>) -> ChainData {
         let frames = self.frames(q);
@@ -413,6 +520,29 @@ impl ChainModel {
         -(0..3)
             .map(|i| self.mass[i] * self.gravity.dot(&data.com[i]))
             .sum::<f64>()
+    }
+}
+
+/// Why a chain's Cartesian goal has no joint solution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainUnreachable {
+    /// The least distance of the tip from the goal that the search found [m].
+    pub closest: f64,
+    /// Whether the goal is reached on the other branch (the other sign of θ3).
+    pub other_branch: bool,
+}
+
+impl std::fmt::Display for ChainUnreachable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.other_branch {
+            write!(f, "the goal is reached only with the other sign of theta3: set elbow to the other sign")
+        } else {
+            write!(
+                f,
+                "the goal is out of reach: the tip comes no closer to it than {:.4} m",
+                self.closest
+            )
+        }
     }
 }
 
@@ -554,12 +684,6 @@ mod tests {
         ChainModel::new(&oblique_chain()).unwrap()
     }
 
-    fn mass_rate(m: &ChainModel, q: &Vector3<f64>, qd: &Vector3<f64>) -> Matrix3<f64> {
-        let eps = 1e-6;
-        (m.mass_matrix(&m.data(&(q + qd * eps))) - m.mass_matrix(&m.data(&(q - qd * eps))))
-            / (2.0 * eps)
-    }
-
     #[test]
     fn mass_matrix_is_symmetric_positive_definite() {
         let m = model();
@@ -585,36 +709,13 @@ mod tests {
     }
 
     #[test]
-    fn mdot_minus_two_c_is_skew_symmetric() {
+    fn coriolis_is_the_christoffel_form() {
         let m = model();
-        for (q, qd) in states() {
-            let n = mass_rate(&m, &q, &qd) - 2.0 * m.coriolis_matrix(&m.data(&q), &qd);
-            assert!(
-                (n + n.transpose()).norm() < 1e-7,
-                "{}",
-                (n + n.transpose()).norm()
-            );
-        }
-    }
-
-    #[test]
-    fn coriolis_matches_the_lagrangian_by_finite_differences() {
-        // C q̇ = Ṁ q̇ − ½ ∂(q̇ᵀ M q̇)/∂q, from M alone.
-        let m = model();
-        for (q, qd) in states() {
-            let grad = Vector3::from_fn(|k, _| {
-                let e = Vector3::from_fn(|i, _| if i == k { 1e-6 } else { 0.0 });
-                (m.kinetic_energy(&m.data(&(q + e)), &qd)
-                    - m.kinetic_energy(&m.data(&(q - e)), &qd))
-                    / 2e-6
-            });
-            let expected = mass_rate(&m, &q, &qd) * qd - grad;
-            let got = m.coriolis_matrix(&m.data(&q), &qd) * qd;
-            assert!(
-                (expected - got).norm() < 1e-6 * (1.0 + got.norm()),
-                "{expected} {got}"
-            );
-        }
+        crate::testing::assert_christoffel(
+            |q| m.mass_matrix(&m.data(q)),
+            |q, qd| m.coriolis_matrix(&m.data(q), qd),
+            &states(),
+        );
     }
 
     #[test]
@@ -711,6 +812,43 @@ mod tests {
             assert!(close(chain.gravity_secant(&q), planar.gravity_sdc(&q)));
             assert!((chain.potential_energy(&data) - planar.potential_energy(&q)).abs() <= 1e-13);
         }
+    }
+
+    #[test]
+    fn inverse_kinematics_puts_the_tip_at_the_goal_on_the_branch_asked() {
+        let m = model();
+        let tip = Vector3::new(0.1, 0.02, -0.03);
+        assert!(!m.is_planar());
+        for (q, _) in states().into_iter().take(12) {
+            let goal = m.point_of_last_link(&q, &tip);
+            for elbow in [1.0, -1.0] {
+                match m.inverse_kinematics(&tip, &goal, elbow, &Vector3::zeros()) {
+                    Ok(back) => {
+                        assert!(back[2] * elbow >= 0.0, "θ3 = {} for elbow {elbow}", back[2]);
+                        let reached = m.point_of_last_link(&back, &tip);
+                        assert!((reached - goal).norm() < 1e-12, "{reached} {goal}");
+                    }
+                    // Only where the pose's own branch is the other one.
+                    Err(e) => assert!(
+                        e.other_branch && q[2].rem_euclid(std::f64::consts::TAU) != 0.0,
+                        "{e}"
+                    ),
+                }
+            }
+            // The pose's own branch always has a solution, the pose itself among them.
+            let own = if q[2].sin() >= 0.0 { 1.0 } else { -1.0 };
+            let back = m.inverse_kinematics(&tip, &goal, own, &q).unwrap();
+            assert!((m.point_of_last_link(&back, &tip) - goal).norm() < 1e-12);
+        }
+        let far = Vector3::new(3.0, 0.0, 0.0);
+        let e = m
+            .inverse_kinematics(&tip, &far, 1.0, &Vector3::zeros())
+            .unwrap_err();
+        assert!(!e.other_branch && e.closest > 2.0, "{e}");
+        assert!(e.to_string().contains("out of reach"), "{e}");
+        assert!(ChainModel::new(&Chain::planar(&ArmParams::default()))
+            .unwrap()
+            .is_planar());
     }
 
     #[test]

@@ -18,6 +18,8 @@ pub mod ode;
 pub mod params;
 pub mod plant;
 pub mod spd;
+#[cfg(test)]
+mod testing;
 pub mod uncertainty;
 
 pub use nalgebra::{Matrix3, SVector, Vector3};

@@ -11,6 +11,7 @@
 
 pub mod variables;
 
+use arm_model::chain::ChainModel;
 use arm_model::kinematics::inverse_kinematics;
 use arm_model::params::{PlantParams, Structure};
 use arm_model::Vector3;
@@ -35,12 +36,12 @@ fn joint_goal(v: &Values, plant: &PlantParams) -> Result<Vector3<f64>, String> {
     if v.integer(TARGET_SPACE) == 0 {
         return Ok(vec3(v, Q_GOAL));
     }
-    if plant.structure == Structure::Chain {
-        return Err("target_space = 1 with structure = 1: the inverse kinematics is the planar arm's (docs/model.md 1); give a chain's goal in joints (target_space = 0, q_goal)".into());
-    }
     let elbow = v.integer(ELBOW);
     if elbow == 0 {
         return Err("elbow = 0: choose +1 or -1".into());
+    }
+    if plant.structure == Structure::Chain {
+        return chain_goal(v, plant, elbow as f64);
     }
     inverse_kinematics(
         &plant.arm,
@@ -57,6 +58,25 @@ fn joint_goal(v: &Values, plant: &PlantParams) -> Result<Vector3<f64>, String> {
             v.real(TIP_GOAL_PHI)
         )
     })
+}
+
+/// A chain's Cartesian goal: the tip point `tip_xyz` at (tip_goal_x, tip_goal_y, tip_goal_z),
+/// by the chain's numerical inverse kinematics (docs/model.md 2.1), the branch `elbow` (the sign
+/// of theta3) nearest q_start.
+fn chain_goal(v: &Values, plant: &PlantParams, elbow: f64) -> Result<Vector3<f64>, String> {
+    let chain = ChainModel::new(&plant.chain.chain()).map_err(|e| e.to_string())?;
+    if chain.is_planar() {
+        return Err("target_space = 1 with a planar chain (every joint axis parallel): its tip moves in a plane, so a goal point in space over- or under-determines it; give the goal in joints (target_space = 0, q_goal)".into());
+    }
+    let goal = Vector3::new(v.real(TIP_GOAL_X), v.real(TIP_GOAL_Y), v.real(TIP_GOAL_Z));
+    chain
+        .inverse_kinematics(&plant.chain.tip_xyz.into(), &goal, elbow, &vec3(v, Q_START))
+        .map_err(|e| {
+            format!(
+                "Cartesian goal (tip_goal_x, tip_goal_y, tip_goal_z) = ({}, {}, {}): {e}",
+                goal[0], goal[1], goal[2]
+            )
+        })
 }
 
 fn reference_source(v: &Values, plant: &PlantParams) -> Result<ReferenceSource, String> {

@@ -20,63 +20,64 @@ const DRAWN: VarDef = VarDef {
     ..OUT
 };
 
+/// A dependency list of `Dep::All` of the variables given and of the chain's kinematics (the
+/// joints' placements and axes, docs/interface.md `structure` = 1), which the pose and the
+/// energy both depend on.
+macro_rules! with_chain_kinematics {
+    ($($var:ident),* $(,)?) => {
+        &[
+            $(Dep::All($var),)*
+            Dep::All(STRUCTURE),
+            Dep::All(JOINT1_XYZ),
+            Dep::All(JOINT1_RPY),
+            Dep::All(JOINT1_AXIS),
+            Dep::All(JOINT2_XYZ),
+            Dep::All(JOINT2_RPY),
+            Dep::All(JOINT2_AXIS),
+            Dep::All(JOINT3_XYZ),
+            Dep::All(JOINT3_RPY),
+            Dep::All(JOINT3_AXIS),
+        ]
+    };
+}
+
 /// Everything the initial pose depends on: the angles and, through uncertainty, the lengths.
-const POSE_DEPS: &[Dep] = &[
-    Dep::All(Q0),
-    Dep::All(STRUCTURE),
-    Dep::All(L),
-    Dep::All(JOINT1_XYZ),
-    Dep::All(JOINT1_RPY),
-    Dep::All(JOINT1_AXIS),
-    Dep::All(JOINT2_XYZ),
-    Dep::All(JOINT2_RPY),
-    Dep::All(JOINT2_AXIS),
-    Dep::All(JOINT3_XYZ),
-    Dep::All(JOINT3_RPY),
-    Dep::All(JOINT3_AXIS),
-    Dep::All(TIP_XYZ),
-    Dep::All(UNCERTAINTY),
-    Dep::All(UNCERTAINTY_SEED),
-    Dep::All(UNCERTAINTY_MODE),
-];
-const ENERGY_DEPS: &[Dep] = &[
-    Dep::All(ACTUATOR_MODE),
-    Dep::All(STRUCTURE),
-    Dep::All(JOINT1_XYZ),
-    Dep::All(JOINT1_RPY),
-    Dep::All(JOINT1_AXIS),
-    Dep::All(JOINT2_XYZ),
-    Dep::All(JOINT2_RPY),
-    Dep::All(JOINT2_AXIS),
-    Dep::All(JOINT3_XYZ),
-    Dep::All(JOINT3_RPY),
-    Dep::All(JOINT3_AXIS),
-    Dep::All(LINK1_MASS),
-    Dep::All(LINK1_COM),
-    Dep::All(LINK1_RPY),
-    Dep::All(LINK1_INERTIA),
-    Dep::All(LINK2_MASS),
-    Dep::All(LINK2_COM),
-    Dep::All(LINK2_RPY),
-    Dep::All(LINK2_INERTIA),
-    Dep::All(LINK3_MASS),
-    Dep::All(LINK3_COM),
-    Dep::All(LINK3_RPY),
-    Dep::All(LINK3_INERTIA),
-    Dep::All(GRAVITY),
-    Dep::All(M),
-    Dep::All(L),
-    Dep::All(CM),
-    Dep::All(I),
-    Dep::All(G),
-    Dep::All(J_M),
-    Dep::All(N_GEAR),
-    Dep::All(Q0),
-    Dep::All(QD0),
-    Dep::All(UNCERTAINTY),
-    Dep::All(UNCERTAINTY_SEED),
-    Dep::All(UNCERTAINTY_MODE),
-];
+const POSE_DEPS: &[Dep] = with_chain_kinematics!(
+    Q0,
+    L,
+    TIP_XYZ,
+    UNCERTAINTY,
+    UNCERTAINTY_SEED,
+    UNCERTAINTY_MODE,
+);
+const ENERGY_DEPS: &[Dep] = with_chain_kinematics!(
+    ACTUATOR_MODE,
+    M,
+    L,
+    CM,
+    I,
+    G,
+    J_M,
+    N_GEAR,
+    LINK1_MASS,
+    LINK1_COM,
+    LINK1_RPY,
+    LINK1_INERTIA,
+    LINK2_MASS,
+    LINK2_COM,
+    LINK2_RPY,
+    LINK2_INERTIA,
+    LINK3_MASS,
+    LINK3_COM,
+    LINK3_RPY,
+    LINK3_INERTIA,
+    GRAVITY,
+    Q0,
+    QD0,
+    UNCERTAINTY,
+    UNCERTAINTY_SEED,
+    UNCERTAINTY_MODE,
+);
 
 arm_interface::arm_variables! {
     V: Real[3] as INPUT { name: "V", description: "Terminal voltage command of motor {k} (actuator_mode = 0; saturated at +-V_max)", unit: Some("V") }
