@@ -178,6 +178,26 @@ def test_run_fails_on_a_loop_that_lost_the_arm_and_still_writes_its_files(misfit
     assert all((out / name).exists() for name in ("flails.csv", "flails.png", "flails-actuators.png"))
 
 
+def test_told_its_urdf_the_controller_tracks_the_arm_it_lost(misfit_arm, tmp_path):
+    """The anthropomorphic arm with joint-rate friction, which the planar model loses: the
+    controller told its maker's URDF (tests/third_party/misfit_arm_anthropomorphic.urdf, gravity
+    along -y beside it) tracks the quintic within the actuators' peak. The plant is pythonfmu's
+    Newton-Euler (serial_chain.py), not arm-model's."""
+    description = Path(__file__).parent / "third_party" / "misfit_arm_anthropomorphic.urdf"
+    told = {"urdf": str(description), "gravity": [0.0, -9.81, 0.0]}
+    path = scenario(
+        tmp_path, "told-urdf", "torque", {"fmu": str(misfit_arm), "layout": 1, "friction": 1}, told
+    )
+    s = load(path)
+    r = simulate(s, limits={"abort_error": abort_error(s)})
+    m = merit(s, r, nominal_constants(s))
+    print(f"the spatial arm told its URDF: max tracking error {m.max_tracking_error:.2e} rad, peak |tau| "
+          f"{m.peak_tau:.3f} N.m")  # fmt: skip
+    assert lost_the_arm(s, r, m) is None
+    assert m.max_tracking_error < 1e-3
+    assert m.peak_tau < 2.3
+
+
 def test_the_command_beyond_the_peak_for_long_is_a_lost_arm(tmp_path):
     """observer-mask1 (torque mode, from the thesis's wrong estimate) commands past tau_peak for
     26 % of its run and tracks: kept at [merit] beyond_peak = 0.5, lost at 0.2."""
