@@ -600,6 +600,11 @@ def identify(
     if signals not in SIGNALS:
         raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
     require_currents(s)
+    if s.controller.get("structure") == 1:
+        raise IdentificationError(
+            "the controller is told a chain (structure = 1, [controller] urdf): identify fits the planar "
+            "arm's model (docs/model.md 14), a chain's is not built yet; run the chain as its URDF states it"
+        )
     motor = s.mode == "motor"
     centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
     runs = []

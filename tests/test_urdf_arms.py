@@ -181,17 +181,35 @@ def test_a_urdf_the_model_cannot_take_names_the_table_and_the_joint(tmp_path):
         scenario.load(path)
 
 
-def test_a_chain_with_what_only_the_planar_arm_has_is_refused_with_what_to_do(tmp_path):
-    """Uncertainty draws and Cartesian goals are the planar arm's: with a chain the FMU refuses
-    them at initialization, and armsim run says so and exits 1."""
-    base = (
-        f'format = 1\ntitle = "x"\n[simulation]\nmode = "torque"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\n'
+def test_the_thesis_urdf_drawn_by_the_uncertainty_is_the_planar_arm_drawn(tmp_path):
+    """A chain takes the uncertainty's 27 draws as the planar arm does (docs/model.md 5): the
+    default scenario's plant at ±20 %, seed 3, given as scenarios/arms/thesis.urdf, runs as the
+    planar plant of that seed (the controller told the nominal arm both times), and reports the
+    same parameters in use."""
+    text = THESIS_BY_URDF.replace(
+        f"damping = {RAYLEIGH}\n[reference]",
+        f"damping = {RAYLEIGH}\nuncertainty = 0.2\nuncertainty_seed = 3\n[reference]",
     )
-    path = tmp_path / "uncertain.toml"
-    path.write_text(base + "uncertainty = 0.2\n")
-    out = armsim("run", path, "--out", tmp_path / "out")
-    assert out.returncode == 1, out.stderr
-    assert "uncertainty = 0.2 with structure = 1" in out.stderr + out.stdout
+    assert "uncertainty = 0.2" in text
+    path = tmp_path / "thesis-urdf-drawn.toml"
+    path.write_text(text)
+    chain, _ = simulate(scenario.load(path))
+    planar_text = (
+        (ROOT / "scenarios" / "default.toml")
+        .read_text()
+        .replace("[controller]", "[plant]\nuncertainty = 0.2\nuncertainty_seed = 3\n\n[controller]")
+    )
+    (tmp_path / "default-drawn.toml").write_text(planar_text)
+    planar, _ = simulate(scenario.load(tmp_path / "default-drawn.toml"))
+    diff = max(np.abs(np.asarray(chain[f"q[{k}]"]) - planar[f"q[{k}]"]).max() for k in (1, 2, 3))
+    print(
+        f"the thesis's URDF drawn at seed 3 against the planar arm drawn: angles {diff:.1e} rad apart at most"
+    )
+    assert diff <= 1e-12
+    for name in ("m", "l", "cm", "I", "R_a"):
+        got, want = chain[f"{name}_actual[2]"][0], planar[f"{name}_actual[2]"][0]
+        assert got == pytest.approx(want, rel=1e-14), name
+    assert planar["m_actual[2]"][0] != pytest.approx(0.275, rel=1e-3), "the draw must move the mass"
 
 
 def test_a_cartesian_goal_of_a_spatial_arm_is_reached(tmp_path):
@@ -246,3 +264,10 @@ def test_an_unreachable_cartesian_goal_of_a_chain_says_how_close(tmp_path):
         "(tip_goal_x, tip_goal_y, tip_goal_z) = (1, 0, 0.2): the goal is out of reach"
         in out.stderr + out.stdout
     )
+
+
+def test_identify_refuses_a_chain_with_what_to_do(tmp_path):
+    out = armsim("identify", ROOT / "scenarios" / "scara.toml", "--out", tmp_path / "x.toml")
+    assert out.returncode != 0
+    assert "the controller is told a chain (structure = 1" in out.stderr + out.stdout
+    assert not (tmp_path / "x.toml").exists()

@@ -114,6 +114,63 @@ impl ChainParams {
         }
     }
 
+    /// Link `k` (0-based) with its mass scaled by `mass`, its length (the next joint's placement,
+    /// the tip's for the last link) by `length`, its centre of mass by `com` × `length` and its
+    /// inertia tensor by `mass` × `length`² (docs/model.md §5, the planar arm's rule).
+    pub fn scale_link(&mut self, k: usize, mass: f64, length: f64, com: f64) {
+        let (link_mass, link_com, inertia, next) = match k {
+            0 => (
+                &mut self.link1_mass,
+                &mut self.link1_com,
+                &mut self.link1_inertia,
+                &mut self.joint2_xyz,
+            ),
+            1 => (
+                &mut self.link2_mass,
+                &mut self.link2_com,
+                &mut self.link2_inertia,
+                &mut self.joint3_xyz,
+            ),
+            _ => (
+                &mut self.link3_mass,
+                &mut self.link3_com,
+                &mut self.link3_inertia,
+                &mut self.tip_xyz,
+            ),
+        };
+        *link_mass *= mass;
+        link_com.iter_mut().for_each(|c| *c *= com * length);
+        inertia
+            .iter_mut()
+            .for_each(|i| *i *= mass * length * length);
+        next.iter_mut().for_each(|x| *x *= length);
+    }
+
+    /// Link `k`'s (0-based) figures in the planar arm's terms, for the plant's `*_actual`
+    /// outputs: its mass, its length (to the next joint, the tip for the last link), its centre
+    /// of mass as a fraction of that length, its moment of inertia about its joint's axis; for
+    /// the thesis's arm as a chain, m, l, cm and I.
+    pub fn planar_figures(&self, k: usize) -> [f64; 4] {
+        let chain = self.chain();
+        let (link, joint) = (chain.links[k], chain.joints[k]);
+        let length = Vector3::from(match k {
+            0 => self.joint2_xyz,
+            1 => self.joint3_xyz,
+            _ => self.tip_xyz,
+        })
+        .norm();
+        let axis = Vector3::from(joint.axis).normalize();
+        let r = rpy(&link.rpy);
+        let moment = axis.dot(&(r * tensor(&link.inertia) * r.transpose() * axis));
+        // A link of no length (a tool on its joint's axis) has no fraction: 0.
+        let fraction = if length > 0.0 {
+            Vector3::from(link.xyz).norm() / length
+        } else {
+            0.0
+        };
+        [link.mass, length, fraction, moment]
+    }
+
     /// The symmetric damping matrix of (d11, d12, d13, d22, d23, d33).
     pub fn damping_matrix(&self) -> Matrix3<f64> {
         tensor(&self.damping)

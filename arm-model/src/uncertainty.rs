@@ -1,11 +1,15 @@
 //! Parametric uncertainty (docs/model.md §5, thesis 2.62–2.65 and 4.7–4.12).
 //!
 //! γ' = γ (1 − u + 2uα), α ~ U(0, 1), applied independently to each link's m, l, cm and to each
-//! motor's b_v, J_m, K_m, K_g, R_a, L_a; I_k follows as I_k (m'/m)(l'/l)². The 27 α values come
+//! motor's b_v, J_m, K_m, K_g, R_a, L_a; I_k follows as I_k (m'/m)(l'/l)². A chain (§2.1) takes
+//! the same draws: link k's mass, its length (the next joint's placement, the tip's for link 3),
+//! its centre of mass (scaled by the cm and the length factors, as a_k = cm_k l_k is) and its
+//! inertia tensor (by (m'/m)(l'/l)²), so that the thesis's arm drawn as a chain is the planar
+//! arm drawn. The 27 α values come
 //! from a ChaCha8 stream with the user's seed, converted to floats by explicit integer
 //! arithmetic, so the same seed gives the same plant on every machine.
 
-use crate::params::PlantParams;
+use crate::params::{PlantParams, Structure};
 use rand_chacha::rand_core::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -93,10 +97,16 @@ impl Uncertainty {
         let mut p = *nominal;
         for k in 0..3 {
             let (fm, fl) = (scale(3 * k), scale(3 * k + 1));
-            p.arm.m[k] *= fm;
-            p.arm.l[k] *= fl;
-            p.arm.cm[k] *= scale(3 * k + 2);
-            p.arm.inertia[k] *= fm * fl * fl;
+            // The description in use only: the other stays at its defaults.
+            match p.structure {
+                Structure::Planar => {
+                    p.arm.m[k] *= fm;
+                    p.arm.l[k] *= fl;
+                    p.arm.cm[k] *= scale(3 * k + 2);
+                    p.arm.inertia[k] *= fm * fl * fl;
+                }
+                Structure::Chain => p.chain.scale_link(k, fm, fl, scale(3 * k + 2)),
+            }
             let base = 9 + 6 * k;
             let motor = &mut p.motors[k];
             motor.b_v *= scale(base);
@@ -149,6 +159,45 @@ mod tests {
         let mean = u.table.iter().sum::<f64>() / u.table.len() as f64;
         assert!((mean - 0.5).abs() < 0.1);
         assert!(u.table.iter().all(|a| (0.0..1.0).contains(a)));
+    }
+
+    #[test]
+    fn the_thesis_arm_drawn_as_a_chain_is_the_planar_arm_drawn() {
+        use crate::plant::{initial_state, Actuation, Plant};
+        use nalgebra::Vector3;
+        let chain = PlantParams {
+            structure: Structure::Chain,
+            ..PlantParams::default()
+        };
+        for seed in [1, 7] {
+            let planar = Uncertainty::new(0.2, UncertaintyMode::OncePerRun, seed)
+                .next_params(&PlantParams::default());
+            let drawn =
+                Uncertainty::new(0.2, UncertaintyMode::OncePerRun, seed).next_params(&chain);
+            for k in 0..3 {
+                let [m, l, cm, i] = drawn.chain.planar_figures(k);
+                let want = [
+                    planar.arm.m[k],
+                    planar.arm.l[k],
+                    planar.arm.cm[k],
+                    planar.arm.inertia[k],
+                ];
+                for (got, want) in [m, l, cm, i].iter().zip(want) {
+                    assert!(
+                        (got - want).abs() <= 1e-15 * want,
+                        "link {k}: {got} against {want}"
+                    );
+                }
+            }
+            let (a, b) = (
+                Plant::new(planar, Actuation::Motors).unwrap(),
+                Plant::new(drawn, Actuation::Motors).unwrap(),
+            );
+            let x = initial_state(&Vector3::new(0.4, -0.9, 1.3), &Vector3::new(1.0, 0.0, -2.0));
+            let input = Vector3::new(3.0, -1.0, 2.0);
+            let (da, db) = (a.derivative(&x, &input), b.derivative(&x, &input));
+            assert!((da - db).amax() <= 1e-12 * da.amax(), "{da} {db}");
+        }
     }
 
     #[test]

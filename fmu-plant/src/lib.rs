@@ -81,10 +81,18 @@ impl ArmPlant {
 
     fn write_parameters_in_use(&self, v: &mut Values) {
         let p = self.plant.params();
-        v.set_array(M_ACTUAL, p.arm.m);
-        v.set_array(L_ACTUAL, p.arm.l);
-        v.set_array(CM_ACTUAL, p.arm.cm);
-        v.set_array(I_ACTUAL, p.arm.inertia);
+        let (m, l, cm, inertia) = match p.structure {
+            Structure::Planar => (p.arm.m, p.arm.l, p.arm.cm, p.arm.inertia),
+            Structure::Chain => {
+                let figures = std::array::from_fn::<_, 3, _>(|k| p.chain.planar_figures(k));
+                let figure = |i: usize| figures.map(|f| f[i]);
+                (figure(0), figure(1), figure(2), figure(3))
+            }
+        };
+        v.set_array(M_ACTUAL, m);
+        v.set_array(L_ACTUAL, l);
+        v.set_array(CM_ACTUAL, cm);
+        v.set_array(I_ACTUAL, inertia);
         let motor = |f: fn(&arm_model::params::MotorParams) -> f64| p.motors.each_ref().map(f);
         v.set_array(B_V_ACTUAL, motor(|m| m.b_v));
         v.set_array(J_M_ACTUAL, motor(|m| m.j_m));
@@ -119,9 +127,6 @@ impl Model for ArmPlant {
             _ => Actuation::Torques,
         };
         let fraction = v.real(UNCERTAINTY);
-        if fraction > 0.0 && nominal.structure == Structure::Chain {
-            return Err(format!("uncertainty = {fraction} with structure = 1: the parametric uncertainty draws the planar arm's m, l, cm and the motors (docs/model.md 5); a chain's is not drawn yet, so set uncertainty = 0"));
-        }
         let mut uncertainty = (fraction > 0.0).then(|| {
             let mode = match v.integer(UNCERTAINTY_MODE) {
                 0 => UncertaintyMode::OncePerRun,
