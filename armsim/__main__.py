@@ -158,7 +158,7 @@ def _urdf(args) -> int:
     from armsim import urdf
 
     try:
-        chain = urdf.read(args.urdf)
+        chain = urdf.read(args.urdf, tip=args.tip)
     except urdf.UrdfError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -305,6 +305,7 @@ def main(argv=None) -> int:
     p.add_argument(
         "--out", type=Path, required=True, help="the TOML file to write ([plant] and [controller])"
     )
+    p.add_argument("--tip", help="the tip link (default: the end of the fixed links below joint 3's link)")
     p.set_defaults(func=_urdf)
     p = sub.add_parser("identify", help="identify the controller's model from the scenario's plant")
     p.add_argument("scenario", type=Path)

@@ -334,7 +334,8 @@ MISFIT = "the plant does not fit the controller's model: a rigid arm of this str
 # The likely causes of a misfit, the likeliest first.
 CAUSES = (
     "the arm's layout: joint axes that are not all parallel and horizontal (a spatial arm, a base "
-    "yaw), which the controller's planar model (docs/model.md section 1) cannot describe",
+    "yaw), which the controller's planar model (docs/model.md section 1) cannot describe: give the "
+    'controller its URDF instead ([controller] urdf = "arm.urdf", docs/model.md section 2.1)',
     "the friction's form: viscous friction on the joint rates rather than on the absolute link "
     "speeds (the model's Rayleigh function), or Coulomb friction",
     "flexibility or backlash in the joints, gears or links",
@@ -465,8 +466,8 @@ def lost_excitation(
         f"t = {r['time'][-1]:.4g} s of {duration:g} s, where "
         + " and ".join(found or ["an angle or a command was not finite"])
         + f"; peaks until then: {', '.join(peaks)}. The controller is told {told}: try a smaller "
-        f"--amplitude (now {amplitude:g}), or tell it more of the arm ([controller] m, cm, I, mu; "
-        "tau_peak or i_peak if the actuators allow more)"
+        f"--amplitude (now {amplitude:g}), or tell it more of the arm ([controller] m, cm, I, mu, or "
+        "its URDF for another layout; tau_peak or i_peak if the actuators allow more)"
     )
 
 

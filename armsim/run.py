@@ -290,7 +290,8 @@ def lost_the_arm(s: Scenario, r: dict, m: Merit, track: np.ndarray | None = None
 LOST_ADVICE = (
     "the controller's model likely does not describe this plant (its layout, its friction, its "
     "parameters): identify it (python -m armsim identify {scenario} --out FILE.toml, docs/model.md "
-    "section 14) and run with --controller FILE.toml, or tell the controller more in [controller]"
+    "section 14) and run with --controller FILE.toml, or tell the controller more in [controller]; "
+    'an arm of another layout or friction by its URDF ([controller] urdf = "arm.urdf")'
 )
 
 
@@ -392,6 +393,10 @@ def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
         ax.set_title("Energy dissipated", fontsize=9)
     elif name == "parameters":
         drawn = [name.removesuffix(f"{ACTUAL}[1]") for name in r if name.endswith(f"{ACTUAL}[1]")]
+        chain = s.plant.get("structure") == 1
+        if chain:  # a chain's link figures (docs/interface.md): its nominal mass only is at hand
+            constants = {**constants, "m[1]": s.plant.get("link1_mass", constants.get("m[1]"))}
+            drawn = [base for base in drawn if base not in ("l", "cm", "I")]
         for c, base in enumerate(drawn):
             ref = constants.get(f"{base}[1]", constants.get(base))
             ax.plot(t, r[f"{base}_actual[1]"] / ref, color=f"C{c}", lw=0.8, label=base)
@@ -400,6 +405,8 @@ def _panel(ax, name: str, s: Scenario, r: dict, constants: dict):
     elif name == "tip":
         ax.plot(t, r["tip_x"], label="x")
         ax.plot(t, r["tip_y"], label="y")
+        if "tip_z" in r and np.any(r["tip_z"]):  # a spatial chain's
+            ax.plot(t, r["tip_z"], label="z")
         ax.set_ylabel("tip [m]")
         ax.set_title("End-effector position", fontsize=9)
     ax.grid(True)

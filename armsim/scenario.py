@@ -391,6 +391,12 @@ class ParameterTable:
             variables = self.arrays[key]
             if variables[0].causality == "input" and not key.endswith("_in"):
                 check.fail(where, f"{key!r} is an input of {self.model}, connected by the master")
+            if key in urdf.VECTORS and not isinstance(value, list):
+                check.fail(
+                    where,
+                    f"expected {len(variables)} values: {key} is a vector or tensor, so one value for "
+                    "every element would be another one, not a scaled one (docs/interface.md)",
+                )
             values = value if isinstance(value, list) else [value] * len(variables)
             if len(values) != len(variables):
                 check.fail(where, f"expected {len(variables)} values (or one for all), got {len(values)}")
@@ -537,11 +543,13 @@ def _with_urdf(check: _Checker, table: str, base: Path, data: dict) -> dict:
     if "urdf" not in data:
         return data
     data = dict(data)
-    given = data.pop("urdf")
+    given, tip = data.pop("urdf"), data.pop("tip", None)
     if not isinstance(given, str):
         check.fail(f"[{table}] urdf", f"expected a path, got {given!r}")
+    if tip is not None and not isinstance(tip, str):
+        check.fail(f"[{table}] tip", f"expected a link's name, got {tip!r}")
     try:
-        chain = urdf.read(base / given)
+        chain = urdf.read(base / given, tip=tip)
     except urdf.UrdfError as e:
         check.fail(f"[{table}] urdf", str(e))
     parameters = chain.parameters()
@@ -610,6 +618,12 @@ def load(
         check.fail("[simulation]", str(e))
     given_plant = dict(data.get("plant", {}))
     spec = _plant_spec(check, path, given_plant, plant_fmu, sim["plant_rel_tol"])
+    if "urdf" in given_plant and "structure" not in ParameterTable(spec.fmu).arrays:
+        check.fail(
+            "[plant] urdf",
+            f"{spec.fmu.name} takes no chain parameters (structure): a URDF describes ArmPlant's arm, "
+            "while a plant of another make is its own description",
+        )
     given_plant = _with_urdf(check, "plant", path.parent, given_plant)
     try:
         interface_of(spec)

@@ -16,6 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
+# The chain's parameters that are vectors or tensors (docs/interface.md): a scenario gives all
+# their values, since one value for every element would be another vector, not a scaled one.
+VECTORS = frozenset(
+    [f"joint{k}_{p}" for k in (1, 2, 3) for p in ("xyz", "rpy", "axis")]
+    + [f"link{k}_{p}" for k in (1, 2, 3) for p in ("com", "rpy", "inertia")]
+    + ["gravity", "damping", "tip_xyz"]
+)
 # URDF has no gravity; ROS's convention is z up.
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 MOVING = ("revolute", "continuous")
@@ -115,15 +122,44 @@ def parameter_tables(chain: Chain) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _tip(path: Path, children: dict, last: str, name: str | None) -> tuple[str, np.ndarray]:
+    """The tip link and its frame in link 3's (`last`'s) frame: the link `name` among those fixed
+    to link 3, or the end of their line."""
+    fixed: dict[str, np.ndarray] = {last: np.eye(4)}
+    leaves, todo = [], [last]
+    while todo:
+        link = todo.pop()
+        below = [j for j in children.get(link, []) if j.type == "fixed"]
+        if not below:
+            leaves.append(link)
+        for joint in below:
+            fixed[joint.child] = fixed[link] @ (np.eye(4) if joint.origin is None else joint.origin)
+            todo.append(joint.child)
+    if name is not None:
+        if name not in fixed:
+            raise UrdfError(
+                f"{path}: tip = {name!r} is not link '{last}' or a link fixed to it "
+                f"(those are: {', '.join(sorted(fixed))})"
+            )
+        return name, fixed[name]
+    if len(leaves) > 1:
+        raise UrdfError(
+            f"{path}: several links are fixed below link '{last}' ({', '.join(sorted(leaves))}): "
+            f'name the tip, tip = "LINK" beside urdf (armsim urdf --tip LINK)'
+        )
+    return leaves[0], fixed[leaves[0]]
+
+
 def rpy_of(rotation: np.ndarray) -> tuple[float, float, float]:
-    """URDF's roll, pitch, yaw of a rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll); at pitch ±π/2,
-    where only roll ∓ yaw is defined, roll = 0."""
+    """URDF's roll, pitch, yaw of a rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll), accurate also
+    near pitch ±π/2: yaw from R's first column, then pitch and roll from R turned back by it (at
+    ±π/2 exactly, where only roll ∓ yaw is defined, yaw = 0)."""
     r = rotation
-    cos_pitch = math.hypot(r[2, 1], r[2, 2])
-    pitch = math.atan2(-r[2, 0], cos_pitch) + 0.0  # no -0.0 in the tables
-    if cos_pitch < 1e-12:
-        return 0.0, pitch, math.atan2(-r[0, 1], r[1, 1])
-    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
+    yaw = math.atan2(r[1, 0], r[0, 0])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    pitch = math.atan2(-r[2, 0], cy * r[0, 0] + sy * r[1, 0])
+    roll = math.atan2(sy * r[0, 2] - cy * r[1, 2], cy * r[1, 1] - sy * r[0, 1])
+    return roll + 0.0, pitch + 0.0, yaw + 0.0  # no -0.0 in the tables
 
 
 def _six(tensor: np.ndarray) -> tuple[float, ...]:
@@ -167,8 +203,10 @@ class _Parts:
         return Body(self.link, mass, _floats(com), _six(tensor))
 
 
-def read(path: str | Path, gravity=DEFAULT_GRAVITY) -> Chain:
-    """The chain of the URDF at `path` (UrdfError if the model cannot take it)."""
+def read(path: str | Path, gravity=DEFAULT_GRAVITY, tip: str | None = None) -> Chain:
+    """The chain of the URDF at `path` (UrdfError if the model cannot take it). The tip is the
+    link `tip`, fixed to link 3; by default the end of the fixed joints below link 3, which must
+    then be one line of links (link 3 itself where none hangs from it)."""
     import yourdfpy
 
     path = Path(path)
@@ -245,14 +283,7 @@ def read(path: str | Path, gravity=DEFAULT_GRAVITY) -> Chain:
                 velocity=float(limit.velocity) if limit and limit.velocity else None,
             )
         )
-    last = moving[-1][0].child
-    tip, frame = last, np.eye(4)
-    while True:
-        below = [j for j in children.get(tip, []) if j.type == "fixed"]
-        if len(below) != 1:
-            break
-        tip = below[0].child
-        frame = frame @ (np.eye(4) if below[0].origin is None else below[0].origin)
+    tip, frame = _tip(path, children, moving[-1][0].child, tip)
     return Chain(
         path=path,
         joints=tuple(placements),

@@ -106,11 +106,19 @@ def test_fixed_joints_merge_as_pinocchio_merges_them():
 
 
 @pytest.mark.parametrize(
-    "rpy", [(0.3, -0.7, 2.1), (0.0, np.pi / 2, 0.4), (1.0, -np.pi / 2, -2.0), (-3.0, 0.2, 3.1)]
+    "rpy",
+    [
+        (0.3, -0.7, 2.1),
+        (0.0, np.pi / 2, 0.4),
+        (1.0, -np.pi / 2, -2.0),
+        (-3.0, 0.2, 3.1),
+        (0.7, 1.57079632679, -1.2),  # 5e-12 from gimbal lock, where roll and yaw nearly merge
+        (-2.2, -np.pi / 2 + 1e-8, 0.9),
+    ],
 )
 def test_rpy_round_trips(rpy):
     rotation = pin.rpy.rpyToMatrix(*rpy)
-    assert np.allclose(pin.rpy.rpyToMatrix(*urdf.rpy_of(rotation)), rotation, atol=1e-15)
+    assert np.abs(pin.rpy.rpyToMatrix(*urdf.rpy_of(rotation)) - rotation).max() < 1e-15
 
 
 def _edited(tmp_path, old: str, new: str, source=ARMS / "anthropomorphic.urdf") -> Path:

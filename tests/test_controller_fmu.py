@@ -63,6 +63,14 @@ def test_validation_and_interface():
         ({"t_final": 0.0}, "t_final = 0 must be after t_start = 0"),
         ({"target_space": 1, "tip_goal_x": 0.6, "tip_goal_y": 0.0}, "out of reach"),
         ({"target_space": 1, "elbow": 0}, "elbow = 0"),
+        # Each structure's goal has its own parameters (one way to set each quantity).
+        ({"target_space": 1, "tip_goal_z": 0.1}, "tip_goal_z = 0.1 is set, but the goal of structure = 0"),
+        (
+            {"structure": 1, "target_space": 1, "tip_goal_phi": 1.0},
+            "tip_goal_phi = 1 is set, but the goal of structure = 1",
+        ),
+        # The default chain (the thesis's arm in URDF's frame) is planar: no goal point for it.
+        ({"structure": 1, "target_space": 1}, "target_space = 1 with a planar chain"),
         ({"m[1]": -1.0}, "m[1] = -1"),
         ({"L_a[2]": 0.0}, "L_a[2] = 0"),
         ({"gain_update_every": 0}, "gain_update_every = 0"),

@@ -160,6 +160,51 @@ def test_armsim_urdf_writes_both_tables_and_the_controller_table_tells_the_contr
     assert all(np.array_equal(by_table[f"q[{k}]"], by_urdf[f"q[{k}]"]) for k in (1, 2, 3))
 
 
+def test_a_chain_vector_given_one_value_is_refused(tmp_path):
+    """damping = 0.02 would be a coupled matrix of 0.02s, gravity = -9.81 (-9.81, -9.81, -9.81)."""
+    text = f'format = 1\ntitle = "x"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\ndamping = 0.02\n'
+    path = tmp_path / "scalar.toml"
+    path.write_text(text)
+    with pytest.raises(
+        scenario.ScenarioError, match=r"\[plant\] damping: expected 6 values: damping is a vector"
+    ):
+        scenario.load(path)
+
+
+def test_the_tip_is_the_line_of_fixed_links_or_the_one_named(tmp_path):
+    """Two links fixed to link 3 (a camera and a tool): the tip must be named."""
+    text = (
+        (ARMS / "anthropomorphic.urdf")
+        .read_text()
+        .replace(
+            "</robot>",
+            '<joint name="camera_mount" type="fixed"><parent link="forearm"/><child link="camera"/>'
+            '<origin xyz="0.05 0 0.03"/></joint><link name="camera"/></robot>',
+        )
+    )
+    path = tmp_path / "two-tips.urdf"
+    path.write_text(text)
+    with pytest.raises(
+        urdf.UrdfError, match=r"several links are fixed below link 'forearm' \(camera, gripper\)"
+    ):
+        urdf.read(path)
+    assert urdf.read(path, tip="camera").tip_xyz == pytest.approx((0.05, 0.0, 0.03))
+    assert urdf.read(path, tip="gripper").tip_xyz == urdf.read(ARMS / "anthropomorphic.urdf").tip_xyz
+    with pytest.raises(urdf.UrdfError, match=r"tip = 'pedestal' is not link 'forearm' or a link fixed to it"):
+        urdf.read(path, tip="pedestal")
+
+
+def test_a_urdf_for_a_plant_of_another_make_is_refused(tmp_path):
+    foreign = ROOT / "target" / "fmu" / "examples" / "ForeignArm.fmu"
+    text = f'format = 1\ntitle = "x"\n[plant]\nfmu = "{require(foreign)}"\nurdf = "{ARMS / "scara.urdf"}"\n'
+    path = tmp_path / "foreign.toml"
+    path.write_text(text)
+    with pytest.raises(
+        scenario.ScenarioError, match=r"\[plant\] urdf: ForeignArm.fmu takes no chain parameters"
+    ):
+        scenario.load(path)
+
+
 def test_a_parameter_beside_the_urdf_is_refused_by_name(tmp_path):
     text = f'format = 1\ntitle = "x"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\nlink2_mass = 0.5\n'
     path = tmp_path / "both.toml"

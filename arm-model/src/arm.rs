@@ -85,12 +85,51 @@ impl ArmDynamics {
                 Some(m) => ArmDynamics::with_motors(&params.arm, m),
                 None => ArmDynamics::bare(&params.arm),
             },
-            Structure::Chain => ArmDynamics::chain(
-                ChainModel::new(&params.chain.chain())?,
-                params.chain.damping_matrix(),
-                motors,
-            ),
+            Structure::Chain => {
+                let dynamics = ArmDynamics::chain(
+                    ChainModel::new(&params.chain.chain())?,
+                    params.chain.damping_matrix(),
+                    motors,
+                );
+                dynamics.check_mass_matrix()?;
+                dynamics
+            }
         })
+    }
+
+    /// Refuses a chain whose M is singular at θ = 0 (a joint that moves no inertia: every mass
+    /// beyond it on its axis, none with inertia about it), naming that joint's link; the planar
+    /// arm's validated parameters exclude it.
+    fn check_mass_matrix(&self) -> Result<(), ParamError> {
+        let m = self.mass_matrix(&Vector3::zeros());
+        // The leading minors: the first joint k whose block is singular is the one that moves
+        // nothing the joints before it do not.
+        for k in 0..3 {
+            let minor = m.view((0, 0), (k + 1, k + 1)).determinant();
+            let scale = (0..=k)
+                .map(|i| m[(i, i)])
+                .product::<f64>()
+                .abs()
+                .max(f64::MIN_POSITIVE);
+            if minor.is_nan() || minor <= 1e-12 * scale {
+                return Err(ParamError {
+                    name: format!("link{}_inertia", k + 1),
+                    value: m[(k, k)],
+                    rule: "(the mass matrix's diagonal entry, the value) leaves the mass matrix \
+                           singular: the joint moves no inertia (the links beyond it have their \
+                           masses on its axis and no inertia about it); give them their inertia",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// A chain's model (None for the planar arm).
+    pub fn chain_model(&self) -> Option<&ChainModel> {
+        match &self.form {
+            Form::Chain(chain) => Some(chain),
+            Form::Planar { .. } => None,
+        }
     }
 
     /// The bare arm, driven by ideal joint torques.

@@ -148,7 +148,8 @@ impl ChainParams {
 
     /// Link `k`'s (0-based) figures in the planar arm's terms, for the plant's `*_actual`
     /// outputs: its mass, its length (to the next joint, the tip for the last link), its centre
-    /// of mass as a fraction of that length, its moment of inertia about its joint's axis; for
+    /// of mass as a fraction of that length, its centroidal moment of inertia about its joint
+    /// axis's direction (as the planar arm's I is centroidal); for
     /// the thesis's arm as a chain, m, l, cm and I.
     pub fn planar_figures(&self, k: usize) -> [f64; 4] {
         let chain = self.chain();
@@ -382,9 +383,10 @@ impl ChainModel {
     }
 
     /// Joint angles that put the tip point `local` of link 3 at `goal` (docs/model.md §2.1): a
-    /// damped Newton iteration from a grid of starts, every solution kept (angles in (−π, π]);
-    /// `elbow` = +1 or −1 picks the sign of θ3, and among those the solution nearest `near` (the
-    /// trajectory's start). No closed form serves a general chain, hence the search.
+    /// damped Newton iteration from a grid of starts, every solution kept; `elbow` = +1 or −1
+    /// picks the sign of θ3 (wrapped to (−π, π]), and among those the solution nearest `near`
+    /// (the trajectory's start), each angle the turn of it nearest `near`'s. No closed form
+    /// serves a general chain, hence the search.
     pub fn inverse_kinematics(
         &self,
         local: &Vector3<f64>,
@@ -405,18 +407,12 @@ impl ChainModel {
             if miss > 1e-12 * scale {
                 continue;
             }
-            let q = q.map(|a| {
-                let wrapped = a.rem_euclid(std::f64::consts::TAU);
-                if wrapped > std::f64::consts::PI {
-                    wrapped - std::f64::consts::TAU
-                } else {
-                    wrapped
-                }
-            });
-            if q[2] * elbow.signum() < 0.0 {
+            if wrap(q[2]) * elbow.signum() < 0.0 {
                 other_branch = true;
                 continue;
             }
+            // Each angle the turn of it nearest the start's: no needless unwinding.
+            let q = Vector3::from_fn(|k, _| near[k] + wrap(q[k] - near[k]));
             let distance = (q - near).norm();
             if best.is_none_or(|(d, _)| distance < d) {
                 best = Some((distance, q));
@@ -577,6 +573,16 @@ impl ChainModel {
         -(0..3)
             .map(|i| self.mass[i] * self.gravity.dot(&data.com[i]))
             .sum::<f64>()
+    }
+}
+
+/// An angle wrapped to (−π, π].
+fn wrap(angle: f64) -> f64 {
+    let wrapped = angle.rem_euclid(std::f64::consts::TAU);
+    if wrapped > std::f64::consts::PI {
+        wrapped - std::f64::consts::TAU
+    } else {
+        wrapped
     }
 }
 

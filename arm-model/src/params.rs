@@ -403,8 +403,9 @@ impl PlantParams {
                 }
                 Structure::Chain => {
                     "is set, but structure = 1 (a chain: joint*, link*, gravity, damping, \
-                     tip_xyz) does not use it: set the chain's own parameter, or leave it at \
-                     its default"
+                     tip_xyz) does not use it: set the chain's own parameter (link*_mass for m, \
+                     joint*_xyz and tip_xyz for l, link*_com for cm, link*_inertia for I, \
+                     damping for mu, gravity for g), or leave it at its default"
                 }
             },
         };

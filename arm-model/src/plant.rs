@@ -5,7 +5,6 @@
 //! input the currents stay zero and the rotors are not modelled (docs/model.md §3, last item).
 
 use crate::arm::ArmDynamics;
-use crate::chain::ChainModel;
 use crate::kinematics::{tip_pose, TipPose};
 use crate::params::{ParamError, PlantParams, Structure};
 use nalgebra::{SVector, Vector3};
@@ -193,9 +192,12 @@ impl Plant {
         match self.params.structure {
             Structure::Planar => tip_pose(&self.params.arm, &theta(x)),
             Structure::Chain => {
-                let chain = ChainModel::new(&self.params.chain.chain())
-                    .expect("the plant's parameters were validated");
-                let p = chain.point_of_last_link(&theta(x), &self.params.chain.tip_xyz.into());
+                let p = self
+                    .dynamics
+                    .chain_model()
+                    .map_or_else(Vector3::zeros, |chain| {
+                        chain.point_of_last_link(&theta(x), &self.params.chain.tip_xyz.into())
+                    });
                 TipPose {
                     x: p[0],
                     y: p[1],
@@ -282,6 +284,23 @@ mod tests {
         p.chain.damping = [0.0; 6];
         p.chain.link3_mass = 0.0;
         assert_eq!(p.validate().unwrap_err().name, "link3_mass");
+    }
+
+    #[test]
+    fn a_chain_whose_joint_moves_no_inertia_is_refused_by_name() {
+        // Link 3 a point mass on joint 3's axis: M33 = 0 without rotors.
+        let mut p = PlantParams {
+            structure: Structure::Chain,
+            ..PlantParams::default()
+        };
+        p.chain.link3_com = [0.0; 3];
+        p.chain.link3_inertia = [0.0; 6];
+        p.chain.tip_xyz = [0.0; 3];
+        let e = Plant::new(p, Actuation::Torques).unwrap_err();
+        assert_eq!(e.name, "link3_inertia");
+        assert!(e.to_string().contains("moves no inertia"), "{e}");
+        // The rotor's inertia makes it move something: accepted in motor mode.
+        Plant::new(p, Actuation::Motors).unwrap();
     }
 
     #[test]

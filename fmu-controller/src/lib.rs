@@ -40,6 +40,18 @@ fn joint_goal(v: &Values, plant: &PlantParams) -> Result<Vector3<f64>, String> {
     if elbow == 0 {
         return Err("elbow = 0: choose +1 or -1".into());
     }
+    // Each goal parameter belongs to one structure's goal (one way to set each quantity).
+    let other = match plant.structure {
+        Structure::Chain => TIP_GOAL_PHI,
+        Structure::Planar => TIP_GOAL_Z,
+    };
+    let (unused, value) = (&TABLE[other.index], v.real(other));
+    if Some(value) != unused.start_value(0) {
+        return Err(format!(
+            "{} = {value} is set, but the goal of structure = {} does not use it: leave it at its default",
+            unused.name, plant.structure as u8
+        ));
+    }
     if plant.structure == Structure::Chain {
         return chain_goal(v, plant, elbow as f64);
     }
