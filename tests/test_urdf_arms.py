@@ -160,15 +160,18 @@ def test_armsim_urdf_writes_both_tables_and_the_controller_table_tells_the_contr
     assert all(np.array_equal(by_table[f"q[{k}]"], by_urdf[f"q[{k}]"]) for k in (1, 2, 3))
 
 
+def refused(tmp_path, plant: str, message: str):
+    """A scenario whose [plant] table is `plant` does not load, with `message`."""
+    path = tmp_path / "refused.toml"
+    path.write_text(f'format = 1\ntitle = "x"\n[plant]\n{plant}\n')
+    with pytest.raises(scenario.ScenarioError, match=message):
+        scenario.load(path)
+
+
 def test_a_chain_vector_given_one_value_is_refused(tmp_path):
     """damping = 0.02 would be a coupled matrix of 0.02s, gravity = -9.81 (-9.81, -9.81, -9.81)."""
-    text = f'format = 1\ntitle = "x"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\ndamping = 0.02\n'
-    path = tmp_path / "scalar.toml"
-    path.write_text(text)
-    with pytest.raises(
-        scenario.ScenarioError, match=r"\[plant\] damping: expected 6 values: damping is a vector"
-    ):
-        scenario.load(path)
+    plant = f'urdf = "{ARMS / "scara.urdf"}"\ndamping = 0.02'
+    refused(tmp_path, plant, r"\[plant\] damping: expected 6 values: damping is a vector")
 
 
 def test_the_tip_is_the_line_of_fixed_links_or_the_one_named(tmp_path):
@@ -195,22 +198,14 @@ def test_the_tip_is_the_line_of_fixed_links_or_the_one_named(tmp_path):
 
 
 def test_a_urdf_for_a_plant_of_another_make_is_refused(tmp_path):
-    foreign = ROOT / "target" / "fmu" / "examples" / "ForeignArm.fmu"
-    text = f'format = 1\ntitle = "x"\n[plant]\nfmu = "{require(foreign)}"\nurdf = "{ARMS / "scara.urdf"}"\n'
-    path = tmp_path / "foreign.toml"
-    path.write_text(text)
-    with pytest.raises(
-        scenario.ScenarioError, match=r"\[plant\] urdf: ForeignArm.fmu takes no chain parameters"
-    ):
-        scenario.load(path)
+    foreign = require(ROOT / "target" / "fmu" / "examples" / "ForeignArm.fmu")
+    plant = f'fmu = "{foreign}"\nurdf = "{ARMS / "scara.urdf"}"'
+    refused(tmp_path, plant, r"\[plant\] urdf: ForeignArm.fmu takes no chain parameters")
 
 
 def test_a_parameter_beside_the_urdf_is_refused_by_name(tmp_path):
-    text = f'format = 1\ntitle = "x"\n[plant]\nurdf = "{ARMS / "scara.urdf"}"\nlink2_mass = 0.5\n'
-    path = tmp_path / "both.toml"
-    path.write_text(text)
-    with pytest.raises(scenario.ScenarioError, match=r"\[plant\] link2_mass: given by \[plant\] urdf"):
-        scenario.load(path)
+    plant = f'urdf = "{ARMS / "scara.urdf"}"\nlink2_mass = 0.5'
+    refused(tmp_path, plant, r"\[plant\] link2_mass: given by \[plant\] urdf")
 
 
 def test_a_urdf_the_model_cannot_take_names_the_table_and_the_joint(tmp_path):
