@@ -84,6 +84,23 @@ def test_the_model_of_a_urdf_is_pinocchios(path):
         close(g0 + matrix(got["gravity_secant"]) @ q, g, f"{path.name} G(0) + G̃ q")
 
 
+@pytest.mark.parametrize("path", URDFS, ids=lambda p: p.stem)
+def test_the_regressor_is_pinocchios(path):
+    """ChainModel::regressor (the identification's model, docs/model.md §14) against Pinocchio's
+    computeJointTorqueRegressor at random states: the same 3 × 30 matrix, the standard parameters
+    in Pinocchio's order and frames, to 1e-10 of its largest entry."""
+    reference = pinocchio_model(path)
+    data = reference.createData()
+    rng = np.random.default_rng(5)
+    draw = {"q": np.pi, "qd": 4.0, "tau": 0.0, "qdd": 6.0}
+    states = [{k: list(rng.uniform(-bound, bound, 3)) for k, bound in draw.items()} for _ in range(20)]
+    for state, got in zip(states, terms(urdf.read(path).model(), states), strict=True):
+        q, qd, qdd = (np.array(state[k]) for k in ("q", "qd", "qdd"))
+        want = pin.computeJointTorqueRegressor(reference, data, configuration(reference, q), qd, qdd)
+        ours = np.asarray(got["regressor"], dtype=float).reshape(30, 3).T
+        close(ours, want, f"{path.name} regressor at {q}")
+
+
 def test_the_thesis_urdf_is_the_thesis_arm():
     """scenarios/arms/thesis.urdf is docs/model.md §4's arm: its static gravity torque at
     θ = (π/2, 0, 0) is §2's (1.9060, 0.8471, 0.2118) N·m."""

@@ -16,7 +16,7 @@
 //! nalgebra types without allocating (the FMU's state must stay one `Copy` value).
 
 use crate::params::{check, ArmParams, ChainParams, ParamError, Rule};
-use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// A revolute joint as URDF states it: its frame's origin in the parent link's frame (`xyz`,
@@ -563,6 +563,70 @@ impl ChainModel {
             })
     }
 
+    /// Each link's ten standard inertial parameters, the quantities its dynamics are linear in:
+    /// [m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz] with c the centre of mass and
+    /// I the tensor about the link frame's origin, in that frame (Pinocchio's order), link by link.
+    pub fn standard_parameters(&self) -> StandardParameters {
+        let mut pi = StandardParameters::zeros();
+        for i in 0..3 {
+            let (m, c) = (self.mass[i], self.com[i]);
+            let origin =
+                self.inertia[i] + m * (c.dot(&c) * Matrix3::identity() - c * c.transpose());
+            let values = [
+                m,
+                m * c[0],
+                m * c[1],
+                m * c[2],
+                origin[(0, 0)],
+                origin[(0, 1)],
+                origin[(1, 1)],
+                origin[(0, 2)],
+                origin[(1, 2)],
+                origin[(2, 2)],
+            ];
+            pi.fixed_rows_mut::<10>(10 * i).copy_from_slice(&values);
+        }
+        pi
+    }
+
+    /// The joint torque regressor Y(q, q̇, q̈), τ = M q̈ + C q̇ + G = Y π with π the standard
+    /// parameters ([`ChainModel::standard_parameters`]; the identification's model, docs/model.md
+    /// §14): Newton–Euler about each link frame's origin, linear in (m, m c, I), with each
+    /// parameter alone. Pinocchio's `computeJointTorqueRegressor` is its reference (a test).
+    pub fn regressor(&self, q: &Vector3<f64>, qd: &Vector3<f64>, qdd: &Vector3<f64>) -> Regressor {
+        let frames = self.frames(q);
+        // Each link's angular velocity and acceleration, and its origin's acceleration, gravity
+        // as the base's upward acceleration.
+        let (mut omega, mut alpha) = (Vector3::zeros(), Vector3::zeros());
+        let mut accel = -self.gravity;
+        let mut previous = Vector3::zeros();
+        let mut motion = [(Vector3::zeros(), Vector3::zeros(), Vector3::zeros()); 3];
+        for (j, (_, origin, axis)) in frames.iter().enumerate() {
+            let arm = origin - previous;
+            accel += alpha.cross(&arm) + omega.cross(&omega.cross(&arm));
+            let spin = axis * qd[j];
+            alpha += axis * qdd[j] + omega.cross(&spin);
+            omega += spin;
+            previous = *origin;
+            motion[j] = (omega, alpha, accel);
+        }
+        let mut y = Regressor::zeros();
+        for (j, &(omega, alpha, accel)) in motion.iter().enumerate() {
+            let rotation = frames[j].0;
+            for p in 0..10 {
+                let (mass, first, second) = unit_parameter(p);
+                let h = rotation * first;
+                let inertia = rotation * second * rotation.transpose();
+                let force = mass * accel + alpha.cross(&h) + omega.cross(&omega.cross(&h));
+                let moment = inertia * alpha + omega.cross(&(inertia * omega)) + h.cross(&accel);
+                for (i, (_, origin, axis)) in frames.iter().enumerate().take(j + 1) {
+                    y[(i, 10 * j + p)] = axis.dot(&(moment + (frames[j].1 - origin).cross(&force)));
+                }
+            }
+        }
+        y
+    }
+
     /// Kinetic energy ½ q̇ᵀ M q̇ of the links.
     pub fn kinetic_energy(&self, data: &ChainData, qd: &Vector3<f64>) -> f64 {
         0.5 * qd.dot(&(self.mass_matrix(data) * qd))
@@ -573,6 +637,37 @@ impl ChainModel {
         -(0..3)
             .map(|i| self.mass[i] * self.gravity.dot(&data.com[i]))
             .sum::<f64>()
+    }
+}
+
+/// The standard parameters of the three links, ten a link (docs/model.md §14).
+pub type StandardParameters = SVector<f64, 30>;
+/// The joint torque regressor: τ = Y π.
+pub type Regressor = SMatrix<f64, 3, 30>;
+
+/// Standard parameter `p` of a link alone: its mass, first moment and tensor about the origin.
+fn unit_parameter(p: usize) -> (f64, Vector3<f64>, Matrix3<f64>) {
+    let entry = |r: usize, c: usize| {
+        Matrix3::from_fn(|i, j| {
+            if (i, j) == (r, c) || (i, j) == (c, r) {
+                1.0
+            } else {
+                0.0
+            }
+        })
+    };
+    match p {
+        0 => (1.0, Vector3::zeros(), Matrix3::zeros()),
+        1..=3 => (
+            0.0,
+            Vector3::from_fn(|i, _| if i == p - 1 { 1.0 } else { 0.0 }),
+            Matrix3::zeros(),
+        ),
+        // I_xx, I_xy, I_yy, I_xz, I_yz, I_zz
+        _ => {
+            let (r, c) = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)][p - 4];
+            (0.0, Vector3::zeros(), entry(r, c))
+        }
     }
 }
 
@@ -912,6 +1007,24 @@ mod tests {
         assert!(ChainModel::new(&Chain::planar(&ArmParams::default()))
             .unwrap()
             .is_planar());
+    }
+
+    #[test]
+    fn the_regressor_times_the_standard_parameters_is_the_inverse_dynamics() {
+        // Newton–Euler against M q̈ + C q̇ + G of the Jacobians' path: two derivations.
+        let m = model();
+        let pi = m.standard_parameters();
+        for (n, (q, qd)) in states().into_iter().enumerate() {
+            let qdd = Vector3::new((n as f64).sin() * 3.0, (0.3 * n as f64).cos() * 2.0, -1.5);
+            let data = m.data(&q);
+            let want =
+                m.mass_matrix(&data) * qdd + m.coriolis_matrix(&data, &qd) * qd + m.gravity(&data);
+            let got = m.regressor(&q, &qd, &qdd) * pi;
+            assert!(
+                (got - want).norm() <= 1e-12 * want.norm().max(1.0),
+                "{got} {want}"
+            );
+        }
     }
 
     #[test]
