@@ -142,6 +142,26 @@ def test_the_shipped_urdf_arms_track_with_the_same_controller(name, bound):
     assert run.lost_the_arm(s, r, merit) is None
 
 
+@pytest.mark.parametrize(
+    "name, bound", [("anthropomorphic", 1e-3), ("scara", 1e-5)], ids=["anthropomorphic", "scara"]
+)
+def test_the_shipped_urdf_arms_track_in_motor_mode(tmp_path, name, bound):
+    """The same scenarios on the DC motors (3.2e-4 and 1.2e-6 rad measured), within V_max's
+    saturation and the motors' peak."""
+    shipped = ROOT / "scenarios" / f"{name}.toml"
+    path = tmp_path / f"{name}-motor.toml"
+    path.write_text(
+        shipped.read_text().replace('mode = "torque"', 'mode = "motor"').replace('"arms/', f'"{ARMS}/')
+    )
+    s = scenario.load(path)
+    r, merit = simulate(s)
+    error, peak = merit.max_tracking_error, merit.peak_i
+    print(f"{name}, motor mode: max tracking error {error:.2e} rad, peak |i| {peak:.3f} A")
+    assert merit.max_tracking_error <= bound
+    assert merit.peak_i <= 1.44 and merit.saturated_fraction == 0
+    assert run.lost_the_arm(s, r, merit) is None
+
+
 def test_armsim_urdf_writes_both_tables_and_the_controller_table_tells_the_controller(tmp_path):
     """`armsim urdf ARM.urdf --out T.toml`: [plant] and [controller] hold the chain's parameters;
     `--controller T.toml` tells the controller what `[controller] urdf` does, bit for bit."""
