@@ -11,9 +11,10 @@ import numpy as np
 from fmpy import read_model_description
 from fmpy.ssp.simulation import simulate_ssp
 from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, get_connections, read_ssd
-from support import SSP, require, vec
+from support import ROOT, SSP, armsim, require, vec
 from test_engines import DEFAULT, STEP, STOP_TIME, N, stepwise, tracking
 
+from armsim import urdf
 from armsim.coupling import wiring
 from armsim.ssp import NS, PARAMETER_SET, parameters
 
@@ -101,3 +102,18 @@ def test_fmpy_runs_the_ssp():
     print(f"  max {e.max():.3e} rad; |q - q_emulated| {diff:.1e}")
     assert diff <= 1e-9
     assert np.abs(q[-1] - math.pi / 6).max() <= 1e-9
+
+
+def test_a_urdf_arm_s_ssp_carries_its_chain(tmp_path):
+    """`armsim ssp` of scenarios/anthropomorphic.toml: both components' ParameterSets hold the
+    chain's parameters from its URDF (structure = 1 and the URDF's values), so any SSP master
+    runs that arm."""
+    out = armsim("ssp", ROOT / "scenarios" / "anthropomorphic.toml", "--out-dir", tmp_path)
+    assert out.returncode == 0, out.stderr
+    given = bindings(read_ssd(str(tmp_path / "anthropomorphic.ssp")))
+    chain = urdf.read(ROOT / "scenarios" / "arms" / "anthropomorphic.urdf").parameters()
+    for component in ("plant", "controller"):
+        assert given[component]["structure"].value == 1
+        assert given[component]["link3_mass"].value == chain["link3_mass"]
+        assert [given[component][f"link3_inertia[{k}]"].value for k in range(1, 7)] == chain["link3_inertia"]
+        assert [given[component][f"damping[{k}]"].value for k in range(1, 7)] == chain["damping"]
