@@ -15,7 +15,7 @@
 //! Hand-written: no maintained Rust crate computes the Christoffel C of a URDF chain in fixed-size
 //! nalgebra types without allocating (the FMU's state must stay one `Copy` value).
 
-use crate::params::{check, ArmParams, ChainParams, ParamError, Rule};
+use crate::params::{check, ChainParams, ParamError, Rule};
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -50,12 +50,13 @@ pub struct Chain {
     pub gravity: [f64; 3],
 }
 
+#[cfg(test)]
 impl Chain {
     /// The thesis's planar arm (docs/model.md §1) as a chain: every axis along z, joint k + 1 at
     /// l_k down link k's frame (−y at θ = 0), link k's centre of mass at cm_k l_k down it, its
     /// inertia a thin rod's along y (I_k about x and z, none about y), gravity g along −y.
     /// The Rayleigh dissipation μ is not the chain's: it is the damping matrix Sᵀ diag(μ) S.
-    pub fn planar(arm: &ArmParams) -> Self {
+    pub fn planar(arm: &crate::params::ArmParams) -> Self {
         let down = |length: f64| [0.0, -length, 0.0];
         Chain {
             joints: std::array::from_fn(|k| Joint {
@@ -740,11 +741,6 @@ impl ChainData {
         }
         (djv, djw)
     }
-
-    /// The centre of mass of link `i` (0-based) in the base frame.
-    pub fn com(&self, i: usize) -> Vector3<f64> {
-        self.com[i]
-    }
 }
 
 /// Nodes and weights of the 12-point Gauss–Legendre rule on [0, 1] (exact for polynomials of
@@ -776,6 +772,7 @@ const fn gauss_legendre_12() -> [(f64, f64); 12] {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::params::ArmParams;
 
     /// A spatial arm with nothing aligned: tilted placements, oblique axes, full tensors with
     /// products of inertia, off-axis centres of mass, gravity oblique.
