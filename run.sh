@@ -9,5 +9,7 @@ cd "$(dirname "$0")"
 if [ -x "$HOME/.cargo/bin/cargo" ]; then PATH="$HOME/.cargo/bin:$PATH"; fi
 scripts/setup-python.sh
 cargo run --quiet -p fmu-pack
+# The chain's momentum regressors, for `armsim identify` on an arm told its URDF.
+cargo build --release --quiet -p arm-model --bin arm-regressor
 .venv/bin/python -m armsim ssp
 .venv/bin/python -m armsim run scenarios/default.toml "$@"

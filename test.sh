@@ -20,8 +20,9 @@ phase "packaging the FMUs (linux64 and win64)"
 ARM_FMU_WIN64=require cargo run --quiet -p fmu-pack
 .venv/bin/python -m armsim ssp
 cargo build --release --quiet -p fmu-master
-# The chain model's terms for tests/test_chain_reference.py (against Pinocchio).
-cargo build --release --quiet -p arm-model --example chain_terms
+# The chain model's terms for tests/test_chain_reference.py (against Pinocchio), and its momentum
+# regressors for `armsim identify` on a chain (arm-regressor).
+cargo build --release --quiet -p arm-model --example chain_terms --bin arm-regressor
 phase "benchmark smoke run (bench/run.sh --quick: the scripts work; no timing is asserted)"
 mkdir -p target/bench
 bench/run.sh --quick --out target/bench/BENCHMARKS-quick.md > target/bench/quick.log 2>&1 \

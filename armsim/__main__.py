@@ -99,14 +99,27 @@ def _compare(args) -> int:
 
 
 def _identify(args) -> int:
-    from armsim.identify import IdentificationError, Misfit, identify, misfit_report, toml_table
+    from armsim import urdf
+    from armsim.chain_identify import identify_chain
+    from armsim.identify import IdentificationError, Misfit, identify
 
     s = _load(args.scenario, args)
+    chain = s.controller.get("structure") == 1
+    if args.out_urdf and s.controller_urdf is None:
+        what = "its chain is set parameter by parameter" if chain else "it is told the planar arm"
+        print(
+            f"error: {s.name}: --out-urdf writes the controller's URDF ([controller] urdf) with the "
+            f"identified inertials, and the controller has none: {what}; leave --out-urdf out (--out has "
+            "the model)",
+            file=sys.stderr,
+        )
+        return 2
     told = ", ".join(f"{k} = {v:g}" for k, v in s.controller.items() if isinstance(v, float)) or "nothing"
     print(f"{s.name}: identifying the controller's model from {_relative(s.plant_spec.fmu)}")
     print(f"  {s.mode} mode, {interface_of(s.plant_spec)}; the controller is told {told}")
     try:
-        result = identify(
+        how = identify_chain if chain else identify
+        result = how(
             s,
             step=args.step,
             duration=args.duration,
@@ -120,11 +133,7 @@ def _identify(args) -> int:
             accept_misfit=args.accept_misfit,
         )
     except Misfit as e:  # the report first: it is the evidence
-        print(
-            "\n".join(
-                [*e.identification.report(), *misfit_report(e.evidence, e.identification.stated_lengths)]
-            )
-        )
+        print("\n".join([*e.identification.report(), *e.identification.misfit_report(e.evidence)]))
         why = (
             "no table written (--accept-misfit writes it anyway)"
             if e.writable
@@ -137,11 +146,18 @@ def _identify(args) -> int:
         return 1
     print("\n".join(result.report()))
     if result.misfit:
-        print("\n".join(misfit_report(result.misfit, result.stated_lengths)))
+        print("\n".join(result.misfit_report(result.misfit)))
         print(f"warning: {s.name}: writing the table despite the misfit (--accept-misfit)", file=sys.stderr)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(toml_table(result, s.plant_spec.fmu.name))
+    args.out.write_text(result.table(s.plant_spec.fmu.name))
     print(f"  wrote {_relative(args.out)}: run the scenario with --controller {_relative(args.out)}")
+    if args.out_urdf:
+        source, tip = s.controller_urdf
+        args.out_urdf.parent.mkdir(parents=True, exist_ok=True)
+        left_out = urdf.with_inertials(source, tip, result.parameters, args.out_urdf)
+        print(f"  wrote {_relative(args.out_urdf)}: {source.name} with the identified inertials and damping")
+        for note in left_out:
+            print(f"  note: not in the URDF: {note}")
     return 0
 
 
@@ -310,6 +326,11 @@ def main(argv=None) -> int:
     p = sub.add_parser("identify", help="identify the controller's model from the scenario's plant")
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", type=Path, required=True, help="the TOML file to write ([controller] table)")
+    p.add_argument(
+        "--out-urdf",
+        type=Path,
+        help="a chain's ([controller] urdf): also write that URDF with the identified inertials and damping",
+    )
     p.add_argument("--step", type=float, default=2e-4, help="the identification runs' step [s] (2e-4)")
     p.add_argument("--duration", type=float, default=12.0, help="the fit run's length [s] (12)")
     p.add_argument("--validation", type=float, default=6.0, help="the validation run's length [s] (6)")

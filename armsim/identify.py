@@ -200,6 +200,13 @@ def mechanical_system(rec: Record, width: int, rotors: bool, torque_constant=1.0
         zeros = np.zeros_like(own)
         p = np.concatenate([p, own, zeros], axis=2)
         f = np.concatenate([f, zeros, own], axis=2)
+    return momentum_rows(rec, p, f, width, torque_constant, armature)
+
+
+def momentum_rows(rec: Record, p: np.ndarray, f: np.ndarray, width: int, torque_constant, armature):
+    """The momentum form over each window (docs/model.md §14) from the momentum and force
+    regressors p, f at the samples (n, 3, columns): rows P(t_b) − P(t_a) + ∫ F dt, and the joint
+    impulses ∫ τ dt (`mechanical_system` says how τ is had in each mode), joint by joint."""
     force = cumulative_trapezoid(f, rec.h)
     a, b = windows(len(rec.t), width)
     if rec.tau is not None:
@@ -268,6 +275,27 @@ def fit_armatures(rec: Record, width: int, iterations: int = 4) -> list[Fit]:
     for _ in range(iterations):
         fits = [least_squares(*electrical_system(rec, width, k, fits), ELECTRICAL) for k in range(3)]
     return fits
+
+
+def armature_constants(rec: Record, width: int, gear: np.ndarray) -> tuple[list[Fit], np.ndarray]:
+    """Each motor's armature fit (`fit_armatures`) and its K_g from the fitted K_g N."""
+    electrical = fit_armatures(rec, width)
+    return electrical, np.array([fit.value("K_g_N") for fit in electrical]) / gear
+
+
+def motor_constants(electrical: list[Fit], k_g: np.ndarray, scales: np.ndarray) -> dict[str, list[float]]:
+    """The identified L_a, R_a, K_g and K_m of each motor (K_m = its ratio times K_g)."""
+    per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
+    per_motor["K_g"], per_motor["K_m"] = k_g, scales * k_g
+    return {name: [float(x) for x in per_motor[name]] for name in ("L_a", "R_a", "K_g", "K_m")}
+
+
+def scales_note(scales: np.ndarray) -> str:
+    return (
+        "the motors' mean K_m / K_g = 1 is assumed (an ideal DC motor, SI units): currents, voltages "
+        "and angles fix each motor's ratio to the mean "
+        f"({', '.join(f'{c:.5f}' for c in scales)}) but not the mean's against the arm's inertias"
+    )
 
 
 def _joint_rows(b: np.ndarray, k: int) -> np.ndarray:
@@ -523,6 +551,44 @@ def require_currents(s: Scenario):
         )
 
 
+def excitation_runs(
+    s: Scenario,
+    step: float,
+    duration: float,
+    validation: float,
+    seed: int,
+    signals: str,
+    progress: bool,
+    amplitude: float,
+    controller_fmu: Path,
+) -> tuple[list[float], tuple[Record, Record]]:
+    """The start pose and the two runs every identification reads: the fit run along one
+    excitation (`seed`) and the validation run along another, slower one (`seed` + 1)."""
+    if s.loop != "closed":
+        raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
+    if signals not in SIGNALS:
+        raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
+    require_currents(s)
+    centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
+    runs = []
+    for n, (label, length, base_hz) in enumerate((("fit", duration, 0.23), ("validation", validation, 0.19))):
+        if progress:
+            print(f"  {label} run: {length:g} s at {step:g} s", file=sys.stderr)
+        amplitudes = tuple(amplitude * a for a in AMPLITUDES)
+        excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
+        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu, label))
+    return centre, (runs[0], runs[1])
+
+
+def excitation_peaks(run: Record, centre) -> tuple[list[float], dict]:
+    """The fit run's largest |q − start| per joint and its largest |τ|, |V|, |i| (what the mode
+    offers), for the report."""
+    excursion = [float(x) for x in np.abs(run.q - np.asarray(centre)).max(axis=0)]
+    signals_used = {"tau": (run.tau, "N.m"), "V": (run.V, "V"), "i": (run.i, "A")}
+    peaks = {k: (float(np.abs(v).max()), unit) for k, (v, unit) in signals_used.items() if v is not None}
+    return excursion, peaks
+
+
 @dataclass
 class Identification:
     """The identified SdreController parameters and how well the data determine them."""
@@ -569,6 +635,12 @@ class Identification:
         lines.extend(f"  note: {n}" for n in self.notes)
         return lines
 
+    def misfit_report(self, evidence: list[str]) -> list[str]:
+        return misfit_report(evidence, self.stated_lengths)
+
+    def table(self, source: str) -> str:
+        return toml_table(self, source)
+
 
 def _ratio_std(num: float, num_std: float, den: float, den_std: float) -> float:
     """First-order standard error of num/den (independent errors)."""
@@ -596,26 +668,15 @@ def identify(
     parameter) raises Misfit, which carries the identification and its evidence, unless
     `accept_misfit` (then `misfit` lists the evidence); a run that leaves its design range
     raises LostExcitation."""
-    if s.loop != "closed":
-        raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
-    if signals not in SIGNALS:
-        raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
-    require_currents(s)
     if s.controller.get("structure") == 1:
         raise IdentificationError(
-            "the controller is told a chain (structure = 1, [controller] urdf): identify fits the planar "
-            "arm's model (docs/model.md 14), a chain's is not built yet; run the chain as its URDF states it"
+            "the controller is told a chain (structure = 1): its model is identified by "
+            "armsim.chain_identify.identify_chain (python -m armsim identify chooses it)"
         )
     motor = s.mode == "motor"
-    centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
-    runs = []
-    for n, (label, length, base_hz) in enumerate((("fit", duration, 0.23), ("validation", validation, 0.19))):
-        if progress:
-            print(f"  {label} run: {length:g} s at {step:g} s", file=sys.stderr)
-        amplitudes = tuple(amplitude * a for a in AMPLITUDES)
-        excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
-        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu, label))
-    fit_run, check_run = runs
+    centre, (fit_run, check_run) = excitation_runs(
+        s, step, duration, validation, seed, signals, progress, amplitude, controller_fmu
+    )
     lengths, g, gear = (
         stated(s, "l", 3, controller_fmu),
         stated(s, "g", controller_fmu=controller_fmu),
@@ -624,8 +685,7 @@ def identify(
     notes = []
     electrical, torque_constant, scale_names = None, 1.0, ()
     if motor:
-        electrical = fit_armatures(fit_run, window)
-        k_g = np.array([fit.value("K_g_N") for fit in electrical]) / gear
+        electrical, k_g = armature_constants(fit_run, window, gear)
         torque_constant, scale_names = gear * k_g, SCALES
     base_names = ARM_BASE + (ROTOR_BASE if motor else ()) + scale_names
     a, b = mechanical_system(fit_run, window, motor, torque_constant, electrical)
@@ -653,11 +713,7 @@ def identify(
     base = {name: mechanical.value(name) for name in ARM_BASE + (ROTOR_BASE if motor else ())}
     motors, evidence, rotors_physical = {}, [], True
     if motor:
-        notes.append(
-            "the motors' mean K_m / K_g = 1 is assumed (an ideal DC motor, SI units): currents, voltages "
-            "and angles fix each motor's ratio to the mean "
-            f"({', '.join(f'{c:.5f}' for c in scales)}) but not the mean's against the arm's inertias"
-        )
+        notes.append(scales_note(scales))
         # Each motor's own constants (the controller's model has one motor per joint). Joints 2
         # and 3's rotors are separate base parameters; joint 1's, merged into h11 and μ1, is
         # taken to be theirs on average (the data cannot tell it from link 1's inertia).
@@ -673,9 +729,7 @@ def identify(
             "joint 1's rotor (J_m[1], b_v[1]) is merged with link 1 in the data: it is taken as the mean of "
             "joints 2 and 3's"
         )
-        per_motor = {name: np.array([fit.value(name) for fit in electrical]) for name in ELECTRICAL}
-        per_motor["K_g"], per_motor["K_m"] = k_g, scales * k_g
-        motors = {name: [float(x) for x in per_motor[name]] for name in ("L_a", "R_a", "K_g", "K_m")}
+        motors = motor_constants(electrical, k_g, scales)
         motors.update(J_m=[float(x) for x in j_m], b_v=[float(x) for x in b_v])
     evidence += verdict(mechanical, validation_residual, base, fitted, lengths, max_residual)
     try:
@@ -690,9 +744,7 @@ def identify(
         parameters["mu"] = [max(0.0, float(m)) for m in mu]
         parameters["l"] = [float(x) for x in lengths]
         parameters.update(motors)
-    excursion = [float(x) for x in np.abs(fit_run.q - np.asarray(centre)).max(axis=0)]
-    signals_used = {"tau": (fit_run.tau, "N.m"), "V": (fit_run.V, "V"), "i": (fit_run.i, "A")}
-    peaks = {k: (float(np.abs(v).max()), unit) for k, (v, unit) in signals_used.items() if v is not None}
+    excursion, peaks = excitation_peaks(fit_run, centre)
     result = Identification(
         parameters,
         mechanical,
@@ -717,13 +769,7 @@ def verdict(
     """The evidence that the plant does not fit the controller's model (docs/model.md §14): the
     fit's or the validation's residual above `max_residual`, a first moment or an inertia about
     a joint that no rigid link has, the lengths the data give far from the stated ones."""
-    out = []
-    for label, value in (("the fit's", mechanical.residual), ("the validation run's", validation_residual)):
-        if not value <= max_residual:
-            out.append(
-                f"{label} relative residual {value:.2e} is above {max_residual:.0e}, more than measurement "
-                "noise and the integration step explain"
-            )
+    out = residual_evidence(mechanical.residual, validation_residual, max_residual)
     for k in (1, 2, 3):
         if base[f"sigma{k}"] <= 0:
             out.append(f"link {k}'s first moment sigma{k} = {base[f'sigma{k}']:.4g} kg.m is not positive")
@@ -736,6 +782,18 @@ def verdict(
         if not abs(value / lengths[k - 1] - 1) <= LENGTH_TOLERANCE:
             out.append(
                 f"the data give l{k} = {value:.4g} m ± {std:.1e}, the stated length is {lengths[k - 1]:.4g} m"
+            )
+    return out
+
+
+def residual_evidence(fit_residual: float, validation_residual: float, max_residual: float) -> list[str]:
+    """The residuals' part of the verdict: the fit's or the validation's above `max_residual`."""
+    out = []
+    for label, value in (("the fit's", fit_residual), ("the validation run's", validation_residual)):
+        if not value <= max_residual:
+            out.append(
+                f"{label} relative residual {value:.2e} is above {max_residual:.0e}, more than measurement "
+                "noise and the integration step explain"
             )
     return out
 

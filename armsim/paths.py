@@ -16,3 +16,5 @@ CONTROLLER3 = FMU_DIR / "fmi3" / "SdreController.fmu"
 EDITIONS = {2: (PLANT, CONTROLLER), 3: (PLANT3, CONTROLLER3)}
 NATIVE_MASTER = ROOT / "target" / "release" / "arm-master"
 RESULTS = (ROOT if IN_CHECKOUT else Path.cwd()) / "results"
+# The chain's momentum regressors for `armsim identify` (arm-model's arm-regressor binary).
+REGRESSOR = ROOT / "target" / "release" / "arm-regressor"

@@ -277,6 +277,8 @@ class Scenario:
     thesis: dict = field(default_factory=dict)
     # The plant: its file, names and interface ([plant] fmu, names, interface; armsim.plant).
     plant_spec: PlantSpec = field(default_factory=PlantSpec)
+    # The URDF file and tip link the controller's chain was read from ([controller] urdf).
+    controller_urdf: tuple[Path, str | None] | None = None
 
     @property
     def name(self) -> str:
@@ -563,12 +565,24 @@ def _with_urdf(check: _Checker, table: str, base: Path, data: dict) -> dict:
     return {**parameters, **data}
 
 
-def _merged_controller(check: _Checker, data: dict, controller_file: Path | None) -> dict:
+def _controller_urdf(data: dict, base: Path, before: tuple | None) -> tuple | None:
+    """The URDF file (and tip) a [controller] table names, else `before`."""
+    if isinstance(data.get("urdf"), str):
+        return base / data["urdf"], data.get("tip")
+    return before
+
+
+def _merged_controller(
+    check: _Checker, data: dict, controller_file: Path | None
+) -> tuple[dict, tuple | None]:
     """The scenario's [controller] with the [controller] table of `controller_file` (--controller,
-    e.g. `armsim identify`'s output) over it; a `urdf` in either is read relative to its file."""
-    own = _with_urdf(check, "controller", check.path.parent, data.get("controller", {}))
+    e.g. `armsim identify`'s output) over it; a `urdf` in either is read relative to its file.
+    Also the URDF (path, tip) the merged table's chain is from, the file's over the scenario's."""
+    given = data.get("controller", {})
+    own = _with_urdf(check, "controller", check.path.parent, given)
+    source = _controller_urdf(given, check.path.parent, None)
     if controller_file is None:
-        return own
+        return own, source
     try:
         extra = tomllib.loads(Path(controller_file).read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
@@ -578,10 +592,11 @@ def _merged_controller(check: _Checker, data: dict, controller_file: Path | None
         raise ScenarioError(
             f"{controller_file}: expected one [controller] table of SdreController parameters"
         )
+    source = _controller_urdf(extra["controller"], Path(controller_file).parent, source)
     extra = _with_urdf(
         _Checker(Path(controller_file)), "controller", Path(controller_file).parent, extra["controller"]
     )
-    return {**own, **extra}
+    return {**own, **extra}, source
 
 
 def load(
@@ -634,10 +649,10 @@ def load(
     if sim["loop"] == "open":
         if "controller" in data:
             check.fail("[controller]", "an open-loop scenario has no controller (remove the table)")
-        controller, defaults = {}, {}
+        controller, defaults, controller_urdf = {}, {}, None
     else:
         table = ParameterTable(controller_fmu)
-        merged = _merged_controller(check, data, controller_file)
+        merged, controller_urdf = _merged_controller(check, data, controller_file)
         controller, defaults = table.expand(check, "controller", merged), table.starts
     reference = _reference(check, data.get("reference", {}), sim["loop"], controller.get("structure") == 1)
     plot = check.table("plot", PLOT, data.get("plot", {}))
@@ -688,4 +703,5 @@ def load(
         sweep=Sweep(**sweep),
         thesis=thesis,
         plant_spec=spec,
+        controller_urdf=controller_urdf,
     )

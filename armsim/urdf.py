@@ -203,19 +203,77 @@ class _Parts:
         return Body(self.link, mass, _floats(com), _six(tensor))
 
 
-def read(path: str | Path, gravity=DEFAULT_GRAVITY, tip: str | None = None) -> Chain:
-    """The chain of the URDF at `path` (UrdfError if the model cannot take it). The tip is the
-    link `tip`, fixed to link 3; by default the end of the fixed joints below link 3, which must
-    then be one line of links (link 3 itself where none hangs from it)."""
+def _robot(path: Path):
+    """yourdfpy's Robot of the file, meshes not loaded."""
     import yourdfpy
 
-    path = Path(path)
     try:
-        robot = yourdfpy.URDF.load(
+        return yourdfpy.URDF.load(
             str(path), build_scene_graph=False, load_meshes=False, load_collision_meshes=False
         ).robot
     except Exception as e:  # yourdfpy raises whatever its XML parser does
         raise UrdfError(f"{path}: not a readable URDF ({e})") from e
+
+
+def with_inertials(path: Path, tip: str | None, parameters: dict, out: Path) -> list[str]:
+    """Writes the URDF at `path` to `out` with the moving links' inertials and the joints'
+    damping of `parameters` (the FMUs' chain parameters, `armsim identify`'s table): each moving
+    link takes the whole inertial of its body, the links fixed to it none. Returns what the file
+    cannot hold: URDF's damping is per joint, so off-diagonal damping is left out (the table has it)."""
+    import yourdfpy
+
+    chain = read(path, tip=tip)
+    robot = _robot(path)
+    links = {link.name: link for link in robot.links}
+    joints = {joint.name: joint for joint in robot.joints}
+    children: dict[str, list] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    for k, (joint, body) in enumerate(zip(chain.joints, chain.bodies, strict=True), start=1):
+        todo = [j.child for j in children.get(body.link, []) if j.type == "fixed"]
+        while todo:
+            merged = todo.pop()
+            links[merged].inertial = None
+            todo += [j.child for j in children.get(merged, []) if j.type == "fixed"]
+        origin = np.eye(4)
+        origin[:3, :3] = rpy_matrix(parameters[f"link{k}_rpy"])
+        origin[:3, 3] = parameters[f"link{k}_com"]
+        i = parameters[f"link{k}_inertia"]
+        tensor = np.array([[i[0], i[1], i[2]], [i[1], i[3], i[4]], [i[2], i[4], i[5]]])
+        links[body.link].inertial = yourdfpy.Inertial(
+            origin=origin, mass=parameters[f"link{k}_mass"], inertia=tensor
+        )
+        friction = joints[joint.name].dynamics.friction if joints[joint.name].dynamics else None
+        joints[joint.name].dynamics = yourdfpy.Dynamics(
+            damping=parameters["damping"][(0, 3, 5)[k - 1]], friction=friction
+        )
+    d = parameters["damping"]
+    left_out = []
+    if max(abs(d[n]) for n in (1, 2, 4)) > 1e-3 * max(abs(d[n]) for n in (0, 3, 5)):
+        left_out.append(
+            f"the damping's off-diagonal entries D12 {d[1]:.3g}, D13 {d[2]:.3g}, D23 {d[4]:.3g} "
+            "N.m.s/rad (URDF's damping is per joint; the table holds them)"
+        )
+    yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False).write_xml_file(str(out))
+    return left_out
+
+
+def rpy_matrix(angles) -> np.ndarray:
+    """URDF's R = Rz(yaw) Ry(pitch) Rx(roll) of (roll, pitch, yaw)."""
+    roll, pitch, yaw = angles
+    cr, sr, cp, sp, cy, sy = (f(a) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def read(path: str | Path, gravity=DEFAULT_GRAVITY, tip: str | None = None) -> Chain:
+    """The chain of the URDF at `path` (UrdfError if the model cannot take it). The tip is the
+    link `tip`, fixed to link 3; by default the end of the fixed joints below link 3, which must
+    then be one line of links (link 3 itself where none hangs from it)."""
+    path = Path(path)
+    robot = _robot(path)
     links = {link.name: link for link in robot.links}
     children: dict[str, list] = {}
     for joint in robot.joints:

@@ -324,10 +324,3 @@ def test_an_unreachable_cartesian_goal_of_a_chain_says_how_close(tmp_path):
         "(tip_goal_x, tip_goal_y, tip_goal_z) = (1, 0, 0.2): the goal is out of reach"
         in out.stderr + out.stdout
     )
-
-
-def test_identify_refuses_a_chain_with_what_to_do(tmp_path):
-    out = armsim("identify", ROOT / "scenarios" / "scara.toml", "--out", tmp_path / "x.toml")
-    assert out.returncode != 0
-    assert "the controller is told a chain (structure = 1" in out.stderr + out.stdout
-    assert not (tmp_path / "x.toml").exists()

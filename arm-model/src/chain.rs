@@ -628,6 +628,56 @@ impl ChainModel {
         y
     }
 
+    /// The momentum form's regressors at (q, q̇) (docs/model.md §14): the generalized momentum
+    /// ∂T/∂q̇ = M q̇ = P π and the force G − ∂T/∂q = F π, so that the equations of motion
+    /// integrated over [t_a, t_b] read Δ(P π) + ∫ F π dt + ∫ D q̇ dt = ∫ τ dt, with no
+    /// acceleration. Per link j and parameter alone, its linear momentum p = m v + ω × h and its
+    /// angular momentum about its origin l = I ω + h × v (h the first moment, v its origin's
+    /// velocity); then, for joint i ≤ j with z_i through o_i, the momentum is z_i · (l + (o_j − o_i)
+    /// × p) and ∂T/∂q_i = z_i · (H × ω_i + p × v_i), H that angular momentum about o_i: turning
+    /// joint i turns the subtree's momentum against the motion of link i − 1.
+    pub fn momentum_regressor(
+        &self,
+        q: &Vector3<f64>,
+        qd: &Vector3<f64>,
+    ) -> (Regressor, Regressor) {
+        let frames = self.frames(q);
+        // Each link's angular velocity and its origin's velocity.
+        let (mut omega, mut velocity) = (Vector3::zeros(), Vector3::zeros());
+        let mut previous = Vector3::zeros();
+        let motion: [(Vector3<f64>, Vector3<f64>); 3] = std::array::from_fn(|j| {
+            let (_, origin, axis) = frames[j];
+            velocity += omega.cross(&(origin - previous));
+            omega += axis * qd[j];
+            previous = origin;
+            (omega, velocity)
+        });
+        let (mut momentum, mut force) = (Regressor::zeros(), Regressor::zeros());
+        for (j, &(omega, velocity)) in motion.iter().enumerate() {
+            let (rotation, origin_j, _) = frames[j];
+            for p in 0..10 {
+                let (mass, first, second) = unit_parameter(p);
+                let h = rotation * first;
+                let inertia = rotation * second * rotation.transpose();
+                let linear = mass * velocity + omega.cross(&h);
+                let angular = inertia * omega + h.cross(&velocity);
+                // Gravity's force and moment about the link's origin (G = ∂V/∂q).
+                let (weight, weight_moment) = (-mass * self.gravity, -h.cross(&self.gravity));
+                for (i, &(_, origin_i, axis)) in frames.iter().enumerate().take(j + 1) {
+                    let arm = origin_j - origin_i;
+                    let about_joint = angular + arm.cross(&linear);
+                    let (omega_i, velocity_i) = motion[i];
+                    let stiffness =
+                        axis.dot(&(about_joint.cross(&omega_i) + linear.cross(&velocity_i)));
+                    momentum[(i, 10 * j + p)] = axis.dot(&about_joint);
+                    force[(i, 10 * j + p)] =
+                        axis.dot(&(weight_moment + arm.cross(&weight))) - stiffness;
+                }
+            }
+        }
+        (momentum, force)
+    }
+
     /// Kinetic energy ½ q̇ᵀ M q̇ of the links.
     pub fn kinetic_energy(&self, data: &ChainData, qd: &Vector3<f64>) -> f64 {
         0.5 * qd.dot(&(self.mass_matrix(data) * qd))
@@ -1021,6 +1071,39 @@ mod tests {
                 (got - want).norm() <= 1e-12 * want.norm().max(1.0),
                 "{got} {want}"
             );
+        }
+    }
+
+    #[test]
+    fn the_momentum_regressors_are_the_momentum_and_the_lagrangian_force() {
+        // P π = M q̇; F π = G − ∂T/∂q with ∂T/∂q = Ṁ q̇ − C q̇ (the Christoffel form), and by
+        // central differences of the kinetic energy: two derivations each.
+        let m = model();
+        let pi = m.standard_parameters();
+        for (q, qd) in states() {
+            let data = m.data(&q);
+            let (p, f) = m.momentum_regressor(&q, &qd);
+            let momentum = m.mass_matrix(&data) * qd;
+            assert!((p * pi - momentum).norm() <= 1e-12 * momentum.norm().max(1.0));
+            let dm = m.mass_matrix_derivatives(&data);
+            let m_dot = (0..3).fold(Matrix3::zeros(), |sum, k| sum + dm[k] * qd[k]);
+            let dt_dq = m_dot * qd - m.coriolis_matrix(&data, &qd) * qd;
+            let want = m.gravity(&data) - dt_dq;
+            assert!(
+                (f * pi - want).norm() <= 1e-12 * want.norm().max(1.0),
+                "{} {want}",
+                f * pi
+            );
+            let step = 1e-6;
+            let numeric = Vector3::from_fn(|k, _| {
+                let shifted = |s: f64| {
+                    let mut at = q;
+                    at[k] += s;
+                    m.kinetic_energy(&m.data(&at), &qd)
+                };
+                (shifted(step) - shifted(-step)) / (2.0 * step)
+            });
+            assert!((numeric - dt_dq).norm() <= 1e-7 * dt_dq.norm().max(1.0));
         }
     }
 
