@@ -118,3 +118,5 @@ if __name__ == "__main__":  # scripts/example-plant.sh: the worked example's pla
     for old in folder.glob("*.fmu"):
         old.unlink()
     print(f"wrote {build_python_plant('foreign_arm.py', folder, units=DEGREES)}")
+    # scenarios/own-spatial-plant.toml's arm, in a folder of its own (one FMU a folder).
+    print(f"wrote {build_python_plant('misfit_arm.py', folder / 'spatial', uses='serial_chain.py')}")

@@ -96,8 +96,10 @@ def guessed(source: Path, out: Path) -> Path:
     return out
 
 
-def tracking(path: Path, controller_file: Path | None = None) -> tuple[float, float]:
-    s = load(path, controller_file=controller_file)
+def tracking(
+    path: Path, controller_file: Path | None = None, plant_fmu: Path | None = None
+) -> tuple[float, float]:
+    s = load(path, plant_fmu=plant_fmu, controller_file=controller_file)
     r = simulate(s, limits={"abort_error": abort_error(s)})
     m = merit(s, r, nominal_constants(s))
     return m.max_tracking_error, m.peak_tau
@@ -108,25 +110,25 @@ def misfit_arm(tmp_path_factory) -> Path:
     return build_python_plant("misfit_arm.py", tmp_path_factory.mktemp("misfit"), uses="serial_chain.py")
 
 
-def test_a_third_party_spatial_arm_identified_from_its_kinematics_tracks_as_told_everything(
+def test_the_spatial_worked_example_identified_from_its_kinematics_tracks_as_told_everything(
     misfit_arm, tmp_path
 ):
-    """The anthropomorphic arm with joint-rate damping of pythonfmu's Newton–Euler, which the
-    planar model loses (tests/test_misfit.py): told its kinematics with guessed inertials,
-    `armsim identify` (0.5 ms, 4 s + 2 s of excitation) gives a model and a URDF whose loop tracks
-    within 2x of the controller told the maker's URDF."""
+    """scenarios/own-spatial-plant.toml: the third party's anthropomorphic arm with joint-rate
+    damping (pythonfmu's Newton–Euler, not arm-model's), which the planar model loses
+    (tests/test_misfit.py), the controller told its kinematics with guessed inertials
+    (scenarios/arms/own-spatial-plant.urdf). `armsim identify` (0.5 ms, 4 s + 2 s of excitation)
+    gives a table and a URDF whose loops track within 2x of the controller told the maker's URDF."""
+    example = ROOT / "scenarios" / "own-spatial-plant.toml"
     plant = {"fmu": str(misfit_arm), "layout": 1, "friction": 1}
     told = scenario(tmp_path, "told", "torque", plant, {"urdf": str(MAKER), "gravity": Y_DOWN})
-    kinematics = guessed(MAKER, tmp_path / "kinematics.urdf")
-    path = scenario(tmp_path, "guessed", "torque", plant, {"urdf": str(kinematics), "gravity": Y_DOWN})
     table, written = tmp_path / "identified.toml", tmp_path / "identified.urdf"
     options = ["--step", "5e-4", "--duration", "4", "--validation", "2", "--quiet"]
-    out = armsim("identify", path, "--out", table, "--out-urdf", written, *options)
+    out = armsim("identify", example, "--plant", misfit_arm, "--out", table, "--out-urdf", written, *options)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "21 base parameters of the 36" in out.stdout
     everything, _ = tracking(told)
-    before, _ = tracking(path)
-    after, peak = tracking(path, table)
+    before, _ = tracking(example, plant_fmu=misfit_arm)
+    after, peak = tracking(example, table, plant_fmu=misfit_arm)
     # The written URDF holds the same model: the table's links and the damping's diagonal.
     identified = tomllib.loads(table.read_text())["controller"]
     again = urdf.read(written).parameters()
@@ -137,8 +139,9 @@ def test_a_third_party_spatial_arm_identified_from_its_kinematics_tracks_as_told
     from_urdf = scenario(tmp_path, "from-urdf", "torque", plant, {"urdf": str(written), "gravity": Y_DOWN})
     via_urdf, _ = tracking(from_urdf)
     print(
-        f"third-party spatial arm: told everything {everything:.2e} rad, told its kinematics {before:.2e}, "
-        f"identified {after:.2e} (peak |tau| {peak:.3f} N.m), from the written URDF {via_urdf:.2e}"
+        f"the spatial worked example: told everything {everything:.2e} rad, told its kinematics "
+        f"{before:.2e}, identified {after:.2e} (peak |tau| {peak:.3f} N.m), "
+        f"from the written URDF {via_urdf:.2e}"
     )
     assert after <= 2 * everything
     assert via_urdf <= 2 * everything
