@@ -1,8 +1,8 @@
 """Identification of a chain (armsim/chain_identify.py, docs/model.md §14.2): the momentum
 regressors and the base parameters against Pinocchio; a third party's spatial arm (pythonfmu's
-Newton–Euler, tests/third_party/misfit_arm.py) and ArmPlant's arm with a motor per joint,
-each identified from its URDF's kinematics alone with guessed inertials, track within 2x of
-the controller told everything; wrong kinematics are a misfit."""
+Newton–Euler, tests/third_party/misfit_arm.py), on joint torques and on its own three motors,
+identified from its URDF's kinematics alone with guessed inertials, tracks within 2x of the
+controller told everything; wrong kinematics are a misfit."""
 
 from __future__ import annotations
 
@@ -19,8 +19,6 @@ from test_chain_reference import URDFS, configuration, pinocchio_model
 from test_own_plant import scenario
 
 from armsim import chain_identify, urdf
-from armsim.fmu import start_values
-from armsim.paths import CONTROLLER
 from armsim.run import abort_error, merit, nominal_constants, simulate
 from armsim.scenario import load
 
@@ -148,39 +146,42 @@ def test_the_spatial_worked_example_identified_from_its_kinematics_tracks_as_tol
     assert before >= 10 * after, "the guesses must matter"
 
 
-def test_per_joint_motors_of_a_chain_identified_in_motor_mode(tmp_path):
-    """ArmPlant's anthropomorphic arm from its URDF with three different motors, in motor mode:
-    told the kinematics with guessed inertials and one default motor type, the identified model
-    (each motor's constants fitted) tracks within 2x of the controller told everything, and the
-    fitted armatures are the plant's."""
-    defaults = start_values(CONTROLLER)
-    factors = {
-        "R_a": [0.85, 1.0, 1.2],
-        "K_m": [1.1, 0.9, 1.0],
-        "K_g": [1.1, 0.9, 1.0],
-        "J_m": [1.2, 0.8, 1.0],
-    }
-    factors |= {"L_a": [0.9, 1.1, 1.0], "b_v": [1.3, 0.8, 1.0]}
-    motors = {
-        n: [float(defaults[f"{n}[{k}]"]) * f for k, f in enumerate(fs, start=1)] for n, fs in factors.items()
-    }
-    plant = {"urdf": str(ANTHROPOMORPHIC), **motors}
-    told = scenario(tmp_path, "told", "motor", plant, {"urdf": str(ANTHROPOMORPHIC), **motors})
-    kinematics = guessed(ANTHROPOMORPHIC, tmp_path / "kinematics.urdf")
-    path = scenario(tmp_path, "guessed", "motor", plant, {"urdf": str(kinematics)})
+# The third party's motors (tests/third_party/serial_chain.py) by the controller's names.
+MAKER_MOTORS = {
+    "R_a": [7.0, 8.0, 9.0],
+    "L_a": [0.035, 0.04, 0.045],
+    "K_m": [0.042, 0.038, 0.036],
+    "K_g": [0.042, 0.038, 0.036],
+    "N_gear": [40.0] * 3,
+    "J_m": [3.2e-6, 2.5e-6, 2.9e-6],
+    "b_v": [9e-7, 6e-7, 8e-7],
+}
+
+
+def test_the_spatial_arm_on_its_own_motors_identified_in_motor_mode(misfit_arm, tmp_path):
+    """The same third-party arm driven by its own three DC gearmotors (each its own constants,
+    none the controller's defaults): told its kinematics with guessed inertials and the default
+    motor, the identified model (each motor's constants fitted) tracks within 2x of the
+    controller told everything, and the fitted armatures are the motors'."""
+    example = ROOT / "scenarios" / "own-spatial-plant.toml"
+    plant = {"fmu": str(misfit_arm), "layout": 1, "friction": 1}
+    told = {"urdf": str(MAKER), "gravity": Y_DOWN, **MAKER_MOTORS}
+    told = scenario(tmp_path, "told", "motor", plant, told)
+    guess = {"urdf": str(example.parent / "arms" / "own-spatial-plant.urdf"), "gravity": Y_DOWN}
+    path = scenario(tmp_path, "guessed", "motor", plant, guess)
     table = tmp_path / "identified.toml"
     options = ["--step", "5e-4", "--duration", "4", "--validation", "2", "--quiet"]
     out = armsim("identify", path, "--out", table, *options)
     assert out.returncode == 0, out.stdout + out.stderr
     identified = tomllib.loads(table.read_text())["controller"]
     for name in ("R_a", "L_a", "K_g", "K_m"):
-        assert np.allclose(identified[name], motors[name], rtol=1e-3), (name, identified[name], motors[name])
+        assert np.allclose(identified[name], MAKER_MOTORS[name], rtol=1e-3), (name, identified[name])
     everything, _ = tracking(told)
     before, _ = tracking(path)
     after, _ = tracking(path, table)
     print(
-        f"motor mode, three motors: told everything {everything:.2e} rad, told the kinematics and one "
-        f"motor type {before:.2e}, identified {after:.2e}"
+        f"the spatial arm on its own motors: told everything {everything:.2e} rad, told its kinematics "
+        f"and the default motor {before:.2e}, identified {after:.2e}"
     )
     assert after <= 2 * everything
     assert before >= 10 * after
