@@ -26,7 +26,7 @@ import numpy as np
 from armsim import identify as planar
 from armsim.identify import Fit, IdentificationError, Misfit, Record, least_squares
 from armsim.paths import CONTROLLER, REGRESSOR
-from armsim.scenario import Scenario, toml_value
+from armsim.scenario import Scenario
 from armsim.urdf import rpy_matrix
 
 # Each link's standard parameters, in arm-model's (and Pinocchio's) order: mass, first moment,
@@ -277,12 +277,7 @@ class ChainIdentification:
     misfit: list = field(default_factory=list)
 
     def report(self) -> list[str]:
-        lines = [
-            "  excitation: joints within "
-            + ", ".join(f"{x:.3g}" for x in self.excursion)
-            + " rad of the start; peak "
-            + ", ".join(f"|{name}| {value:.3g} {unit}" for name, (value, unit) in self.peaks.items())
-        ]
+        lines = [planar.excitation_line(self.excursion, self.peaks)]
         fit = self.mechanical
         lines.append(
             f"  arm fit: {fit.rows} equations, relative residual {fit.residual:.2e}, condition number "
@@ -320,20 +315,7 @@ class ChainIdentification:
         return lines
 
     def table(self, source: str) -> str:
-        lines = [
-            f"# SdreController's nominal model of a chain identified from {source} "
-            "(python -m armsim identify).",
-            "# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; "
-            "the joints as stated.",
-            f"# Fit: relative residual {self.mechanical.residual:.2e}, "
-            f"validation {self.validation_residual:.2e}.",
-        ]
-        if self.misfit:
-            lines.append(f"# WRITTEN DESPITE A MISFIT (--accept-misfit): {planar.MISFIT}:")
-            lines += [f"#   - {e}" for e in self.misfit]
-        lines.append("[controller]")
-        lines += [f"{name} = {toml_value(value)}" for name, value in self.parameters.items()]
-        return "\n".join(lines) + "\n"
+        return planar.toml_table(self, source, "of a chain ", "the joints as stated")
 
 
 def told_parameters(
@@ -373,30 +355,16 @@ def link_parameters(x: np.ndarray) -> dict:
     return out
 
 
-def identify_chain(
-    s: Scenario,
-    *,
-    step: float = 2e-4,
-    duration: float = 12.0,
-    validation: float = 6.0,
-    window: int = 25,
-    seed: int = 1,
-    signals: str = "state",
-    progress: bool = False,
-    amplitude: float = 1.0,
-    controller_fmu: Path = CONTROLLER,
-    max_residual: float = planar.MAX_RESIDUAL,
-    accept_misfit: bool = False,
-) -> ChainIdentification:
+def identify_chain(s: Scenario, **options) -> ChainIdentification:
     """Identifies the chain's nominal model from the scenario's plant (module docstring), with
-    armsim.identify.identify's arguments and verdict: Misfit on a residual above `max_residual`
-    or no physical model of the fitted base parameters, LostExcitation on a lost run."""
+    armsim.identify's Options and verdict: Misfit on a residual above `max_residual` or no
+    physical model of the fitted base parameters, LostExcitation on a lost run."""
+    o = planar.Options(**options)
+    controller_fmu, window = o.controller_fmu, o.window
     motor = s.mode == "motor"
     chain = told_chain(s, controller_fmu)
     base = base_parameters(chain, motor)  # before the runs: a chain arm-model refuses stops here
-    centre, (fit_run, check_run) = planar.excitation_runs(
-        s, step, duration, validation, seed, signals, progress, amplitude, controller_fmu
-    )
+    centre, (fit_run, check_run) = planar.excitation_runs(s, o)
     gear = planar.stated(s, "N_gear", 3, controller_fmu)
     notes, electrical, torque_constant, k_g = [], None, 1.0, None
     if motor:
@@ -420,7 +388,7 @@ def identify_chain(
 
     mechanical.residual = residual(a, b)
     validation_residual = residual(*system(check_run))
-    evidence = planar.residual_evidence(mechanical.residual, validation_residual, max_residual)
+    evidence = planar.residual_evidence(mechanical.residual, validation_residual, o.max_residual)
     told = told_parameters(chain, s, motor, gear, controller_fmu)
     weight = np.linalg.qr(a, mode="r") / np.linalg.norm(planar.scaled(b, scales))
     x, realization_residual = realize(base, beta, weight, told, motor)
@@ -439,7 +407,7 @@ def identify_chain(
         parameters, base, mechanical, electrical, validation_residual, realization_residual, notes,
         excursion, peaks, evidence,
     )  # fmt: skip
-    if evidence and (not accept_misfit or parameters is None):
+    if evidence and (not o.accept_misfit or parameters is None):
         raise Misfit(result, evidence)
     return result
 

@@ -551,33 +551,35 @@ def require_currents(s: Scenario):
         )
 
 
-def excitation_runs(
-    s: Scenario,
-    step: float,
-    duration: float,
-    validation: float,
-    seed: int,
-    signals: str,
-    progress: bool,
-    amplitude: float,
-    controller_fmu: Path,
-) -> tuple[list[float], tuple[Record, Record]]:
+def excitation_runs(s: Scenario, o: Options) -> tuple[list[float], tuple[Record, Record]]:
     """The start pose and the two runs every identification reads: the fit run along one
     excitation (`seed`) and the validation run along another, slower one (`seed` + 1)."""
     if s.loop != "closed":
         raise IdentificationError(f"{s.name}: identification drives the plant in closed loop")
-    if signals not in SIGNALS:
-        raise IdentificationError(f"signals = {signals!r}: choose one of {', '.join(SIGNALS)}")
+    if o.signals not in SIGNALS:
+        raise IdentificationError(f"signals = {o.signals!r}: choose one of {', '.join(SIGNALS)}")
     require_currents(s)
     centre = [s.reference.get(f"q_start[{k}]", 0.0) for k in (1, 2, 3)]
     runs = []
-    for n, (label, length, base_hz) in enumerate((("fit", duration, 0.23), ("validation", validation, 0.19))):
-        if progress:
-            print(f"  {label} run: {length:g} s at {step:g} s", file=sys.stderr)
-        amplitudes = tuple(amplitude * a for a in AMPLITUDES)
-        excitation = Excitation.design(centre, seed + n, amplitude=amplitudes, base_hz=base_hz)
-        runs.append(experiment(s, excitation, length, step, signals, progress, controller_fmu, label))
+    for n, (label, length, base_hz) in enumerate(
+        (("fit", o.duration, 0.23), ("validation", o.validation, 0.19))
+    ):
+        if o.progress:
+            print(f"  {label} run: {length:g} s at {o.step:g} s", file=sys.stderr)
+        amplitudes = tuple(o.amplitude * a for a in AMPLITUDES)
+        excitation = Excitation.design(centre, o.seed + n, amplitude=amplitudes, base_hz=base_hz)
+        runs.append(experiment(s, excitation, length, o.step, o.signals, o.progress, o.controller_fmu, label))
     return centre, (runs[0], runs[1])
+
+
+def excitation_line(excursion: list[float], peaks: dict) -> str:
+    """The report's first line: the fit run's excursion and peak commands."""
+    return (
+        "  excitation: joints within "
+        + ", ".join(f"{x:.3g}" for x in excursion)
+        + " rad of the start; peak "
+        + ", ".join(f"|{name}| {value:.3g} {unit}" for name, (value, unit) in peaks.items())
+    )
 
 
 def excitation_peaks(run: Record, centre) -> tuple[list[float], dict]:
@@ -606,12 +608,7 @@ class Identification:
     misfit: list = field(default_factory=list)  # the evidence that the plant does not fit (`verdict`)
 
     def report(self) -> list[str]:
-        lines = [
-            "  excitation: joints within "
-            + ", ".join(f"{x:.3g}" for x in self.excursion)
-            + " rad of the start; peak "
-            + ", ".join(f"|{name}| {value:.3g} {unit}" for name, (value, unit) in self.peaks.items())
-        ]
+        lines = [excitation_line(self.excursion, self.peaks)]
         armatures = [(f"armature {k}", fit) for k, fit in enumerate(self.electrical or [], start=1)]
         fits = [("arm", self.mechanical), *armatures]
         for label, fit in fits:
@@ -647,36 +644,42 @@ def _ratio_std(num: float, num_std: float, den: float, den_std: float) -> float:
     return abs(num / den) * math.hypot(num_std / num, den_std / den)
 
 
-def identify(
-    s: Scenario,
-    *,
-    step: float = 2e-4,
-    duration: float = 12.0,
-    validation: float = 6.0,
-    window: int = 25,
-    seed: int = 1,
-    signals: str = "state",
-    progress: bool = False,
-    amplitude: float = 1.0,
-    controller_fmu: Path = CONTROLLER,
-    max_residual: float = MAX_RESIDUAL,
-    accept_misfit: bool = False,
-) -> Identification:
-    """Identifies the controller's nominal model from the scenario's plant (module docstring).
-    `amplitude` scales the excitation's AMPLITUDES, for an arm whose joints or motors allow less.
-    A plant that does not fit (`verdict`: a residual above `max_residual`, a non-physical base
-    parameter) raises Misfit, which carries the identification and its evidence, unless
-    `accept_misfit` (then `misfit` lists the evidence); a run that leaves its design range
-    raises LostExcitation."""
+@dataclass(frozen=True)
+class Options:
+    """How an identification runs (`identify`, and a chain's `identify_chain`): the runs' step
+    [s], the fit run's and the validation run's lengths [s], the windows' width [steps], the
+    excitation's seed, which signals are fitted (SIGNALS), progress lines, the excitation's
+    `amplitude` (a scale on AMPLITUDES, for an arm whose joints or motors allow less), the
+    controller FMU, the verdict's `max_residual`, and `accept_misfit` (write a misfit's table)."""
+
+    step: float = 2e-4
+    duration: float = 12.0
+    validation: float = 6.0
+    window: int = 25
+    seed: int = 1
+    signals: str = "state"
+    progress: bool = False
+    amplitude: float = 1.0
+    controller_fmu: Path = CONTROLLER
+    max_residual: float = MAX_RESIDUAL
+    accept_misfit: bool = False
+
+
+def identify(s: Scenario, **options) -> Identification:
+    """Identifies the controller's nominal model from the scenario's plant (module docstring),
+    `options` those of Options. A plant that does not fit (`verdict`: a residual above
+    `max_residual`, a non-physical base parameter) raises Misfit, which carries the
+    identification and its evidence, unless `accept_misfit` (then `misfit` lists the evidence);
+    a run that leaves its design range raises LostExcitation."""
+    o = Options(**options)
+    window, controller_fmu = o.window, o.controller_fmu
     if s.controller.get("structure") == 1:
         raise IdentificationError(
             "the controller is told a chain (structure = 1): its model is identified by "
             "armsim.chain_identify.identify_chain (python -m armsim identify chooses it)"
         )
     motor = s.mode == "motor"
-    centre, (fit_run, check_run) = excitation_runs(
-        s, step, duration, validation, seed, signals, progress, amplitude, controller_fmu
-    )
+    centre, (fit_run, check_run) = excitation_runs(s, o)
     lengths, g, gear = (
         stated(s, "l", 3, controller_fmu),
         stated(s, "g", controller_fmu=controller_fmu),
@@ -731,7 +734,7 @@ def identify(
         )
         motors = motor_constants(electrical, k_g, scales)
         motors.update(J_m=[float(x) for x in j_m], b_v=[float(x) for x in b_v])
-    evidence += verdict(mechanical, validation_residual, base, fitted, lengths, max_residual)
+    evidence += verdict(mechanical, validation_residual, base, fitted, lengths, o.max_residual)
     try:
         parameters = realize(base, lengths) if rotors_physical else None
     except IdentificationError as e:
@@ -758,7 +761,7 @@ def identify(
         peaks,
         evidence,
     )
-    if evidence and (not accept_misfit or parameters is None):
+    if evidence and (not o.accept_misfit or parameters is None):
         raise Misfit(result, evidence)
     return result
 
@@ -808,12 +811,13 @@ def misfit_report(evidence: list[str], stated_lengths) -> list[str]:
     return lines
 
 
-def toml_table(result: Identification, source: str) -> str:
-    """The [controller] table of SdreController parameters (FMI names), for --controller."""
+def toml_table(result, source: str, model: str = "", as_stated: str = "l as stated") -> str:
+    """The [controller] table of SdreController parameters (FMI names) of an identification
+    (planar, or a chain's: `model` and `as_stated` say which), for --controller."""
 
     lines = [
-        f"# SdreController's nominal model identified from {source} (python -m armsim identify).",
-        "# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; l as stated.",
+        f"# SdreController's nominal model {model}identified from {source} (python -m armsim identify).",
+        f"# Merged into a scenario's [controller] by `armsim run --controller THIS_FILE`; {as_stated}.",
         f"# Fit: relative residual {result.mechanical.residual:.2e}, "
         f"validation {result.validation_residual:.2e}.",
     ]
