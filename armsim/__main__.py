@@ -22,11 +22,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from armsim.cosim import CONTROLLER, EDITIONS, ROOT
+from armsim.arguments import add_backend, add_controller, add_plant, controller_fmu_of, scenario_of
 from armsim.identify import MAX_RESIDUAL
-from armsim.paths import RESULTS
+from armsim.paths import CONTROLLER, EDITIONS, RESULTS, ROOT
 from armsim.plant import interface_of
-from armsim.run import BACKENDS
 from armsim.scenario import ScenarioError, check_timing, load
 
 
@@ -34,7 +33,7 @@ def _run(args) -> int:
     from armsim.run import LOST_ADVICE, SimulationError, lost_the_arm, resolve_backend, run
 
     for path in args.scenario:
-        s = _load(path, args)
+        s = scenario_of(path, args)
         changes = {k: v for k, v in (("step", args.step), ("stop_time", args.stop_time)) if v is not None}
         s = replace(s, **changes)
         try:
@@ -46,7 +45,7 @@ def _run(args) -> int:
         print(f"{s.name}: {s.title}")
         backend = resolve_backend(args.backend, s)
         plant, controller = EDITIONS[args.fmi]
-        controller = _controller_fmu(args) or controller
+        controller = controller_fmu_of(args) or controller
         if not s.plant_spec.is_default:  # a plant of another make: the file as it is
             plant = s.plant_spec.fmu
             print(f"  plant {_relative(plant)} ({interface_of(s.plant_spec)})")
@@ -87,7 +86,7 @@ def _check(args) -> int:
 
 
 def _sweep(args) -> int:
-    from armsim.sweep import main
+    from armsim.sweep.cli import main
 
     return main(args)
 
@@ -103,7 +102,7 @@ def _identify(args) -> int:
     from armsim.chain_identify import identify_chain
     from armsim.identify import IdentificationError, Misfit, identify
 
-    s = _load(args.scenario, args)
+    s = scenario_of(args.scenario, args)
     chain = s.controller.get("structure") == 1
     if args.out_urdf and s.controller_urdf is None:
         what = "its chain is set parameter by parameter" if chain else "it is told the planar arm"
@@ -127,7 +126,7 @@ def _identify(args) -> int:
             seed=args.seed,
             signals=args.signals,
             amplitude=args.amplitude,
-            controller_fmu=_controller_fmu(args) or CONTROLLER,
+            controller_fmu=controller_fmu_of(args) or CONTROLLER,
             progress=not args.quiet,
             max_residual=args.max_residual,
             accept_misfit=args.accept_misfit,
@@ -164,9 +163,9 @@ def _identify(args) -> int:
 def _ssp(args) -> int:
     from armsim.ssp import write
 
-    s = _load(args.scenario, args)
+    s = scenario_of(args.scenario, args)
     name = args.name or ("ArmLoop" if s.name == "default" else s.name)
-    print(f"wrote {_relative(write(s, args.out_dir, name, _controller_fmu(args) or CONTROLLER))}")
+    print(f"wrote {_relative(write(s, args.out_dir, name, controller_fmu_of(args) or CONTROLLER))}")
     return 0
 
 
@@ -197,56 +196,6 @@ def _positive(text: str) -> int:
     if n < 1:
         raise argparse.ArgumentTypeError(f"{n} is not at least 1")
     return n
-
-
-def add_plant(p):
-    p.add_argument(
-        "--plant",
-        type=Path,
-        help="the plant's FMU instead of the scenario's ([plant] fmu; default ArmPlant); its names"
-        " and interface come from the scenario's [plant.names] and [plant] interface",
-    )
-
-
-def add_controller(p):
-    p.add_argument(
-        "--controller",
-        type=Path,
-        action="append",
-        default=[],
-        help="FILE.toml: a [controller] table (armsim identify's output) merged over the scenario's;"
-        " FILE.fmu: the controller's FMU instead of target/fmu/SdreController.fmu (may be given twice)",
-    )
-
-
-def _controller_fmu(args) -> Path | None:
-    fmus = [p for p in getattr(args, "controller", []) if p.suffix == ".fmu"]
-    if len(fmus) > 1:
-        raise ValueError(f"--controller: one FMU, please (got {', '.join(map(str, fmus))})")
-    return fmus[0] if fmus else None
-
-
-def _load(path: Path, args):
-    """The scenario with --plant and --controller applied."""
-    tables = [p for p in getattr(args, "controller", []) if p.suffix != ".fmu"]
-    if len(tables) > 1:
-        raise ValueError(f"--controller: one parameter file, please (got {', '.join(map(str, tables))})")
-    return load(
-        path,
-        plant_fmu=getattr(args, "plant", None),
-        controller_fmu=_controller_fmu(args) or CONTROLLER,
-        controller_file=tables[0] if tables else None,
-    )
-
-
-def add_backend(p):
-    p.add_argument(
-        "--backend",
-        choices=BACKENDS,
-        default="auto",
-        help="the master: fmpy, or the native arm-master (the same results bit for bit, faster;"
-        " closed loops only); auto (default) = native when it is built",
-    )
 
 
 def main(argv=None) -> int:

@@ -28,7 +28,8 @@ import numpy as np
 from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix, speeds
 from armsim.fmu import start_values, vec
 from armsim.plant import resolve
-from armsim.scenario import Scenario, toml_value
+from armsim.scenario import Scenario
+from armsim.tables import toml_value
 
 S = np.tril(np.ones((3, 3)))
 # The base parameters of the fit (docs/model.md §14): h11, h22, h33, σ_k = γ_k/g (the first

@@ -521,18 +521,6 @@ def _check_perturb(check: _Checker, spec: PlantSpec, sweep: dict):
             )
 
 
-def toml_value(value) -> str:
-    """A parameter's value as TOML, as `load` reads it back: integers and booleans as such (an
-    FMU's Integer and Boolean), every other number a float, lists element by element."""
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    return repr(float(value))
-
-
 # What a table may set beside `urdf`: what a URDF cannot state in full.
 BESIDE_URDF = ("gravity", "damping")
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim.tables import toml_value
+
 # The chain's parameters that are vectors or tensors (docs/interface.md): a scenario gives all
 # their values, since one value for every element would be another vector, not a scaled one.
 VECTORS = frozenset(
@@ -105,8 +107,6 @@ class Chain:
 def parameter_tables(chain: Chain) -> str:
     """The `[plant]` and `[controller]` tables of `chain` (`armsim urdf`): both FMUs take the same
     parameters, for any FMI tool or SSP ParameterSet, or `--controller` (its [controller] table)."""
-    from armsim.scenario import toml_value
-
     body = [f"{name} = {toml_value(value)}" for name, value in chain.parameters().items()]
     joints = ", ".join(f"{j.name}" for j in chain.joints)
     lines = [

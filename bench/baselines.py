@@ -137,7 +137,8 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
     or fmpy extracting and loading both FMUs). Runs per second from the first submission."""
     from dask.distributed import as_completed
 
-    from armsim.sweep import client_for, disconnect, run_one, sweep_files
+    from armsim.sweep import run_one
+    from armsim.sweep.cluster import client_for, disconnect, sweep_files
 
     files = sweep_files(s, backend, None, ROOT / "target" / "fmu" / "SdreController.fmu")
     client, cluster = client_for(workers, None)
@@ -161,7 +162,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
     the share read above 100 % on a slow machine); for fmpy a whole warm run in this process (the
     loop and the instances' set-up, an upper bound of the loop)."""
     from armsim import cosim, fmu
-    from armsim.sweep import plant_overrides
+    from armsim.sweep.draws import plant_overrides
 
     params = {**s.plant, **plant_overrides(s, 1, False)}
     fmu.keep_loaded(True)
@@ -187,7 +188,9 @@ def paired_default_sweep(s, backend: str, workers: int, rounds: int, per_round: 
     read 109 %. Returns the runs, their wall time, each slice's share of workers / loop time
     and the loop times."""
     from armsim.cosim import CONTROLLER
-    from armsim.sweep import Envelope, connect, disconnect, stream, sweep_files
+    from armsim.sweep import Envelope
+    from armsim.sweep.batches import stream
+    from armsim.sweep.cluster import connect, disconnect, sweep_files
 
     client, cluster, keys = connect(workers, None, sweep_files(s, backend, None, CONTROLLER))
     runs, wall, shares, loops = 0, 0.0, [], []

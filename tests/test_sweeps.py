@@ -22,6 +22,8 @@ from armsim import cosim, fmu
 from armsim import scenario as sc
 from armsim import sweep as sw
 from armsim.cosim import NATIVE_MASTER
+from armsim.sweep import batches, envelope, output, rows
+from armsim.sweep import cluster as workers
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = ROOT / "bench" / "sweep-50-steps.toml"
@@ -72,8 +74,8 @@ def test_the_envelope_merges_in_any_order_and_its_percentiles_are_within_a_bin()
     second.merge(pickle.loads(pickle.dumps(first)))  # as Dask sends a batch's (sparse) state
     assert np.array_equal(second.counts, whole.counts) and second.status == whole.status
     assert np.array_equal(second.low, values.min(axis=0)) and np.array_equal(second.high, values.max(axis=0))
-    assert sorted(second.diverged) == list(range(1000, 1000 + sw.KEEP_DIVERGED)), "the lowest seeds"
-    width = 10 ** (1 / sw.BINS_PER_DECADE)
+    assert sorted(second.diverged) == list(range(1000, 1000 + envelope.KEEP_DIVERGED)), "the lowest seeds"
+    width = 10 ** (1 / envelope.BINS_PER_DECADE)
     for q, got in zip((10, 50, 90), whole.percentiles([10, 50, 90]), strict=True):
         exact = np.percentile(values, q, axis=0)
         assert np.all(got / exact < width) and np.all(exact / got < width), q
@@ -92,10 +94,10 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
     master = [NATIVE_MASTER.read_bytes()] if backend == "native" else []
     cold = [sw.run_one(s, seed, False, *blobs(), *master) for seed in (4, 5)]
     assert not fmu._WARM and not cosim.servers()
-    fmus = sw._files(*blobs(), *(master or [None]), PLANT.name)
+    fmus = workers.worker_files(*blobs(), *(master or [None]), PLANT.name)
     fmu.keep_loaded(True)
     try:
-        warm = [sw._run(s, seed, False, fmus) for seed in (4, 5, 4)]
+        warm = [rows.run_row(s, seed, False, fmus) for seed in (4, 5, 4)]
         if backend == "fmpy":
             assert len(fmu._WARM) == 2, "both FMUs kept loaded"
             assert not any(entry.busy for entry in fmu._WARM.values())
@@ -111,7 +113,7 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
         assert c["status"] == w["status"] == "ok", (c["message"], w["message"])
         assert all(same(c[k], w[k]) for k in c if not k.startswith("_") and k != "wall_time"), (c, w)
         assert np.array_equal(c["_track"], w["_track"])
-    assert [k for k in cold[0] if not k.startswith("_")] == sw.row_columns(s, False), "the table's columns"
+    assert [k for k in cold[0] if not k.startswith("_")] == rows.row_columns(s, False), "the table's columns"
 
 
 def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
@@ -120,7 +122,7 @@ def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
     from armsim.run import simulate
 
     s = sc.load(SHORT)
-    fmus = sw._files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
+    fmus = workers.worker_files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
     stop_early = {"abort_error": 1e-30}  # the error is 0 at t = 0 only: stopped at the first step
     cold = simulate(s, backend="native", limits=stop_early, **fmus)
     fmu.keep_loaded(True)
@@ -160,7 +162,7 @@ def test_a_worker_killed_mid_sweep_loses_no_run():
 
 
 def test_a_seed_that_kills_its_worker_is_a_failed_row_and_the_others_run(monkeypatch):
-    monkeypatch.setenv(sw.CRASH_SEED, "20")  # the workers inherit it (test-only: run_batch's os._exit)
+    monkeypatch.setenv(workers.CRASH_SEED, "20")  # the workers inherit it (test-only: run_batch's os._exit)
     s = sc.load(SHORT)
     seeds = list(range(1, 31))
     sizes = []
@@ -244,7 +246,7 @@ def armsim_out(folder: Path, common: list) -> str:
 
 @pytest.fixture(autouse=True)
 def _no_crash_seed_left(monkeypatch):
-    monkeypatch.delenv(sw.CRASH_SEED, raising=False)
+    monkeypatch.delenv(workers.CRASH_SEED, raising=False)
 
 
 def test_a_warm_native_master_keeps_the_run_limits():
@@ -254,13 +256,13 @@ def test_a_warm_native_master_keeps_the_run_limits():
     slow = replace(slow, sweep=replace(slow.sweep, time_limit=0.2))
     # Table 5's weights in torque mode at a 1 ms hold: unstable (docs/model.md 7).
     s = replace(slow, step=1e-3, stop_time=1.0, sweep=replace(slow.sweep, uncertainty=0.0))
-    fmus = sw._files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
+    fmus = workers.worker_files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
     fmu.keep_loaded(True)
     try:
-        diverged = sw._run(s, 1, False, fmus)
-        slow = sw._run(slow, 1, False, fmus)
+        diverged = rows.run_row(s, 1, False, fmus)
+        slow = rows.run_row(slow, 1, False, fmus)
         assert len(cosim.servers()) == 1, "the first run's server kept, the one over its time limit ended"
-        after = sw._run(sc.load(SHORT), 2, False, fmus)
+        after = rows.run_row(sc.load(SHORT), 2, False, fmus)
     finally:
         fmu.keep_loaded(False)
         cosim.close_servers()
@@ -270,7 +272,7 @@ def test_a_warm_native_master_keeps_the_run_limits():
 
 
 def test_a_row_with_an_unexpected_field_keeps_the_table_whole(tmp_path, capsys):
-    out = sw.SweepOutput(tmp_path)
+    out = output.SweepOutput(tmp_path)
     identity = {
         "scenario": "s.toml",
         "scenario_sha256": "0",
@@ -299,12 +301,12 @@ def test_a_row_with_an_unexpected_field_keeps_the_table_whole(tmp_path, capsys):
 def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_path, monkeypatch):
     """What a resume after a hard stop relies on: envelope.npz, whenever written, counts the
     rows of sweep.csv up to the length it records, no more, no fewer."""
-    monkeypatch.setattr(sw, "CHECKPOINT_SECONDS", 0.0)  # a checkpoint at every batch
+    monkeypatch.setattr(output, "CHECKPOINT_SECONDS", 0.0)  # a checkpoint at every batch
     s = sc.load(SHORT)
-    files = sw.sweep_files(s, "fmpy", None, CONTROLLER)
-    out = sw.SweepOutput(tmp_path)
-    identity = sw.describe(s, {"runs": 16}, files)
-    out.start(identity, sw.row_columns(s, False), sw.Envelope.for_scenario(s), resume=False)
+    files = workers.sweep_files(s, "fmpy", None, CONTROLLER)
+    out = output.SweepOutput(tmp_path)
+    identity = output.describe(s, {"runs": 16}, files)
+    out.start(identity, rows.row_columns(s, False), sw.Envelope.for_scenario(s), resume=False)
     seen = []
 
     def append(rows):
@@ -314,9 +316,9 @@ def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_pa
             written = f.read(int(extra["csv_bytes"])).decode().count("\n") - 1
         seen.append((envelope.runs, written))
 
-    client, cluster, keys = sw.connect(1, None, files)
+    client, cluster, keys = workers.connect(1, None, files)
     try:
-        sw.stream(client, s, list(range(1, 17)), False, keys, append, out.envelope, progress=False)
+        batches.stream(client, s, list(range(1, 17)), False, keys, append, out.envelope, progress=False)
     finally:
         client.close()
         cluster.close()
@@ -333,28 +335,28 @@ def test_local_workers_keep_their_records_in_the_heap_and_run_quiet():
     import yaml
 
     environ_key = "distributed.nanny.pre-spawn-environ."
-    config = {k: v for k, v in sw.CLUSTER_SETTINGS.items() if not k.startswith(environ_key)}
+    config = {k: v for k, v in workers.CLUSTER_SETTINGS.items() if not k.startswith(environ_key)}
 
     def settings():
         import dask
 
-        return {k: os.environ.get(k) for k in sw.WORKER_MALLOC}, {k: dask.config.get(k) for k in config}
+        return {k: os.environ.get(k) for k in workers.WORKER_MALLOC}, {k: dask.config.get(k) for k in config}
 
-    client, cluster = sw.client_for(1, None)
+    client, cluster = workers.client_for(1, None)
     try:
         ((environ, in_use),) = client.run(settings).values()
     finally:
-        sw.disconnect(client, cluster)
+        workers.disconnect(client, cluster)
     record = 3001 * 85 * 8  # the default scenario's 3 s at 1 ms, every output of both FMUs
-    assert environ == {k: str(v) for k, v in sw.WORKER_MALLOC.items()}
+    assert environ == {k: str(v) for k, v in workers.WORKER_MALLOC.items()}
     assert in_use == config
     assert in_use["distributed.worker.profile.enabled"] is False
-    assert min(sw.WORKER_MALLOC.values()) > 4 * record
+    assert min(workers.WORKER_MALLOC.values()) > 4 * record
     readme = (ROOT / "README.md").read_text()
     (line,) = [x for x in readme.splitlines() if x.lstrip().startswith("`distributed: {")]
     shown = yaml.safe_load(line.strip().split("`")[1])
     nested: dict = {}
-    for key, value in sw.CLUSTER_SETTINGS.items():
+    for key, value in workers.CLUSTER_SETTINGS.items():
         *path, leaf = key.split(".")
         node = nested
         for part in path:
