@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import EDITIONS, clocked_loop
+from armsim.cosim import clocked_loop
+from armsim.paths import EDITIONS
 from armsim.run import resolve_backend, run, simulate, tracking_error
 from armsim.scenario import load
 from armsim.sweep import plot_envelope, sweep

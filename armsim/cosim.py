@@ -26,7 +26,7 @@ import numpy as np
 from armsim import isolated
 from armsim.coupling import COUPLINGS, mode_parameters, wiring
 from armsim.fmu import Fmu, edition, keeps_loaded, open_fmu, vec
-from armsim.paths import CONTROLLER, CONTROLLER3, EDITIONS, NATIVE_MASTER, PLANT, PLANT3, ROOT  # noqa: F401
+from armsim.paths import CONTROLLER, CONTROLLER3, PLANT, PLANT3
 from armsim.plant import DEFAULT_REL_TOL, PlantSpec, open_plant
 from armsim.progress import ProgressLine
 

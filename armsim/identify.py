@@ -25,8 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import CONTROLLER, angles, closed_loop, joint_matrix, speeds
+from armsim.cosim import angles, closed_loop, joint_matrix, speeds
 from armsim.fmu import start_values, vec
+from armsim.paths import CONTROLLER
 from armsim.plant import resolve
 from armsim.scenario import Scenario
 from armsim.tables import toml_value

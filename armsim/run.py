@@ -10,17 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import (
-    CONTROLLER,
-    NATIVE_MASTER,
-    PLANT,
-    angles,
-    closed_loop,
-    joint_matrix,
-    open_loop,
-    speeds,
-)
+from armsim.cosim import angles, closed_loop, joint_matrix, open_loop, speeds
 from armsim.fmu import description, start_values, vec
+from armsim.paths import CONTROLLER, NATIVE_MASTER, PLANT
 from armsim.plant import needs_execution_tool
 from armsim.scenario import Scenario
 

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 
 from armsim import urdf
-from armsim.cosim import CONTROLLER, PLANT
 from armsim.coupling import COUPLINGS
 from armsim.coupling import table as coupling_table
 from armsim.fmu import description
+from armsim.paths import CONTROLLER, PLANT
 from armsim.plant import DEFAULT_REL_TOL, INTERFACES, PlantError, PlantSpec, closest, interface_of, resolve
 
 FORMAT = 1

@@ -19,9 +19,9 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from armsim.cosim import CONTROLLER
 from armsim.coupling import Wiring, mode_parameters, wiring
 from armsim.fmu import description
+from armsim.paths import CONTROLLER
 from armsim.plant import Binding, resolve
 from armsim.scenario import Scenario
 

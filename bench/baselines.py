@@ -187,7 +187,7 @@ def paired_default_sweep(s, backend: str, workers: int, rounds: int, per_round: 
     of percent within a minute, and a share from one sweep against loops timed around it once
     read 109 %. Returns the runs, their wall time, each slice's share of workers / loop time
     and the loop times."""
-    from armsim.cosim import CONTROLLER
+    from armsim.paths import CONTROLLER
     from armsim.sweep import Envelope
     from armsim.sweep.batches import stream
     from armsim.sweep.cluster import connect, disconnect, sweep_files

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from test_closed_loop import FULL_STATE, THESIS_X_HAT0
 
-from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
+from armsim.cosim import closed_loop, joint_matrix
+from armsim.paths import NATIVE_MASTER
 from armsim.run import estimation_error, settling_time, tracking_error
 
 GOAL = np.pi / 6

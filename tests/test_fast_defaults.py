@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from armsim import scenario as sc
-from armsim.cosim import NATIVE_MASTER
+from armsim.paths import NATIVE_MASTER
 from armsim.run import simulate
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,8 +9,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, require, vec
 
-from armsim.cosim import NATIVE_MASTER, clocked_loop, closed_loop
+from armsim.cosim import clocked_loop, closed_loop
 from armsim.fmu import Fmu, Fmu3
+from armsim.paths import NATIVE_MASTER
 
 EDITIONS = {2: (PLANT, CONTROLLER), 3: (PLANT3, CONTROLLER3)}
 

@@ -17,8 +17,9 @@ from foreign import DEGREES, RENAMED, build_python_plant, names_of, repackage
 from support import CONTROLLER3, PLANT, PLANT3, ROOT, require
 
 from armsim.__main__ import main as armsim
-from armsim.cosim import NATIVE_MASTER, closed_loop, joint_matrix
+from armsim.cosim import closed_loop, joint_matrix
 from armsim.identify import identify, torque_scales
+from armsim.paths import NATIVE_MASTER
 from armsim.plant import Binding, Mapped, ModelExchangeFmu, PlantError, PlantSpec, interface_of, resolve
 from armsim.run import simulate, tracking_error
 from armsim.scenario import ScenarioError, load

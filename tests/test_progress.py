@@ -7,7 +7,8 @@ import pty
 import subprocess
 import tempfile
 
-from armsim.cosim import NATIVE_MASTER, Progress
+from armsim.cosim import Progress
+from armsim.paths import NATIVE_MASTER
 from armsim.progress import PLAIN_MARKS, ProgressLine
 
 

@@ -15,7 +15,7 @@ import pytest
 from support import CONTROLLER, PLANT, armsim, description
 
 from armsim import scenario as sc
-from armsim.cosim import NATIVE_MASTER
+from armsim.paths import NATIVE_MASTER
 from armsim.run import merit, nominal_constants, simulate
 from armsim.sweep import run_one
 

@@ -21,7 +21,7 @@ from support import CONTROLLER, PLANT, armsim
 from armsim import cosim, fmu
 from armsim import scenario as sc
 from armsim import sweep as sw
-from armsim.cosim import NATIVE_MASTER
+from armsim.paths import NATIVE_MASTER
 from armsim.sweep import batches, envelope, output, rows
 from armsim.sweep import cluster as workers
 
