@@ -161,7 +161,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
     `arm-master --serve` (every step recorded; a fresh process's first loop is slower, and made
     the share read above 100 % on a slow machine); for fmpy a whole warm run in this process (the
     loop and the instances' set-up, an upper bound of the loop)."""
-    from armsim import cosim, fmu
+    from armsim import fmu, native
     from armsim.sweep.draws import plant_overrides
 
     params = {**s.plant, **plant_overrides(s, 1, False)}
@@ -169,7 +169,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
     try:
         simulate(s, params, backend=backend)  # loads the FMUs (and starts the server)
         if backend == "native":
-            (server,) = cosim.servers()
+            (server,) = native.servers()
             loops = []
             for _ in range(repeat):
                 simulate(s, params, backend=backend)
@@ -178,7 +178,7 @@ def scenario_loop_times(s, backend: str, repeat: int) -> list[float]:
         return [median_time(lambda: simulate(s, params, backend="fmpy"), 1) for _ in range(repeat)]
     finally:
         fmu.keep_loaded(False)
-        cosim.close_servers()
+        native.close_servers()
 
 
 def paired_default_sweep(s, backend: str, workers: int, rounds: int, per_round: int):

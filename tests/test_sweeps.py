@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from support import CONTROLLER, PLANT, armsim
 
-from armsim import cosim, fmu
+from armsim import fmu, native
 from armsim import scenario as sc
 from armsim import sweep as sw
 from armsim.paths import NATIVE_MASTER
@@ -93,7 +93,7 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
     s = sc.load(SHORT)
     master = [NATIVE_MASTER.read_bytes()] if backend == "native" else []
     cold = [sw.run_one(s, seed, False, *blobs(), *master) for seed in (4, 5)]
-    assert not fmu._WARM and not cosim.servers()
+    assert not fmu._WARM and not native.servers()
     fmus = workers.worker_files(*blobs(), *(master or [None]), PLANT.name)
     fmu.keep_loaded(True)
     try:
@@ -102,13 +102,13 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
             assert len(fmu._WARM) == 2, "both FMUs kept loaded"
             assert not any(entry.busy for entry in fmu._WARM.values())
         else:
-            assert len(cosim.servers()) == 1, "one arm-master served the three runs"
+            assert len(native.servers()) == 1, "one arm-master served the three runs"
     finally:
         fmu.keep_loaded(False)
         for entry in fmu._WARM.values():
             entry.fmu.freeLibrary()
         fmu._WARM.clear()
-        cosim.close_servers()
+        native.close_servers()
     for c, w in zip([*cold, cold[0]], warm, strict=True):
         assert c["status"] == w["status"] == "ok", (c["message"], w["message"])
         assert all(same(c[k], w[k]) for k in c if not k.startswith("_") and k != "wall_time"), (c, w)
@@ -129,10 +129,10 @@ def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
     try:
         whole = simulate(s, backend="native", **fmus)
         warm = simulate(s, backend="native", limits=stop_early, **fmus)
-        assert len(cosim.servers()) == 1, "one arm-master served both runs"
+        assert len(native.servers()) == 1, "one arm-master served both runs"
     finally:
         fmu.keep_loaded(False)
-        cosim.close_servers()
+        native.close_servers()
     assert len(whole["time"]) == 51 and len(cold["time"]) == 2
     assert warm.keys() == cold.keys() and all(np.array_equal(warm[k], cold[k]) for k in cold)
 
@@ -261,11 +261,11 @@ def test_a_warm_native_master_keeps_the_run_limits():
     try:
         diverged = rows.run_row(s, 1, False, fmus)
         slow = rows.run_row(slow, 1, False, fmus)
-        assert len(cosim.servers()) == 1, "the first run's server kept, the one over its time limit ended"
+        assert len(native.servers()) == 1, "the first run's server kept, the one over its time limit ended"
         after = rows.run_row(sc.load(SHORT), 2, False, fmus)
     finally:
         fmu.keep_loaded(False)
-        cosim.close_servers()
+        native.close_servers()
     assert diverged["status"] == "diverged" and "stopped" in diverged["message"], diverged
     assert slow["status"] == "failed" and "time limit of 0.2 s" in slow["message"], slow
     assert after["status"] == "ok"
