@@ -30,7 +30,8 @@ from armsim.scenario import ScenarioError, check_timing, load
 
 
 def _run(args) -> int:
-    from armsim.run import LOST_ADVICE, SimulationError, lost_the_arm, resolve_backend, run
+    from armsim.masters import choose
+    from armsim.run import LOST_ADVICE, SimulationError, lost_the_arm, run
 
     for path in args.scenario:
         s = scenario_of(path, args)
@@ -43,7 +44,7 @@ def _run(args) -> int:
             return 2
         out = args.out or RESULTS / s.name
         print(f"{s.name}: {s.title}")
-        backend = resolve_backend(args.backend, s)
+        backend = choose(args.backend, s)
         plant, controller = EDITIONS[args.fmi]
         controller = controller_fmu_of(args) or controller
         if not s.plant_spec.is_default:  # a plant of another make: the file as it is

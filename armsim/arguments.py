@@ -7,8 +7,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from armsim.masters import BACKENDS
 from armsim.paths import CONTROLLER
-from armsim.run import BACKENDS
 from armsim.scenario import Scenario, load
 
 

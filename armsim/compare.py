@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from armsim.cosim import clocked_loop
+from armsim.masters import choose, loop_files
 from armsim.paths import EDITIONS
-from armsim.run import resolve_backend, run, simulate, tracking_error
+from armsim.run import run, simulate, tracking_error
 from armsim.scenario import load
 from armsim.sweep import plot_envelope, sweep
 
@@ -186,12 +187,12 @@ def _design_section(cases, backend: str, figures: Path, out: Path) -> str:
 def _editions_section(s, backend: str) -> str:
     """The scenario on the FMI 3.0 editions, and with the controller run by its clock, against
     the FMI 2.0 editions: every recorded column compared."""
-    backend = resolve_backend(backend, s)
+    backend = choose(backend, s)
     reference = simulate(s, backend=backend)
     plant3, controller3 = EDITIONS[3]
     runs = {
         f"the FMI 3.0 pair ({backend} master)": simulate(
-            s, backend=backend, plant_fmu=plant3, controller_fmu=controller3
+            s, files=loop_files(s, backend, plant3, controller3)
         ),
         "the FMI 3.0 controller in Scheduled Execution, activated by its clock (armsim's clocked master)": (
             clocked_loop(s.plant, s.controller_parameters(), mode=s.mode, step=s.step, stop_time=s.stop_time)
@@ -238,7 +239,7 @@ def main(args) -> int:
     machine = f"{platform.processor() or platform.machine()}, Python {platform.python_version()}"
     sections, failed, summary = [], [], []
     # --backend native applies to the closed loops; the open loop runs on fmpy.
-    backends = {s.name: resolve_backend("auto" if s.loop == "open" else args.backend, s) for s in scenarios}
+    backends = {s.name: choose("auto" if s.loop == "open" else args.backend, s) for s in scenarios}
     for n, s in enumerate(scenarios, 1):
         print(f"[{n}/{len(scenarios)}] {s.name}: {s.stop_time:g} s at {s.step:g} s", file=sys.stderr)
         started = time.monotonic()

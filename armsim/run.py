@@ -12,43 +12,16 @@ import numpy as np
 
 from armsim.cosim import angles, closed_loop, joint_matrix, open_loop, speeds
 from armsim.fmu import description, start_values, vec
-from armsim.paths import CONTROLLER, NATIVE_MASTER, PLANT
-from armsim.plant import needs_execution_tool
+from armsim.masters import LoopFiles, loop_files
+from armsim.paths import CONTROLLER, PLANT
 from armsim.scenario import Scenario
 
 # The motor constants the limits and the torque-mode equivalents need (docs/model.md §3).
 MOTOR_CONSTANTS = ("V_max", "i_peak", "tau_peak", "N_gear", "K_m", "K_g", "R_a")
 
 
-BACKENDS = ("auto", "fmpy", "native")
-
-
 class SimulationError(RuntimeError):
     """An FMU or the native master refused or failed the run (the FMU's logger says why)."""
-
-
-def native_cannot(s: Scenario, master: Path = NATIVE_MASTER) -> str | None:
-    """Why the native master (the executable `master`) cannot run the scenario (None when it
-    can)."""
-    if s.loop == "open":
-        return "the native master runs closed loops only"
-    if not Path(master).exists():
-        return f"{master} is not built (cargo build --release -p fmu-master)"
-    if needs_execution_tool(s.plant_spec):
-        # pythonfmu's plants, whose binary needs the Python interpreter around it.
-        name = s.plant_spec.fmu.name
-        return f"{name} needs an execution tool (needsExecutionTool), which arm-master is not"
-    return None
-
-
-def resolve_backend(backend: str, s: Scenario, master: Path = NATIVE_MASTER) -> str:
-    """auto: the native master when it can run the scenario (built, a closed loop), else fmpy; an
-    explicit native that cannot says why."""
-    if backend == "auto":
-        return "fmpy" if native_cannot(s, master) else "native"
-    if backend == "native" and (why := native_cannot(s, master)):
-        raise ValueError(f"{s.name}: --backend native: {why}; use --backend fmpy")
-    return backend
 
 
 def simulate(
@@ -57,24 +30,21 @@ def simulate(
     progress: bool = False,
     backend: str = "fmpy",
     limits: dict | None = None,
-    **fmus,
+    files: LoopFiles | None = None,
 ) -> dict:
     """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps).
-    `backend`: "fmpy" (armsim.cosim's master), "native" (arm-master) or "auto". `limits`:
-    closed_loop's abort_error and time_limit."""
+    `files`: the loop's files and master (armsim.masters); by default the scenario's, on the
+    master that `backend` ("fmpy", "native" or "auto") chooses. `limits`: closed_loop's
+    abort_error and time_limit."""
     plant = {**s.plant, **(plant_params or {})}
-    backend = resolve_backend(backend, s, fmus.get("master", NATIVE_MASTER))
+    files = files or loop_files(s, backend)
     spec = s.plant_spec
     common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
     common.update(plant_names=spec.names, plant_interface=spec.interface, plant_rel_tol=spec.rel_tol)
-    fmus.setdefault("plant_fmu", spec.fmu)
-    if backend == "native":
-        fmus.setdefault("master", NATIVE_MASTER)
-    else:
-        fmus.pop("master", None)
+    fmus = {"plant_fmu": files.plant_fmu, "controller_fmu": files.controller_fmu, "master": files.master}
     try:
         if s.loop == "open":
-            return open_loop(plant, **common, plant_fmu=fmus["plant_fmu"])
+            return open_loop(plant, **common, plant_fmu=files.plant_fmu)
         loop = {"coupling": s.coupling, **(limits or {})}
         return closed_loop(plant, s.controller_parameters(), **common, **loop, **fmus)
     except (FileNotFoundError, TimeoutError):
@@ -464,9 +434,9 @@ def run(
     """Simulates, writes <out>/<name>.csv and the plots; returns (result, merit, written paths).
     `plant_fmu`: another file than the scenario's plant (the FMI 3.0 edition of ArmPlant)."""
     plant_fmu = plant_fmu or s.plant_spec.fmu
-    fmus = {"plant_fmu": plant_fmu, "controller_fmu": controller_fmu}
+    files = loop_files(s, backend, plant_fmu, controller_fmu)
     limits = {"abort_error": abort_error(s)} if s.loop == "closed" else None
-    r = simulate(s, progress=progress, backend=backend, limits=limits, **fmus)
+    r = simulate(s, progress=progress, limits=limits, files=files)
     motors = nominal_constants(s, plant_fmu, controller_fmu)
     m = merit(s, r, motors)
     out.mkdir(parents=True, exist_ok=True)

@@ -233,17 +233,17 @@ def test_sweep_settings_a_foreign_plant_cannot_take_are_refused(foreign, tmp_pat
 
 
 def test_the_native_backend_says_why_it_cannot(foreign, tmp_path):
-    import armsim.run
+    import armsim.masters
 
     s = load(scenario(tmp_path, "native", "torque", {"fmu": str(foreign)}, {}, names=FOREIGN_NAMES))
     # pythonfmu's plants need the Python interpreter around them (needsExecutionTool).
     with pytest.raises(ValueError, match="--backend native: ForeignArm.fmu needs an execution tool"):
-        armsim.run.resolve_backend("native", s)
-    assert armsim.run.resolve_backend("auto", s) == "fmpy"
+        armsim.masters.choose("native", s)
+    assert armsim.masters.choose("auto", s) == "fmpy"
     default, absent = load(ROOT / "scenarios" / "default.toml"), tmp_path / "absent"
     with pytest.raises(ValueError, match="--backend native: .*absent is not built"):
-        armsim.run.resolve_backend("native", default, absent)
-    assert armsim.run.resolve_backend("auto", default, absent) == "fmpy"
+        armsim.masters.choose("native", default, absent)
+    assert armsim.masters.choose("auto", default, absent) == "fmpy"
 
 
 def told_and_identified(tmp_path, s: Path, truth: dict, **options) -> dict:

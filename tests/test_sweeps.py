@@ -124,11 +124,11 @@ def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
     s = sc.load(SHORT)
     fmus = workers.worker_files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
     stop_early = {"abort_error": 1e-30}  # the error is 0 at t = 0 only: stopped at the first step
-    cold = simulate(s, backend="native", limits=stop_early, **fmus)
+    cold = simulate(s, backend="native", limits=stop_early, files=fmus)
     fmu.keep_loaded(True)
     try:
-        whole = simulate(s, backend="native", **fmus)
-        warm = simulate(s, backend="native", limits=stop_early, **fmus)
+        whole = simulate(s, backend="native", files=fmus)
+        warm = simulate(s, backend="native", limits=stop_early, files=fmus)
         assert len(native.servers()) == 1, "one arm-master served both runs"
     finally:
         fmu.keep_loaded(False)

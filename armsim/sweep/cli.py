@@ -8,8 +8,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from armsim.arguments import controller_fmu_of, scenario_of
+from armsim.masters import choose
 from armsim.paths import CONTROLLER, ROOT
-from armsim.run import resolve_backend
 from armsim.sweep.batches import ClusterUnavailable, Interrupted, run_seeds
 from armsim.sweep.cluster import sweep_files
 from armsim.sweep.draws import draws_itself, has_noise
@@ -46,7 +46,7 @@ def main(args) -> int:
         return 2
     seeds = range(first, first + runs)
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
-    backend = resolve_backend(args.backend, s)
+    backend = choose(args.backend, s)
     plant = s.plant_spec.fmu.name
     if noise and not has_noise(s):
         print(f"error: --noise: {plant} draws no measurement noise (it has no noise_seed)", file=sys.stderr)

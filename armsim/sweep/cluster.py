@@ -17,8 +17,8 @@ from pathlib import Path
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from armsim.coupling import TABLE as COUPLING_TABLE
-from armsim.paths import NATIVE_MASTER, ROOT
-from armsim.run import resolve_backend
+from armsim.masters import LoopFiles, loop_files
+from armsim.paths import ROOT
 from armsim.scenario import Scenario
 from armsim.sweep.envelope import Envelope
 from armsim.sweep.rows import run_row
@@ -48,25 +48,22 @@ def worker_file(name: str, blob: bytes) -> Path:
     return _fmu_cache[key]
 
 
-def cached(keys: dict[str, str]) -> dict[str, Path]:
-    """The cache's files by role, of their sha256 `keys` (what FmuFiles placed)."""
+def cached(keys: dict[str, str]) -> LoopFiles:
+    """The loop's files in the cache, of their sha256 `keys` by role (what FmuFiles placed)."""
     missing = [role for role, key in keys.items() if key not in _fmu_cache]
     if missing:
         raise RuntimeError(f"this worker has no {', '.join(missing)}: the FmuFiles plugin did not set it up")
-    return {role: _fmu_cache[key] for role, key in keys.items()}
+    return LoopFiles(**{role: _fmu_cache[key] for role, key in keys.items()})
 
 
 def worker_files(
     plant_blob: bytes, controller_blob: bytes, master_blob: bytes | None, plant_name: str
-) -> dict:
-    """This process's files of the bytes given, by their roles in a run."""
-    fmus = {
-        "plant_fmu": worker_file(plant_name, plant_blob),
-        "controller_fmu": worker_file("SdreController.fmu", controller_blob),
-    }
-    if master_blob is not None:
-        fmus["master"] = worker_file(MASTER, master_blob)
-    return fmus
+) -> LoopFiles:
+    """This process's files of the bytes given, as a loop's files."""
+    master = None if master_blob is None else worker_file(MASTER, master_blob)
+    return LoopFiles(
+        worker_file(plant_name, plant_blob), worker_file("SdreController.fmu", controller_blob), master
+    )
 
 
 def run_one(
@@ -201,22 +198,20 @@ def disconnect(client, cluster):
         cluster.close()
 
 
-def sweep_files(s: Scenario, backend: str, plant_fmu: Path | None, controller_fmu: Path) -> dict[str, Path]:
-    files = {"plant_fmu": Path(plant_fmu or s.plant_spec.fmu), "controller_fmu": Path(controller_fmu)}
-    if resolve_backend(backend, s) == "native":
-        files["master"] = NATIVE_MASTER
-    return files
+def sweep_files(s: Scenario, backend: str, plant_fmu: Path | None, controller_fmu: Path) -> LoopFiles:
+    """The files a sweep's workers need: the loop's on the master `backend` chooses."""
+    return loop_files(s, backend, plant_fmu, controller_fmu)
 
 
-def connect(workers: int, scheduler: str | None, files: dict[str, Path]):
+def connect(workers: int, scheduler: str | None, files: LoopFiles):
     """A client (and its local cluster, or None) whose workers hold the files; returns the
     client, the cluster and the files' keys for run_batch."""
     client, cluster = client_for(workers, scheduler)
     try:
         client.wait_for_workers(1, timeout=120)
-        names = {"plant_fmu": files["plant_fmu"].name, "controller_fmu": "SdreController.fmu"}
+        names = {"plant_fmu": files.plant_fmu.name, "controller_fmu": "SdreController.fmu"}
         names["master"] = MASTER
-        blobs = {role: (names[role], path.read_bytes()) for role, path in files.items()}
+        blobs = {role: (names[role], path.read_bytes()) for role, path in files.roles().items()}
         plugin = FmuFiles(blobs, ignore_sigint=scheduler is None)
         client.register_plugin(plugin)
     except BaseException:

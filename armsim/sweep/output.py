@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim.masters import LoopFiles
 from armsim.scenario import Scenario
 from armsim.sweep.envelope import KEEP_DIVERGED, STATUSES, Envelope
 from armsim.sweep.rows import PERCENTILE_FIELDS
@@ -82,7 +83,7 @@ def settings_of(s: Scenario) -> dict:
     return json.loads(json.dumps(keep, default=str))
 
 
-def describe(s: Scenario, options: dict, files: dict[str, Path]) -> dict:
+def describe(s: Scenario, options: dict, files: LoopFiles) -> dict:
     """sweep.json's identity of a sweep: the scenario (its path, its content's hash and the
     settings loaded from it), the files' hashes and the options."""
     return {
@@ -90,7 +91,8 @@ def describe(s: Scenario, options: dict, files: dict[str, Path]) -> dict:
         "scenario_sha256": file_sha256(s.path),
         "settings_sha256": hashlib.sha256(json.dumps(settings_of(s), sort_keys=True).encode()).hexdigest(),
         "files": {
-            role: {"path": str(Path(p).resolve()), "sha256": file_sha256(p)} for role, p in files.items()
+            role: {"path": str(Path(p).resolve()), "sha256": file_sha256(p)}
+            for role, p in files.roles().items()
         },
         "options": options,
     }

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim.masters import LoopFiles
 from armsim.run import ACTUAL, Merit, abort_error, lost_the_arm, perturbed
 from armsim.scenario import Scenario
 from armsim.sweep.draws import drawn_column, draws_itself, plant_overrides
@@ -38,29 +39,28 @@ def row_columns(s: Scenario, noise: bool, plant_fmu: Path | None = None) -> list
     return [*dict.fromkeys([*columns, "late_tracking_error", "wall_time"])]
 
 
-def run_row(s: Scenario, seed: int, noise: bool, fmus: dict) -> dict:
-    """One run with the files in `fmus` (plant_fmu, controller_fmu and, for the native master,
-    master). Never raises: failures become rows."""
+def run_row(s: Scenario, seed: int, noise: bool, files: LoopFiles) -> dict:
+    """One run with `files` (this worker's copies; their master runs it). Never raises: failures
+    become rows."""
     from armsim.run import merit, nominal_constants, simulate, tracking_error
 
     row = {"seed": seed, "status": "ok", "message": ""}
     started = time.monotonic()
     try:
         # The plant is this worker's copy (a remote worker has no checkout).
-        s = replace(s, plant_spec=replace(s.plant_spec, fmu=fmus["plant_fmu"]))
+        s = replace(s, plant_spec=replace(s.plant_spec, fmu=files.plant_fmu))
         overrides = plant_overrides(s, seed, noise)
         if draws_itself(s):
             row.update(overrides)
         else:
             row.update({drawn_column(name): value for name, value in overrides.items()})
-        backend = "native" if "master" in fmus else "fmpy"
         limits = {"abort_error": abort_error(s), "time_limit": s.sweep.time_limit}
-        r = simulate(s, plant_params=overrides, backend=backend, limits=limits, **fmus)
-        m = merit(s, r, nominal_constants(s, fmus["plant_fmu"], fmus["controller_fmu"]))
+        r = simulate(s, plant_params=overrides, limits=limits, files=files)
+        m = merit(s, r, nominal_constants(s, files.plant_fmu, files.controller_fmu))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
         # once: the draw; every step: the mean over the run of the values in use
         # The plant's parameters in use (its `*_actual` outputs), in the table for every run.
-        columns = [f"{base}{ACTUAL}[{k}]" for base in perturbed(str(fmus["plant_fmu"])) for k in range(1, 4)]
+        columns = [f"{base}{ACTUAL}[{k}]" for base in perturbed(str(files.plant_fmu)) for k in range(1, 4)]
         if columns:  # (one stack and one mean: column by column cost a sweep ~1 ms a run)
             row.update(zip(columns, np.stack([r[c] for c in columns]).mean(axis=1).tolist(), strict=True))
         track = tracking_error(r)
