@@ -20,13 +20,14 @@ from pathlib import Path
 import numpy as np
 
 from armsim import isolated, native
-from armsim.coupling import COUPLINGS, mode_parameters, wiring
+from armsim.coupling import COUPLINGS, mode_parameters, table, wiring
 from armsim.fmu import Fmu, edition, open_fmu, vec
 from armsim.paths import CONTROLLER, CONTROLLER3, PLANT, PLANT3
 from armsim.plant import DEFAULT_REL_TOL, PlantSpec, open_plant
 from armsim.progress import ProgressLine
 
-CONTROLLER_PREFIX = "ctrl."
+# The record's prefix of the controller's outputs (coupling.toml's [record]).
+CONTROLLER_PREFIX = table().controller
 
 
 class Progress:

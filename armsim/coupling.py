@@ -34,9 +34,24 @@ class Connection:
 
 
 @dataclass(frozen=True)
+class Units:
+    """What a master converts between the coupling's units and a plant's: (coupling unit, plant
+    unit) → plant value per coupling value, and each coupling unit's other spellings."""
+
+    conversions: dict[tuple[str, str], float]
+    aliases: dict[str, tuple[str, ...]]
+
+
+@dataclass(frozen=True)
 class Table:
     modes: dict[str, dict[str, dict]]
     connections: tuple[Connection, ...]
+    units: Units
+    # The record's prefixes: of a plant output a translated coupling output shadows, of the
+    # controller's outputs; the plant's true state (not connected) by name, with its units.
+    shadowed: str
+    controller: str
+    true_state: dict[str, str]
 
 
 def _end(where: str) -> tuple[str, str]:
@@ -78,7 +93,19 @@ def table() -> Table:
                 c.get("sets", {}),
             )
         )
-    return Table(data["modes"], tuple(connections))
+    units = Units(
+        {(c["coupling"], c["plant"]): float(c["factor"]) for c in data["units"]["conversions"]},
+        {unit: tuple(spellings) for unit, spellings in data["units"]["aliases"].items()},
+    )
+    record = data["record"]
+    return Table(
+        data["modes"],
+        tuple(connections),
+        units,
+        record["shadowed"],
+        record["controller"],
+        record["true_state"],
+    )
 
 
 @dataclass

@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from armsim.coupling import mode_parameters, wiring
+from armsim.coupling import mode_parameters, table, wiring
 from armsim.fmu import Fmu, Fmu3, description, edition, open_fmu, vec
 from armsim.paths import PLANT
 
@@ -25,11 +25,11 @@ INTERFACES = ("auto", "CoSimulation", "ModelExchange")
 # The master's tolerance for a Model Exchange plant ([simulation] plant_rel_tol), ArmPlant's rel_tol.
 DEFAULT_REL_TOL = 1e-9
 # The plant-side signals the figures use beside the coupling's: the true state, where offered.
-FIGURE_SIGNALS = {"q": "rad", "qd": "rad/s"}
-# Units the master converts: (the coupling's unit, the plant's) -> plant value per coupling value.
-CONVERSIONS = {("rad", "deg"): 180 / math.pi, ("rad/s", "deg/s"): 180 / math.pi}
-# Other spellings of the coupling's units.
-ALIASES = {"N.m": ("N·m", "Nm", "N*m"), "rad/s": ("1/s",)}
+FIGURE_SIGNALS = table().true_state
+# Units the master converts, (the coupling's unit, the plant's) -> plant value per coupling
+# value, and the other spellings of the coupling's units: arm-interface/coupling.toml's [units].
+CONVERSIONS = table().units.conversions
+ALIASES = table().units.aliases
 
 
 class PlantError(ValueError):
@@ -208,8 +208,9 @@ def open_plant(spec: PlantSpec, mode: str, coupling: str = "sequential", echo: b
     return Mapped(instance, bindings)
 
 
-# The record's prefix for a plant output whose name the coupling gives to another value.
-RAW = "plant."
+# The record's prefix for a plant output whose name the coupling gives to another value
+# (coupling.toml's [record]).
+RAW = table().shadowed
 
 
 class Mapped:

@@ -200,17 +200,19 @@ impl Coupling {
     }
 
     /// The record's names of the plant's own outputs: each as it is, but `plant.<name>` where a
-    /// translated coupling output takes the name (armsim's rule, armsim/plant.py).
-    pub fn record_names(&self) -> Vec<String> {
+    /// translated coupling output takes the name (coupling.toml's [record], which armsim reads).
+    pub fn record_names(&self) -> Result<Vec<String>, String> {
+        let shadowed = &table::record()?.shadowed;
         let translated = self.mapped_outputs();
-        self.plant
+        Ok(self
+            .plant
             .outputs
             .iter()
             .map(|n| match translated.iter().any(|(c, _, _)| c == n) {
-                true => format!("plant.{n}"),
+                true => format!("{shadowed}{n}"),
                 false => n.clone(),
             })
-            .collect()
+            .collect())
     }
 
     /// The plant's angles in rad: its `q` where the plant offers (or maps) it, else its `q_meas`.

@@ -39,7 +39,7 @@
 //!   qd[k]) under the coupling's names, in the coupling's units, where the plant has no output of
 //!   that name.
 
-use fmu_master::{names, plant, Coupling, Exchange, Interface, Recorder, Setup};
+use fmu_master::{names, plant, table, Coupling, Exchange, Interface, Recorder, Setup};
 use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 use std::process::exit;
@@ -219,10 +219,11 @@ fn open(o: &Options) -> Result<Loop, String> {
     let q_ref_vr = pair
         .controller
         .select(&names("q_ref").collect::<Vec<_>>())?;
+    let controller = &table::record()?.controller;
     let header: Vec<String> = std::iter::once("time".to_string())
-        .chain(pair.record_names())
+        .chain(pair.record_names()?)
         .chain(mapped.iter().map(|(c, _, _)| c.clone()))
-        .chain(rec_ctrl.iter().map(|n| format!("ctrl.{n}")))
+        .chain(rec_ctrl.iter().map(|n| format!("{controller}{n}")))
         .collect();
     let rows = (
         vec![0.0; rec_plant.len()],

@@ -10,16 +10,6 @@
 use crate::table::{self, Signal};
 use crate::Fmu;
 
-/// The units arm-master converts: (the coupling's unit, the plant's, plant value per coupling
-/// value).
-const CONVERSIONS: [(&str, &str, f64); 2] = [
-    ("rad", "deg", 180.0 / std::f64::consts::PI),
-    ("rad/s", "deg/s", 180.0 / std::f64::consts::PI),
-];
-
-/// Other spellings of the coupling's units.
-const ALIASES: [(&str, &[&str]); 2] = [("N.m", &["N·m", "Nm", "N*m"]), ("rad/s", &["1/s"])];
-
 /// How many close names an error lists.
 const SHOWN: usize = 8;
 
@@ -114,32 +104,21 @@ fn plural(causality: &str) -> &'static str {
     }
 }
 
-fn same_unit(coupling: &str, unit: &str) -> bool {
-    unit == coupling
-        || ALIASES
-            .iter()
-            .any(|(c, aliases)| *c == coupling && aliases.contains(&unit))
-}
-
 /// The factor from the coupling's unit to the unit the plant declares for `name` (1 where it
 /// declares none, or the same); another unit is an error naming the variable and both units.
 fn factor(plant: &Fmu, signal: &Signal, name: &str) -> Result<f64, String> {
     let Some(declared) = plant.unit(name) else {
         return Ok(1.0);
     };
-    if signal.unit.is_empty() || same_unit(&signal.unit, declared) {
+    if signal.unit.is_empty() {
         return Ok(1.0);
     }
-    if let Some((_, _, f)) = CONVERSIONS
-        .iter()
-        .find(|(c, p, _)| *c == signal.unit && *p == declared)
-    {
-        return Ok(*f);
+    if let Some(f) = table::conversion(&signal.unit, declared)? {
+        return Ok(f);
     }
-    let convertible: Vec<String> = CONVERSIONS
+    let convertible: Vec<String> = table::converts_to(&signal.unit)?
         .iter()
-        .filter(|(c, _, _)| *c == signal.unit)
-        .map(|(_, p, _)| format!("'{p}'"))
+        .map(|p| format!("'{p}'"))
         .collect();
     let also = if convertible.is_empty() {
         String::new()
@@ -336,8 +315,15 @@ mod tests {
     }
 
     #[test]
-    fn units_and_their_aliases() {
-        assert!(same_unit("N.m", "Nm") && same_unit("N.m", "N·m") && !same_unit("N.m", "N"));
-        assert!(same_unit("rad", "rad") && !same_unit("rad", "deg"));
+    fn units_their_aliases_and_conversions_come_from_the_table() {
+        let factor = |c, p| table::conversion(c, p).unwrap();
+        assert_eq!(factor("N.m", "Nm"), Some(1.0));
+        assert_eq!(factor("N.m", "N·m"), Some(1.0));
+        assert_eq!(factor("N.m", "N"), None);
+        assert_eq!(factor("rad", "rad"), Some(1.0));
+        // The table's number is 180/π to the last bit.
+        assert_eq!(factor("rad", "deg"), Some(180.0 / std::f64::consts::PI));
+        assert_eq!(factor("rad/s", "deg/s"), Some(180.0 / std::f64::consts::PI));
+        assert_eq!(table::converts_to("rad").unwrap(), ["deg"]);
     }
 }

@@ -12,6 +12,33 @@ const TABLE: &str = include_str!("../../arm-interface/coupling.toml");
 struct Table {
     modes: BTreeMap<String, ModeParameters>,
     connection: Vec<Connection>,
+    units: Units,
+    record: Record,
+}
+
+/// The units a master converts between the coupling's and a plant's, and the other spellings
+/// of the coupling's units.
+#[derive(Deserialize)]
+struct Units {
+    conversions: Vec<Conversion>,
+    aliases: BTreeMap<String, Vec<String>>,
+}
+
+/// plant value = factor · coupling value.
+#[derive(Deserialize)]
+struct Conversion {
+    coupling: String,
+    plant: String,
+    factor: f64,
+}
+
+/// The record's names: the prefixes of a shadowed plant output and of the controller's outputs,
+/// and the plant's true state with its units.
+#[derive(Deserialize)]
+pub struct Record {
+    pub shadowed: String,
+    pub controller: String,
+    true_state: BTreeMap<String, String>,
 }
 
 #[derive(Deserialize)]
@@ -61,8 +88,48 @@ pub struct Wiring {
     pub controller_params: Vec<(String, String)>,
 }
 
-fn table() -> Result<Table, String> {
-    toml::from_str(TABLE).map_err(|e| format!("coupling.toml: {e}"))
+/// The table, parsed once.
+fn table() -> Result<&'static Table, String> {
+    static PARSED: std::sync::OnceLock<Result<Table, String>> = std::sync::OnceLock::new();
+    PARSED
+        .get_or_init(|| toml::from_str(TABLE).map_err(|e| format!("coupling.toml: {e}")))
+        .as_ref()
+        .map_err(Clone::clone)
+}
+
+/// The factor from the coupling's unit to a plant's declared one (plant value per coupling
+/// value): 1 for the same unit or another spelling of it, the table's conversion where it has
+/// one, else None.
+pub fn conversion(coupling: &str, declared: &str) -> Result<Option<f64>, String> {
+    let units = &table()?.units;
+    let spelled = units
+        .aliases
+        .get(coupling)
+        .is_some_and(|a| a.iter().any(|x| x == declared));
+    if declared == coupling || spelled {
+        return Ok(Some(1.0));
+    }
+    Ok(units
+        .conversions
+        .iter()
+        .find(|c| c.coupling == coupling && c.plant == declared)
+        .map(|c| c.factor))
+}
+
+/// The plant units the coupling's unit converts to.
+pub fn converts_to(coupling: &str) -> Result<Vec<String>, String> {
+    let units = &table()?.units;
+    Ok(units
+        .conversions
+        .iter()
+        .filter(|c| c.coupling == coupling)
+        .map(|c| c.plant.clone())
+        .collect())
+}
+
+/// The record's names (coupling.toml's [record]).
+pub fn record() -> Result<&'static Record, String> {
+    Ok(&table()?.record)
 }
 
 fn mode_parameters<'a>(table: &'a Table, mode: &str) -> Result<&'a ModeParameters, String> {
@@ -103,14 +170,11 @@ pub struct Signal {
     pub scalar: bool,
 }
 
-/// The plant's true state, by the coupling's names, and its units.
-const TRUE_STATE: [(&str, &str); 2] = [("q", "rad"), ("qd", "rad/s")];
-
 /// The plant-side signals of `mode` in `coupling` (armsim/plant.py's `signals`): the plant ends of
 /// the connections (optional ones included), the mode's plant parameters, then `q` and `qd`.
 pub fn signals(mode: &str, coupling: &str) -> Result<Vec<Signal>, String> {
     let table = table()?;
-    let params = mode_parameters(&table, mode)?;
+    let params = mode_parameters(table, mode)?;
     let mut out = Vec::new();
     for c in table.connection.iter().filter(|c| c.in_run(mode, coupling)) {
         let [(source, output), (target, input)] = c.ends();
@@ -136,7 +200,7 @@ pub fn signals(mode: &str, coupling: &str) -> Result<Vec<Signal>, String> {
             scalar: true,
         });
     }
-    for (key, unit) in TRUE_STATE {
+    for (key, unit) in &table.record.true_state {
         out.push(Signal {
             key: key.to_string(),
             unit: unit.to_string(),
@@ -171,7 +235,7 @@ pub fn wiring(
     controller_params: &[(String, String)],
 ) -> Result<Wiring, String> {
     let table = table()?;
-    let params = mode_parameters(&table, mode)?;
+    let params = mode_parameters(table, mode)?;
     let mut w = Wiring {
         plant_params: pairs(&params.plant),
         controller_params: pairs(&params.controller),
