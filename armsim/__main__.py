@@ -22,7 +22,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from armsim.arguments import add_backend, add_controller, add_plant, controller_fmu_of, scenario_of
+from armsim.arguments import add_options, controller_fmu_of, scenario_of
 from armsim.identify import MAX_RESIDUAL
 from armsim.paths import CONTROLLER, EDITIONS, RESULTS, ROOT
 from armsim.plant import interface_of
@@ -217,9 +217,7 @@ def main(argv=None) -> int:
         default=2,
         help="the FMUs' edition: 2 (target/fmu/, the default) or 3 (target/fmu/fmi3/); the same figures",
     )
-    add_backend(p)
-    add_plant(p)
-    add_controller(p)
+    add_options(p, "backend", "plant", "controller")
     p.set_defaults(func=_run)
     p = sub.add_parser("check", help="check scenario files without running them")
     p.add_argument("scenario", nargs="+", type=Path)
@@ -241,9 +239,7 @@ def main(argv=None) -> int:
         action="store_true",
         help="continue the unfinished sweep in --out (same scenario and options), skipping the seeds done",
     )
-    add_backend(p)
-    add_plant(p)
-    add_controller(p)
+    add_options(p, "backend", "plant", "controller")
     p.set_defaults(func=_sweep)
     p = sub.add_parser("compare", help="run every thesis scenario and write docs/thesis-comparison.md")
     p.add_argument("--scenarios", type=Path, default=ROOT / "scenarios")
@@ -255,7 +251,7 @@ def main(argv=None) -> int:
         default=100,
         help="seeds of the default scenario's sweep on the page (0: none)",
     )
-    add_backend(p)
+    add_options(p, "backend")
     p.set_defaults(func=_compare)
     p = sub.add_parser("ssp", help="write a scenario's SSP file for any master (armsim/ssp.py)")
     p.add_argument("scenario", type=Path, nargs="?", default=ROOT / "scenarios" / "default.toml")
@@ -263,8 +259,7 @@ def main(argv=None) -> int:
         "--name", help="the system's and the files' name (default ArmLoop for the default scenario)"
     )
     p.add_argument("--out-dir", type=Path, default=ROOT / "target" / "fmu")
-    add_plant(p)
-    add_controller(p)
+    add_options(p, "plant", "controller")
     p.set_defaults(func=_ssp)
     p = sub.add_parser("urdf", help="write both FMUs' parameter tables for an arm's URDF (structure = 1)")
     p.add_argument("urdf", type=Path)
@@ -309,8 +304,7 @@ def main(argv=None) -> int:
         help="write the table of a plant that does not fit the controller's model anyway (it says so)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress lines")
-    add_plant(p)
-    add_controller(p)
+    add_options(p, "plant", "controller")
     p.set_defaults(func=_identify)
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what `sweep` prints to resume

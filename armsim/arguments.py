@@ -11,35 +11,43 @@ from armsim.masters import BACKENDS
 from armsim.paths import CONTROLLER
 from armsim.scenario import Scenario, load
 
-
-def add_plant(p: argparse.ArgumentParser):
-    p.add_argument(
+# The shared options, by the name `add_options` takes: (flag, argparse's keywords).
+OPTIONS = {
+    "plant": (
         "--plant",
-        type=Path,
-        help="the plant's FMU instead of the scenario's ([plant] fmu; default ArmPlant); its names"
-        " and interface come from the scenario's [plant.names] and [plant] interface",
-    )
-
-
-def add_controller(p: argparse.ArgumentParser):
-    p.add_argument(
+        {
+            "type": Path,
+            "help": "the plant's FMU instead of the scenario's ([plant] fmu; default ArmPlant); its names"
+            " and interface come from the scenario's [plant.names] and [plant] interface",
+        },
+    ),
+    "controller": (
         "--controller",
-        type=Path,
-        action="append",
-        default=[],
-        help="FILE.toml: a [controller] table (armsim identify's output) merged over the scenario's;"
-        " FILE.fmu: the controller's FMU instead of target/fmu/SdreController.fmu (may be given twice)",
-    )
-
-
-def add_backend(p: argparse.ArgumentParser):
-    p.add_argument(
+        {
+            "type": Path,
+            "action": "append",
+            "default": [],
+            "help": "FILE.toml: a [controller] table (armsim identify's output) merged over the scenario's;"
+            " FILE.fmu: the controller's FMU instead of target/fmu/SdreController.fmu (may be given twice)",
+        },
+    ),
+    "backend": (
         "--backend",
-        choices=BACKENDS,
-        default="auto",
-        help="the master: fmpy, or the native arm-master (the same results bit for bit, faster;"
-        " closed loops only); auto (default) = native when it is built",
-    )
+        {
+            "choices": BACKENDS,
+            "default": "auto",
+            "help": "the master: fmpy, or the native arm-master (the same results bit for bit, faster;"
+            " closed loops only); auto (default) = native when it is built",
+        },
+    ),
+}
+
+
+def add_options(p: argparse.ArgumentParser, *names: str):
+    """Adds the shared options `names` (keys of OPTIONS) to a command's parser."""
+    for name in names:
+        flag, keywords = OPTIONS[name]
+        p.add_argument(flag, **keywords)
 
 
 def controller_fmu_of(args) -> Path | None:
