@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
+from armsim.arguments import scenario_of
 from armsim.cosim import clocked_loop
-from armsim.masters import choose, loop_files
+from armsim.masters import Limits, choose, loop_files
 from armsim.paths import EDITIONS
 from armsim.run import run, simulate, tracking_error
-from armsim.scenario import load
 from armsim.sweep import plot_envelope, sweep
 
 HEADER = """# The thesis reproduced: what it reports, what we measure
@@ -161,7 +161,7 @@ def _design_section(cases, backend: str, figures: Path, out: Path) -> str:
         fig, ax = plt.subplots(figsize=(8, 3.2))
         for design, label in DESIGNS.items():
             variant = replace(s, controller={**s.controller, "design": design})
-            r = simulate(variant, backend=backend, limits={"abort_error": 1.0})
+            r = simulate(variant, backend=backend, limits=Limits(abort_error=1.0))
             err = tracking_error(r)
             t = r["time"]
             ran = f"{t[-1]:.3g} s" + ("" if t[-1] >= s.stop_time - s.step / 2 else " (stopped)")
@@ -224,7 +224,7 @@ def main(args) -> int:
     # The thesis's experiments are on ArmPlant: a scenario of another plant (own-plant.toml) is not
     # on the page.
     paths = [p for p in sorted(Path(args.scenarios).glob("*.toml")) if "fmu" not in _plant_table(p)]
-    scenarios = sorted((load(p) for p in paths), key=_thesis_order)
+    scenarios = sorted((scenario_of(p, args) for p in paths), key=_thesis_order)
     if args.only:
         unknown = set(args.only) - {s.name for s in scenarios}
         if unknown:

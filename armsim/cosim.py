@@ -8,8 +8,8 @@ The Jacobi coupling (`coupling="jacobi"`) is that of masters that exchange all v
 (libcosim, Ecos): every connected output of both FMUs is read, then every input set, so the
 command reaches the plant computed from the measurements of the point before.
 
-`closed_loop` runs a loop here, or in arm-master, the native master (armsim.native), when it is
-given one; `open_loop` runs the plant alone.
+`closed_loop` runs a loop here (armsim.masters' FmpyMaster; arm-master, the native master, is
+armsim.native's), `open_loop` the plant alone.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim import isolated, native
+from armsim import isolated
 from armsim.coupling import COUPLINGS, mode_parameters, table, wiring
 from armsim.fmu import Fmu, edition, open_fmu, vec
 from armsim.paths import CONTROLLER, CONTROLLER3, PLANT, PLANT3
@@ -107,7 +107,6 @@ def closed_loop(
     plant_fmu: Path = PLANT,
     controller_fmu: Path = CONTROLLER,
     progress: bool = False,
-    master: Path | None = None,
     abort_error: float | None = None,
     time_limit: float | None = None,
     coupling: str = "sequential",
@@ -135,8 +134,8 @@ def closed_loop(
     first point where one of them is outside its interval or not finite (armsim.identify's
     design range); this master only.
 
-    With `master` (the arm-master executable, e.g. NATIVE_MASTER) the
-    native master runs the same loop: same calling order, same record, bit for bit, faster.
+    armsim.masters.closed_loop runs the same loop (these keywords) in arm-master, the native
+    master, too: same calling order, same record, bit for bit, faster.
 
     `abort_error`: end the run early (the record stops there) once max_k |q_k − q_ref,k| exceeds
     it or is not finite; `time_limit`: raise TimeoutError after that many seconds of wall time.
@@ -147,13 +146,7 @@ def closed_loop(
     plant's `V_applied` or `tau_motor` what it was given)."""
     if coupling not in COUPLINGS:
         raise ValueError(f"coupling = {coupling!r}: choose one of {', '.join(COUPLINGS)}")
-    limits = {"abort_error": abort_error, "time_limit": time_limit, "coupling": coupling}
     spec = PlantSpec(Path(plant_fmu), dict(plant_names or {}), plant_interface, plant_rel_tol)
-    if master is not None:
-        if reference_in is not None or bounds is not None:
-            raise ValueError("reference_in, bounds: the fmpy master only")
-        args = (plant_params, controller_params, mode, step, stop_time, spec, controller_fmu, progress)
-        return native.native_loop(*args, master, limits)
     loop = dict(mode=mode, step=step, stop_time=stop_time, controller_fmu=controller_fmu, progress=progress)
     loop.update(abort_error=abort_error, time_limit=time_limit, coupling=coupling, reference_in=reference_in)
     loop["bounds"] = bounds

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.cosim import angles, closed_loop, joint_matrix, open_loop, speeds
+from armsim.cosim import angles, joint_matrix, open_loop, speeds
 from armsim.fmu import description, start_values, vec
-from armsim.masters import LoopFiles, loop_files
+from armsim.masters import Limits, Loop, LoopFiles, loop_files, master_of
 from armsim.paths import CONTROLLER, PLANT
 from armsim.scenario import Scenario
 
@@ -29,24 +29,23 @@ def simulate(
     plant_params: dict | None = None,
     progress: bool = False,
     backend: str = "fmpy",
-    limits: dict | None = None,
+    limits: Limits | None = None,
     files: LoopFiles | None = None,
 ) -> dict:
     """The scenario's co-simulation; `plant_params` override the scenario's (used by sweeps).
     `files`: the loop's files and master (armsim.masters); by default the scenario's, on the
-    master that `backend` ("fmpy", "native" or "auto") chooses. `limits`: closed_loop's
-    abort_error and time_limit."""
+    master that `backend` ("fmpy", "native" or "auto") chooses. `limits`: when a closed loop's
+    run ends early."""
     plant = {**s.plant, **(plant_params or {})}
     files = files or loop_files(s, backend)
-    spec = s.plant_spec
-    common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
-    common.update(plant_names=spec.names, plant_interface=spec.interface, plant_rel_tol=spec.rel_tol)
-    fmus = {"plant_fmu": files.plant_fmu, "controller_fmu": files.controller_fmu, "master": files.master}
     try:
         if s.loop == "open":
+            spec = s.plant_spec
+            common = {"mode": s.mode, "step": s.step, "stop_time": s.stop_time, "progress": progress}
+            common.update(plant_names=spec.names, plant_interface=spec.interface, plant_rel_tol=spec.rel_tol)
             return open_loop(plant, **common, plant_fmu=files.plant_fmu)
-        loop = {"coupling": s.coupling, **(limits or {})}
-        return closed_loop(plant, s.controller_parameters(), **common, **loop, **fmus)
+        loop = Loop.of(s, files, limits or Limits())
+        return master_of(files).run(loop, plant, s.controller_parameters(), progress)
     except (FileNotFoundError, TimeoutError):
         raise
     except Exception as e:  # noqa: BLE001 - fmpy's and the master's errors, all of them the FMUs'
@@ -435,7 +434,7 @@ def run(
     `plant_fmu`: another file than the scenario's plant (the FMI 3.0 edition of ArmPlant)."""
     plant_fmu = plant_fmu or s.plant_spec.fmu
     files = loop_files(s, backend, plant_fmu, controller_fmu)
-    limits = {"abort_error": abort_error(s)} if s.loop == "closed" else None
+    limits = Limits(abort_error(s)) if s.loop == "closed" else Limits()
     r = simulate(s, progress=progress, limits=limits, files=files)
     motors = nominal_constants(s, plant_fmu, controller_fmu)
     m = merit(s, r, motors)

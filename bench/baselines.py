@@ -144,7 +144,7 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
     client, cluster = client_for(workers, None)
     try:
         client.wait_for_workers(workers, timeout=120)
-        blobs = client.scatter([p.read_bytes() for p in files.values()], broadcast=True)
+        blobs = client.scatter([p.read_bytes() for p in files.roles().values()], broadcast=True)
         started = time.monotonic()
         futures = [client.submit(run_one, s, seed, False, *blobs, pure=False) for seed in seeds]
         rows = [f.result() for f in as_completed(futures)]

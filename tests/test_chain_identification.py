@@ -19,6 +19,7 @@ from test_chain_reference import URDFS, configuration, pinocchio_model
 from test_own_plant import scenario
 
 from armsim import chain_identify, urdf
+from armsim.masters import Limits
 from armsim.run import abort_error, merit, nominal_constants, simulate
 from armsim.scenario import load
 
@@ -98,7 +99,7 @@ def tracking(
     path: Path, controller_file: Path | None = None, plant_fmu: Path | None = None
 ) -> tuple[float, float]:
     s = load(path, plant_fmu=plant_fmu, controller_file=controller_file)
-    r = simulate(s, limits={"abort_error": abort_error(s)})
+    r = simulate(s, limits=Limits(abort_error(s)))
     m = merit(s, r, nominal_constants(s))
     return m.max_tracking_error, m.peak_tau
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from test_closed_loop import FULL_STATE, THESIS_X_HAT0
 
+from armsim import masters
 from armsim.cosim import closed_loop, joint_matrix
 from armsim.paths import NATIVE_MASTER
 from armsim.run import estimation_error, settling_time, tracking_error
@@ -55,7 +56,9 @@ def test_twenty_plants_with_twenty_percent_uncertainty_settle_without_offset():
         plant = {"uncertainty": 0.2, "uncertainty_seed": seed}
         for estimate, out in ((True, finals), (False, finals_without)):
             params = {**THESIS_X_HAT0, "estimate_disturbance": estimate}
-            r = closed_loop(plant, params, mode="motor", step=1e-3, stop_time=3.0, master=NATIVE_MASTER)
+            r = masters.closed_loop(
+                plant, params, mode="motor", step=1e-3, stop_time=3.0, master=NATIVE_MASTER
+            )
             out.append(np.abs(joint_matrix(r, "q")[-1] - GOAL).max())
             if estimate:
                 lates.append(tracking_error(r)[r["time"] >= 0.5].max())

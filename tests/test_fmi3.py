@@ -9,6 +9,7 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from support import CONTROLLER, CONTROLLER3, PLANT, PLANT3, require, vec
 
+from armsim import masters
 from armsim.cosim import clocked_loop, closed_loop
 from armsim.fmu import Fmu, Fmu3
 from armsim.paths import NATIVE_MASTER
@@ -261,5 +262,7 @@ def test_the_native_master_runs_the_fmi3_edition_bit_for_bit(fmi2_loop, plant, c
     """arm-master on rust-fmi's FMI 3.0 importer: a second, independent FMI 3.0 master."""
     if not NATIVE_MASTER.exists():
         pytest.fail(f"{NATIVE_MASTER} is missing: cargo build --release -p fmu-master (./test.sh does)")
-    r = closed_loop(plant_fmu=require(plant), controller_fmu=require(controller), master=NATIVE_MASTER)
+    r = masters.closed_loop(
+        plant_fmu=require(plant), controller_fmu=require(controller), master=NATIVE_MASTER
+    )
     assert same(fmi2_loop, r) == 0.0

@@ -21,6 +21,7 @@ from support import ROOT
 from test_own_plant import OTHER_ARM, scenario
 
 from armsim.__main__ import main as armsim
+from armsim.masters import Limits
 from armsim.run import abort_error, lost_the_arm, merit, nominal_constants, simulate, tracking_error
 from armsim.scenario import load
 
@@ -189,7 +190,7 @@ def test_told_its_urdf_the_controller_tracks_the_arm_it_lost(misfit_arm, tmp_pat
         tmp_path, "told-urdf", "torque", {"fmu": str(misfit_arm), "layout": 1, "friction": 1}, told
     )
     s = load(path)
-    r = simulate(s, limits={"abort_error": abort_error(s)})
+    r = simulate(s, limits=Limits(abort_error(s)))
     m = merit(s, r, nominal_constants(s))
     print(f"the spatial arm told its URDF: max tracking error {m.max_tracking_error:.2e} rad, peak |tau| "
           f"{m.peak_tau:.3f} N.m")  # fmt: skip
@@ -215,7 +216,7 @@ def test_every_shipped_scenario_keeps_the_arm():
         s = load(path)
         if s.loop != "closed" or not s.plant_spec.is_default:
             continue
-        r = simulate(s, backend="auto", limits={"abort_error": abort_error(s)})
+        r = simulate(s, backend="auto", limits=Limits(abort_error(s)))
         m = merit(s, r, nominal_constants(s))
         assert lost_the_arm(s, r, m, tracking_error(r)) is None, path.name
 

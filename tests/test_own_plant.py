@@ -16,6 +16,7 @@ import pytest
 from foreign import DEGREES, RENAMED, build_python_plant, names_of, repackage
 from support import CONTROLLER3, PLANT, PLANT3, ROOT, require
 
+from armsim import masters
 from armsim.__main__ import main as armsim
 from armsim.cosim import closed_loop, joint_matrix
 from armsim.identify import identify, torque_scales
@@ -149,7 +150,7 @@ def test_a_plant_with_the_coupling_s_names_in_degrees_records_both(tmp_path):
     r = closed_loop(controller_params=full_state, **common)
     assert np.array_equal(r["q_meas[2]"], r["plant.q_meas[2]"] / (180 / math.pi))
     assert np.array_equal(r["ctrl.q_hat[2]"], r["q_meas[2]"]), "the controller gets radians"
-    native = closed_loop(controller_params=full_state, master=NATIVE_MASTER, **common)
+    native = masters.closed_loop(controller_params=full_state, master=NATIVE_MASTER, **common)
     assert set(native) == set(r)
     assert all(np.array_equal(native[k], r[k]) for k in r)
 

@@ -119,11 +119,12 @@ def test_a_warm_worker_run_equals_a_cold_run_bit_for_bit(backend):
 def test_a_served_run_shorter_than_the_one_before_leaves_no_stale_rows():
     """arm-master --serve overwrites its output file in place: a run stopped early after a
     whole one reads back its own rows only, the rows of the same run made by a fresh process."""
+    from armsim.masters import Limits
     from armsim.run import simulate
 
     s = sc.load(SHORT)
     fmus = workers.worker_files(*blobs(), NATIVE_MASTER.read_bytes(), PLANT.name)
-    stop_early = {"abort_error": 1e-30}  # the error is 0 at t = 0 only: stopped at the first step
+    stop_early = Limits(abort_error=1e-30)  # the error is 0 at t = 0 only: stopped at the first step
     cold = simulate(s, backend="native", limits=stop_early, files=fmus)
     fmu.keep_loaded(True)
     try:

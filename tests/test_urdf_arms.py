@@ -15,7 +15,8 @@ from fmpy.fmi2 import FMU2Model
 from support import PLANT, ROOT, armsim, require, unzipped
 from test_chain_reference import ARMS, URDFS, configuration, pinocchio_model
 
-from armsim import run, scenario, urdf
+from armsim import run, scenario, tables, urdf
+from armsim.masters import Limits
 
 RAYLEIGH = [0.45, 0.3, 0.15, 0.3, 0.15, 0.15]  # the thesis's mu = 0.15 as S^T diag(mu) S
 
@@ -90,7 +91,7 @@ def test_armplant_from_a_urdf_moves_as_pinocchio_says(path):
 
 
 def simulate(s: scenario.Scenario) -> tuple[dict, run.Merit]:
-    r = run.simulate(s, backend="auto", limits={"abort_error": run.abort_error(s)})
+    r = run.simulate(s, backend="auto", limits=Limits(run.abort_error(s)))
     return r, run.merit(s, r, run.nominal_constants(s))
 
 
@@ -294,7 +295,7 @@ mode = "torque"
 urdf = "{path}"
 [reference]
 kind = "cartesian"
-tip_goal = {scenario.toml_value([float(x) for x in goal])}
+tip_goal = {tables.toml_value([float(x) for x in goal])}
 elbow = 1
 t_final = 2.0
 [controller]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armsim.masters import LoopFiles
+from armsim.masters import Limits, LoopFiles
 from armsim.run import ACTUAL, Merit, abort_error, lost_the_arm, perturbed
 from armsim.scenario import Scenario
 from armsim.sweep.draws import drawn_column, draws_itself, plant_overrides
@@ -54,7 +54,7 @@ def run_row(s: Scenario, seed: int, noise: bool, files: LoopFiles) -> dict:
             row.update(overrides)
         else:
             row.update({drawn_column(name): value for name, value in overrides.items()})
-        limits = {"abort_error": abort_error(s), "time_limit": s.sweep.time_limit}
+        limits = Limits(abort_error(s), s.sweep.time_limit)
         r = simulate(s, plant_params=overrides, limits=limits, files=files)
         m = merit(s, r, nominal_constants(s, files.plant_fmu, files.controller_fmu))
         row.update({k: v for k, v in asdict(m).items() if k != "finite"})
