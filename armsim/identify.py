@@ -488,16 +488,21 @@ def lost_excitation(
         for n, key, u in PEAKS[s.mode]
         if f"{key}[1]" in r
     ]
-    told = ", ".join(sorted({k.split("[")[0] for k in s.controller})) or "nothing"
     # identify's --amplitude: each joint's amplitudes sum to its AMPLITUDES entry times it.
     amplitude = float(excitation.amplitude.sum(axis=1).max() / max(AMPLITUDES))
+    if s.controller.get("structure") == 1:  # a chain: its parameters are its URDF's
+        told = "a chain (structure = 1)"
+        more = "truer masses, centres of mass and inertias in its URDF ([controller] urdf)"
+    else:
+        told = ", ".join(sorted({k.split("[")[0] for k in s.controller})) or "nothing"
+        more = "[controller] m, cm, I, mu, or its URDF for another layout"
     return (
         f"the controller lost the arm during the excitation ({label} run): stopped at "
         f"t = {r['time'][-1]:.4g} s of {duration:g} s, where "
         + " and ".join(found or ["an angle or a command was not finite"])
         + f"; peaks until then: {', '.join(peaks)}. The controller is told {told}: try a smaller "
-        f"--amplitude (now {amplitude:g}), or tell it more of the arm ([controller] m, cm, I, mu, or "
-        "its URDF for another layout; tau_peak or i_peak if the actuators allow more)"
+        f"--amplitude (now {amplitude:g}), or tell it more of the arm ({more}; tau_peak or i_peak if "
+        "the actuators allow more)"
     )
 
 

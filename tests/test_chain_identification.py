@@ -222,3 +222,19 @@ def test_out_urdf_needs_a_controller_told_a_urdf(tmp_path):
     assert out.returncode == 2
     assert "--out-urdf writes the controller's URDF ([controller] urdf)" in out.stderr
     assert not (tmp_path / "x.toml").exists()
+
+
+def test_an_excitation_lost_at_once_says_what_to_tell_a_chain(tmp_path):
+    """Guessed inertials too heavy for the actuators (ArmPlant's anthropomorphic arm held straight
+    out, every link 0.5 kg: joint 2 needs about 3.2 N.m against the stated tau_peak of 2.3 N.m)
+    stop the excitation at its first point, and the message points at the URDF's inertials."""
+    kinematics = guessed(ANTHROPOMORPHIC, tmp_path / "kinematics.urdf")
+    path = scenario(tmp_path, "heavy", "torque", {"urdf": str(ANTHROPOMORPHIC)}, {"urdf": str(kinematics)})
+    options = ["--step", "1e-3", "--duration", "1", "--validation", "1", "--quiet"]
+    out = armsim("identify", path, "--out", tmp_path / "x.toml", *options)
+    assert out.returncode == 1, out.stdout + out.stderr
+    assert "the controller lost the arm during the excitation (fit run)" in out.stderr
+    assert "beyond the stated tau_peak = 2.3 N.m" in out.stderr
+    assert "The controller is told a chain (structure = 1)" in out.stderr
+    assert "truer masses, centres of mass and inertias in its URDF ([controller] urdf)" in out.stderr
+    assert not (tmp_path / "x.toml").exists()
