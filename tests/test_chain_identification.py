@@ -188,6 +188,13 @@ def test_the_spatial_arm_on_its_own_motors_identified_in_motor_mode(misfit_arm, 
     assert before >= 10 * after
 
 
+def identify_anthropomorphic(tmp_path: Path, told: Path, *options: str):
+    """`armsim identify` at 1 ms on ArmPlant's anthropomorphic arm in torque mode, the controller
+    told the URDF `told`, writing tmp_path/x.toml."""
+    path = scenario(tmp_path, "told", "torque", {"urdf": str(ANTHROPOMORPHIC)}, {"urdf": str(told)})
+    return armsim("identify", path, "--out", tmp_path / "x.toml", "--step", "1e-3", *options)
+
+
 def test_kinematics_other_than_the_arm_s_are_a_misfit(tmp_path):
     """The controller told the anthropomorphic arm with its forearm joint 40 % farther out: no
     rigid links give the base parameters the motion fits, and identify says so with its evidence
@@ -197,9 +204,7 @@ def test_kinematics_other_than_the_arm_s_are_a_misfit(tmp_path):
     assert elbow in text
     wrong = tmp_path / "wrong.urdf"
     wrong.write_text(text.replace(elbow, '<origin xyz="0.22 0 0" rpy="0 0 0"/>', 1))
-    path = scenario(tmp_path, "wrong", "torque", {"urdf": str(ANTHROPOMORPHIC)}, {"urdf": str(wrong)})
-    options = ["--step", "1e-3", "--duration", "4", "--validation", "2", "--accept-misfit"]
-    out = armsim("identify", path, "--out", tmp_path / "x.toml", *options)
+    out = identify_anthropomorphic(tmp_path, wrong, "--duration", "4", "--validation", "2", "--accept-misfit")
     assert out.returncode == 1, out.stdout + out.stderr
     assert "no table can be written, even with --accept-misfit" in out.stderr
     assert "1. the stated kinematics" in out.stdout
@@ -229,9 +234,7 @@ def test_an_excitation_lost_at_once_says_what_to_tell_a_chain(tmp_path):
     out, every link 0.5 kg: joint 2 needs about 3.2 N.m against the stated tau_peak of 2.3 N.m)
     stop the excitation at its first point, and the message points at the URDF's inertials."""
     kinematics = guessed(ANTHROPOMORPHIC, tmp_path / "kinematics.urdf")
-    path = scenario(tmp_path, "heavy", "torque", {"urdf": str(ANTHROPOMORPHIC)}, {"urdf": str(kinematics)})
-    options = ["--step", "1e-3", "--duration", "1", "--validation", "1", "--quiet"]
-    out = armsim("identify", path, "--out", tmp_path / "x.toml", *options)
+    out = identify_anthropomorphic(tmp_path, kinematics, "--duration", "1", "--validation", "1", "--quiet")
     assert out.returncode == 1, out.stdout + out.stderr
     assert "the controller lost the arm during the excitation (fit run)" in out.stderr
     assert "beyond the stated tau_peak = 2.3 N.m" in out.stderr
