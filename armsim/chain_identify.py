@@ -27,7 +27,6 @@ from armsim import identify as planar
 from armsim.identify import Fit, IdentificationError, Misfit, Record, least_squares
 from armsim.paths import CONTROLLER, REGRESSOR
 from armsim.scenario import Scenario
-from armsim.urdf import rpy_matrix
 
 # Each link's standard parameters, in arm-model's (and Pinocchio's) order: mass, first moment,
 # inertia tensor about the link frame's origin.
@@ -92,20 +91,31 @@ def told_chain(s: Scenario, controller_fmu: Path = CONTROLLER) -> dict:
     }
 
 
-def regressors(chain: dict, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The momentum and force regressors P, F (n, 3, 30) of `chain` at the states (q, q̇)."""
+def _regressor(chain: dict, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    """arm-regressor's output for `chain` at the states (q, q̇): the 30 standard parameters,
+    then 180 numbers a state."""
     if not REGRESSOR.exists():
         raise IdentificationError(
             f"{REGRESSOR} is not built: cargo build --release -p arm-model --bin arm-regressor "
             "(./test.sh builds it)"
         )
-    states = np.ascontiguousarray(np.column_stack([q, qd]), dtype="<f8")
+    states = np.ascontiguousarray(np.column_stack([q, qd]).reshape(-1, 6), dtype="<f8")
     done = subprocess.run(
         [str(REGRESSOR)], input=json.dumps(chain).encode() + b"\n" + states.tobytes(), capture_output=True
     )
     if done.returncode != 0:
         raise IdentificationError(done.stderr.decode().strip())
-    y = np.frombuffer(done.stdout, dtype="<f8").reshape(len(q), 2, 3, 30)
+    return np.frombuffer(done.stdout, dtype="<f8")
+
+
+def standard_parameters(chain: dict) -> np.ndarray:
+    """The chain's 30 standard parameters (arm-model's `ChainModel::standard_parameters`)."""
+    return _regressor(chain, np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def regressors(chain: dict, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The momentum and force regressors P, F (n, 3, 30) of `chain` at the states (q, q̇)."""
+    y = _regressor(chain, q, qd)[30:].reshape(len(q), 2, 3, 30)
     return y[:, 0], y[:, 1]
 
 
@@ -321,18 +331,8 @@ class ChainIdentification:
 def told_parameters(
     chain: dict, s: Scenario, motor: bool, gear: np.ndarray, controller_fmu: Path
 ) -> np.ndarray:
-    """x of the told model: the chain's standard parameters (arm-model's `standard_parameters`,
-    by the same rule), its damping and N² J_m."""
-    links = []
-    for link in chain["links"]:
-        m, c = link["mass"], np.array(link["xyz"])
-        roll, pitch, yaw = link["rpy"]
-        rotation = rpy_matrix((roll, pitch, yaw))
-        tensor = np.array(link["inertia"])[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3)
-        about_origin = rotation @ tensor @ rotation.T + m * (c @ c * np.eye(3) - np.outer(c, c))
-        links.append([m, *(m * c), *(about_origin[r, k] for r, k in STANDARD_TENSOR)])
-    damping = planar.stated(s, "damping", 6, controller_fmu)
-    parts = [np.concatenate(links), damping]
+    """x of the told model: the chain's standard parameters, its damping and N² J_m."""
+    parts = [standard_parameters(chain), planar.stated(s, "damping", 6, controller_fmu)]
     if motor:
         parts.append(gear**2 * planar.stated(s, "J_m", 3, controller_fmu))
     return np.concatenate(parts)

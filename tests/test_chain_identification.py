@@ -37,13 +37,17 @@ def pinocchio_parameters(model) -> np.ndarray:
 @pytest.mark.parametrize("path", URDFS, ids=lambda p: p.stem)
 def test_the_momentum_regressors_are_pinocchio_s_momentum_and_lagrangian_force(path):
     """P π = M q̇ (Pinocchio's CRBA) and F π = G − ∂T/∂q with ∂T/∂q = Cᵀ q̇ (Pinocchio's Christoffel
-    C: Ṁ = C + Cᵀ), through the arm-regressor binary, to 1e-10 of the largest entry."""
+    C: Ṁ = C + Cᵀ), through the arm-regressor binary, to 1e-10 of the largest entry; π, the
+    standard parameters the binary gives, Pinocchio's."""
     reference = pinocchio_model(path)
     data = reference.createData()
     pi = pinocchio_parameters(reference)
     rng = np.random.default_rng(11)
     q, qd = rng.uniform(-np.pi, np.pi, (30, 3)), rng.uniform(-4, 4, (30, 3))
-    p, f = chain_identify.regressors(urdf.read(path).model(), q, qd)
+    model = urdf.read(path).model()
+    # The standard parameters of our merged bodies are Pinocchio's.
+    assert np.abs(chain_identify.standard_parameters(model) - pi).max() <= 1e-12 * np.abs(pi).max()
+    p, f = chain_identify.regressors(model, q, qd)
     for k in range(len(q)):
         config = configuration(reference, q[k])
         m = pin.crba(reference, data, config)

@@ -4,7 +4,8 @@
 //! state would cost more than the fit).
 //!
 //! stdin: one line of JSON, the chain (`arm_model::chain::Chain`, armsim.urdf's `model()`), then
-//! the states as little-endian f64, six a state: q[3], q̇[3]. stdout: per state 180 f64, the
+//! the states as little-endian f64, six a state: q[3], q̇[3]. stdout, as little-endian f64: the
+//! chain's 30 standard parameters ([`ChainModel::standard_parameters`]), then per state 180: the
 //! momentum regressor P (3 × 30, row by row) then the force regressor F (3 × 30). A chain the
 //! model refuses is a message on stderr and exit status 2.
 
@@ -35,7 +36,10 @@ fn main() {
         eprintln!("arm-regressor: the states are not six f64 each");
         std::process::exit(2);
     }
-    let mut out = Vec::with_capacity(bytes.len() / 48 * 180 * 8);
+    let mut out = Vec::with_capacity((30 + bytes.len() / 48 * 180) * 8);
+    for value in model.standard_parameters().iter() {
+        out.extend_from_slice(&value.to_le_bytes());
+    }
     for state in bytes.chunks_exact(48) {
         let x: Vec<f64> = state
             .chunks_exact(8)
