@@ -222,8 +222,8 @@ def with_inertials(path: Path, tip: str | None, parameters: dict, out: Path) -> 
     cannot hold: URDF's damping is per joint, so off-diagonal damping is left out (the table has it)."""
     import yourdfpy
 
-    chain = read(path, tip=tip)
     robot = _robot(path)
+    chain = read(path, tip=tip, robot=robot)
     links = {link.name: link for link in robot.links}
     joints = {joint.name: joint for joint in robot.joints}
     children: dict[str, list] = {}
@@ -268,12 +268,13 @@ def rpy_matrix(angles) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def read(path: str | Path, gravity=DEFAULT_GRAVITY, tip: str | None = None) -> Chain:
-    """The chain of the URDF at `path` (UrdfError if the model cannot take it). The tip is the
-    link `tip`, fixed to link 3; by default the end of the fixed joints below link 3, which must
-    then be one line of links (link 3 itself where none hangs from it)."""
+def read(path: str | Path, gravity=DEFAULT_GRAVITY, tip: str | None = None, robot=None) -> Chain:
+    """The chain of the URDF at `path` (UrdfError if the model cannot take it), parsed here unless
+    `robot` is its yourdfpy Robot already. The tip is the link `tip`, fixed to link 3; by default
+    the end of the fixed joints below link 3, which must then be one line of links (link 3 itself
+    where none hangs from it)."""
     path = Path(path)
-    robot = _robot(path)
+    robot = robot or _robot(path)
     links = {link.name: link for link in robot.links}
     children: dict[str, list] = {}
     for joint in robot.joints:
