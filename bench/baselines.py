@@ -137,10 +137,11 @@ def per_seed_sweep(s, seeds: list[int], backend: str, workers: int) -> float:
     or fmpy extracting and loading both FMUs). Runs per second from the first submission."""
     from dask.distributed import as_completed
 
+    from armsim.masters import loop_files
     from armsim.sweep import run_one
-    from armsim.sweep.cluster import client_for, disconnect, sweep_files
+    from armsim.sweep.cluster import client_for, disconnect
 
-    files = sweep_files(s, backend, None, ROOT / "target" / "fmu" / "SdreController.fmu")
+    files = loop_files(s, backend, None, ROOT / "target" / "fmu" / "SdreController.fmu")
     client, cluster = client_for(workers, None)
     try:
         client.wait_for_workers(workers, timeout=120)
@@ -187,12 +188,13 @@ def paired_default_sweep(s, backend: str, workers: int, rounds: int, per_round: 
     of percent within a minute, and a share from one sweep against loops timed around it once
     read 109 %. Returns the runs, their wall time, each slice's share of workers / loop time
     and the loop times."""
+    from armsim.masters import loop_files
     from armsim.paths import CONTROLLER
     from armsim.sweep import Envelope
     from armsim.sweep.batches import stream
-    from armsim.sweep.cluster import connect, disconnect, sweep_files
+    from armsim.sweep.cluster import connect, disconnect
 
-    client, cluster, keys = connect(workers, None, sweep_files(s, backend, None, CONTROLLER))
+    client, cluster, keys = connect(workers, None, loop_files(s, backend, None, CONTROLLER))
     runs, wall, shares, loops = 0, 0.0, [], []
     try:
         client.wait_for_workers(workers, timeout=120)

@@ -21,6 +21,7 @@ from support import CONTROLLER, PLANT, armsim
 from armsim import fmu, native
 from armsim import scenario as sc
 from armsim import sweep as sw
+from armsim.masters import loop_files
 from armsim.paths import NATIVE_MASTER
 from armsim.sweep import batches, envelope, output, rows
 from armsim.sweep import cluster as workers
@@ -304,7 +305,7 @@ def test_every_checkpoint_of_the_envelope_covers_exactly_the_rows_written(tmp_pa
     rows of sweep.csv up to the length it records, no more, no fewer."""
     monkeypatch.setattr(output, "CHECKPOINT_SECONDS", 0.0)  # a checkpoint at every batch
     s = sc.load(SHORT)
-    files = workers.sweep_files(s, "fmpy", None, CONTROLLER)
+    files = loop_files(s, "fmpy", None, CONTROLLER)
     out = output.SweepOutput(tmp_path)
     identity = output.describe(s, {"runs": 16}, files)
     out.start(identity, rows.row_columns(s, False), sw.Envelope.for_scenario(s), resume=False)

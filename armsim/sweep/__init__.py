@@ -19,10 +19,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from armsim.masters import loop_files
 from armsim.paths import CONTROLLER
 from armsim.scenario import Scenario
 from armsim.sweep.batches import run_seeds
-from armsim.sweep.cluster import run_one, sweep_files
+from armsim.sweep.cluster import run_one
 from armsim.sweep.envelope import Envelope
 from armsim.sweep.output import plot_envelope
 
@@ -45,7 +46,7 @@ def sweep(
     CLI streams them to a file instead). Returns the rows (ordered by seed) and a summary: the
     wall time from the first submission, the throughput, the workers and the Envelope.
     `on_rows(rows)` is called with each batch's rows as they arrive."""
-    files = sweep_files(s, backend, plant_fmu, controller_fmu)
+    files = loop_files(s, backend, plant_fmu, controller_fmu)
     rows: list[dict] = []
     envelope = Envelope.for_scenario(s)
 

@@ -8,10 +8,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from armsim.arguments import controller_fmu_of, scenario_of
-from armsim.masters import choose
+from armsim.masters import choose, loop_files
 from armsim.paths import CONTROLLER, ROOT
 from armsim.sweep.batches import ClusterUnavailable, Interrupted, run_seeds
-from armsim.sweep.cluster import sweep_files
 from armsim.sweep.draws import draws_itself, has_noise
 from armsim.sweep.envelope import Envelope
 from armsim.sweep.output import ResumeError, SweepOutput, describe, plot_envelope, report
@@ -64,7 +63,7 @@ def main(args) -> int:
             " only the noise seeds vary"
         )
     controller = controller_fmu_of(args) or CONTROLLER
-    files = sweep_files(s, args.backend, None, controller)
+    files = loop_files(s, args.backend, None, controller)
     options = {
         "runs": runs,
         "first_seed": first,

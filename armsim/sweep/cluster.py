@@ -17,7 +17,7 @@ from pathlib import Path
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from armsim.coupling import TABLE as COUPLING_TABLE
-from armsim.masters import LoopFiles, loop_files
+from armsim.masters import LoopFiles
 from armsim.paths import ROOT
 from armsim.scenario import Scenario
 from armsim.sweep.envelope import Envelope
@@ -196,11 +196,6 @@ def disconnect(client, cluster):
     client.close()
     if cluster is not None:
         cluster.close()
-
-
-def sweep_files(s: Scenario, backend: str, plant_fmu: Path | None, controller_fmu: Path) -> LoopFiles:
-    """The files a sweep's workers need: the loop's on the master `backend` chooses."""
-    return loop_files(s, backend, plant_fmu, controller_fmu)
 
 
 def connect(workers: int, scheduler: str | None, files: LoopFiles):
