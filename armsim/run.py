@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -157,11 +157,14 @@ class Merit:
 
     max_tracking_error: float
     final_tracking_error: float
+    rms_tracking_error: float
+    late_tracking_error: float
     set_point_settling_time: float
     estimation_settling_time: float
     peak_V: float
     peak_i: float
     peak_tau: float
+    electrical_energy: float
     saturated_fraction: float
     beyond_peak_fraction: float
     fallbacks: float
@@ -173,11 +176,14 @@ class Merit:
     LABELS = {
         "max_tracking_error": ("max tracking error |q - q_ref|", "rad"),
         "final_tracking_error": ("final tracking error", "rad"),
+        "rms_tracking_error": ("RMS tracking error over the run", "rad"),
+        "late_tracking_error": ("max tracking error from late_from", "rad"),
         "set_point_settling_time": ("within 1 % of the set-point step from", "s"),
         "estimation_settling_time": ("estimation error below the bound from", "s"),
         "peak_V": ("peak |V|", "V"),
         "peak_i": ("peak |i|", "A"),
         "peak_tau": ("peak |tau|", "N.m"),
+        "electrical_energy": ("electrical energy, integral of V.i", "J"),
         "saturated_fraction": ("time with a voltage at V_max", "fraction"),
         "beyond_peak_fraction": ("time with the command beyond the peak", "fraction"),
         "fallbacks": ("gain fallbacks", ""),
@@ -256,18 +262,31 @@ LOST_ADVICE = (
 )
 
 
+def rms(t: np.ndarray, err: np.ndarray) -> float:
+    """The root mean square of err over the run, sqrt(∫ err² dt / T) by the trapezoidal rule
+    (the communication points' mean where the run is one point)."""
+    if len(t) < 2 or t[-1] == t[0]:
+        return float(np.sqrt(np.mean(err**2)))
+    return float(np.sqrt(np.trapezoid(err**2, t) / (t[-1] - t[0])))
+
+
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
+    """The run's figures of merit (scenarios/README.md [merit]): the tracking error over the
+    joints' max (its max, final value, RMS over time and max from [merit] late_from), the
+    actuators' peaks and the electrical energy ∫ Σ_j V_j i_j dt (in torque mode of the
+    steady-state motor equivalents of `actuator_signals`), the observer's settling, the gains'
+    health."""
     t = r["time"]
     nan = float("nan")
     finite = bool(np.all(np.isfinite(joint_matrix(r, angles(r)))))
     closed = s.loop == "closed"
     if not closed:
-        return Merit(
-            *[nan] * 11,
+        figures = {f.name: nan for f in fields(Merit) if f.name != "finite"}
+        figures.update(
             energy_dissipated=float(r["energy"][0] - r["energy"][-1]) if "energy" in r else nan,
             max_energy_rise=float(np.diff(r["energy"]).max()) if "energy" in r else nan,
-            finite=finite,
         )
+        return Merit(**figures, finite=finite)
     act = actuator_signals(s, r, motors)
     track = tracking_error(r)
     if s.uses_observer:
@@ -279,11 +298,14 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     return Merit(
         max_tracking_error=float(track.max()),
         final_tracking_error=float(track[-1]),
+        rms_tracking_error=rms(t, track),
+        late_tracking_error=float(track[t >= s.late_from].max(initial=0.0)),
         set_point_settling_time=set_point_settling_time(r) if s.reference_kind == "fixed_point" else nan,
         estimation_settling_time=settle,
         peak_V=float(np.abs(act["V"]).max()),
         peak_i=float(np.abs(act["i"]).max()),
         peak_tau=float(np.abs(act["tau"]).max()),
+        electrical_energy=float(np.trapezoid((act["V"] * act["i"]).sum(axis=1), t)),
         saturated_fraction=float(over_joints(np.logical_or, saturated).mean()) if s.mode == "motor" else nan,
         beyond_peak_fraction=float(over_joints(np.logical_or, beyond).mean()),
         fallbacks=float(r["ctrl.gain_fallbacks"][-1]),

@@ -197,6 +197,8 @@ MERIT = {
         min=0,
         max=1,
     ),
+    # After the start's transient: the figure the offset-free control is judged by.
+    "late_from": Field("number", 0.5, doc="the late tracking error's start [s]", min=0),
 }
 # Fields that moved, and where to (a file that sets the old place is refused with the new).
 MOVED = {("sweep", "divergence"): "[merit] divergence (run and sweep apply it alike)"}
@@ -273,12 +275,16 @@ class Scenario:
     settle_bound: float = 1e-3
     divergence: float = 0.5
     beyond_peak: float = 0.5
+    late_from: float = 0.5
     sweep: Sweep | None = None
     thesis: dict = field(default_factory=dict)
     # The plant: its file, names and interface ([plant] fmu, names, interface; armsim.plant).
     plant_spec: PlantSpec = field(default_factory=PlantSpec)
     # The URDF file and tip link the controller's chain was read from ([controller] urdf).
     controller_urdf: tuple[Path, str | None] | None = None
+    # The [tune] table as written: armsim.tune.spec reads and checks it (it needs the figures of
+    # merit, which armsim.run defines on top of this module).
+    tune: dict | None = None
 
     @property
     def name(self) -> str:
@@ -562,29 +568,39 @@ def _controller_urdf(data: dict, base: Path, before: tuple | None) -> tuple | No
 
 def _merged_controller(
     check: _Checker, data: dict, controller_file: Path | None
-) -> tuple[dict, tuple | None]:
+) -> tuple[dict, tuple | None, dict]:
     """The scenario's [controller] with the [controller] table of `controller_file` (--controller,
-    e.g. `armsim identify`'s output) over it; a `urdf` in either is read relative to its file.
-    Also the URDF (path, tip) the merged table's chain is from, the file's over the scenario's."""
+    e.g. `armsim identify`'s or `armsim tune`'s output) over it; a `urdf` in either is read
+    relative to its file. Also the URDF (path, tip) the merged table's chain is from, the file's
+    over the scenario's, and the scenario's [reference] with the file's `[reference] t_final`
+    (what `armsim tune` writes where it searched the quintic's duration) over it."""
     given = data.get("controller", {})
     own = _with_urdf(check, "controller", check.path.parent, given)
     source = _controller_urdf(given, check.path.parent, None)
+    reference = data.get("reference", {})
     if controller_file is None:
-        return own, source
+        return own, source, reference
     try:
         extra = tomllib.loads(Path(controller_file).read_text())
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
         raise ScenarioError(f"{controller_file}: cannot read it as TOML: {e}") from None
     # `armsim urdf`'s tables also hold the plant's: --controller reads the controller's only.
-    if set(extra) - {"plant"} != {"controller"} or not isinstance(extra["controller"], dict):
+    timing = extra.get("reference", {})
+    if (
+        set(extra) - {"plant", "reference"} != {"controller"}
+        or not isinstance(extra["controller"], dict)
+        or not isinstance(timing, dict)
+        or set(timing) - {"t_final"}
+    ):
         raise ScenarioError(
             f"{controller_file}: expected one [controller] table of SdreController parameters"
+            " (and at most a [reference] t_final)"
         )
     source = _controller_urdf(extra["controller"], Path(controller_file).parent, source)
     extra = _with_urdf(
         _Checker(Path(controller_file)), "controller", Path(controller_file).parent, extra["controller"]
     )
-    return {**own, **extra}, source
+    return {**own, **extra}, source, {**reference, **timing}
 
 
 def load(
@@ -607,7 +623,7 @@ def load(
         raise ScenarioError(f"{path}: not valid TOML: {e}") from None
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read it: {e.strerror or e}") from None
-    tables = (*TABLES, "plant", "controller")
+    tables = (*TABLES, "plant", "controller", "tune")
     top = check.table("", TOP, {key: value for key, value in data.items() if key not in tables})
     for name in tables:
         if name in data and not isinstance(data[name], dict):
@@ -638,11 +654,12 @@ def load(
         if "controller" in data:
             check.fail("[controller]", "an open-loop scenario has no controller (remove the table)")
         controller, defaults, controller_urdf = {}, {}, None
+        given_reference = data.get("reference", {})
     else:
         table = ParameterTable(controller_fmu)
-        merged, controller_urdf = _merged_controller(check, data, controller_file)
+        merged, controller_urdf, given_reference = _merged_controller(check, data, controller_file)
         controller, defaults = table.expand(check, "controller", merged), table.starts
-    reference = _reference(check, data.get("reference", {}), sim["loop"], controller.get("structure") == 1)
+    reference = _reference(check, given_reference, sim["loop"], controller.get("structure") == 1)
     plot = check.table("plot", PLOT, data.get("plot", {}))
     for (table, key), now in MOVED.items():
         if isinstance(data.get(table), dict) and key in data[table]:
@@ -688,8 +705,10 @@ def load(
         settle_bound=merit["settle_bound"],
         divergence=merit["divergence"],
         beyond_peak=merit["beyond_peak"],
+        late_from=merit["late_from"],
         sweep=Sweep(**sweep),
         thesis=thesis,
         plant_spec=spec,
         controller_urdf=controller_urdf,
+        tune=data.get("tune"),
     )

@@ -56,6 +56,3 @@ def plant_overrides(s: Scenario, seed: int, noise: bool) -> dict:
     if noise:
         out.update({"noise_q_std": sw.noise_q_std, "noise_qd_std": sw.noise_qd_std, "noise_seed": seed})
     return out
-
-
-# `late_tracking_error`: the largest tracking error from this time on [s].

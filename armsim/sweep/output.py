@@ -77,8 +77,9 @@ def file_sha256(path: Path) -> str:
 
 def settings_of(s: Scenario) -> dict:
     """What a run depends on in the loaded scenario (with --plant and --controller applied)."""
-    # Where the controller's URDF was read from is not a setting: its chain is in `controller`.
-    skip = ("path", "title", "description", "thesis", "panels", "controller_urdf")
+    # Where the controller's URDF was read from is not a setting: its chain is in `controller`;
+    # nor is [tune], which only `armsim tune` reads.
+    skip = ("path", "title", "description", "thesis", "panels", "controller_urdf", "tune")
     keep = {k: v for k, v in asdict(s).items() if k not in skip}
     return json.loads(json.dumps(keep, default=str))
 

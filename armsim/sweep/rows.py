@@ -16,11 +16,10 @@ from armsim.scenario import Scenario
 from armsim.sweep.draws import drawn_column, draws_itself, plant_overrides
 from armsim.sweep.envelope import grid_points
 
-LATE_FROM = 0.5
 # The figures `armsim sweep` prints the percentiles of: (row field, label, unit).
 PERCENTILE_FIELDS = (
     ("final_tracking_error", "final offset |q - q_ref|", "rad"),
-    ("late_tracking_error", "max |q - q_ref| after 0.5 s", "rad"),
+    ("late_tracking_error", "max |q - q_ref| from [merit] late_from", "rad"),
     ("peak_i", "peak current |i|", "A"),
 )
 
@@ -36,7 +35,7 @@ def row_columns(s: Scenario, noise: bool, plant_fmu: Path | None = None) -> list
     columns += [f.name for f in fields(Merit) if f.name != "finite"]
     for name in (f"{base}{ACTUAL}" for base in perturbed(str(plant_fmu))):
         columns += [f"{name}[{k}]" for k in range(1, 4)]
-    return [*dict.fromkeys([*columns, "late_tracking_error", "wall_time"])]
+    return [*columns, "wall_time"]
 
 
 def run_row(s: Scenario, seed: int, noise: bool, files: LoopFiles) -> dict:
@@ -64,8 +63,6 @@ def run_row(s: Scenario, seed: int, noise: bool, files: LoopFiles) -> dict:
         if columns:  # (one stack and one mean: column by column cost a sweep ~1 ms a run)
             row.update(zip(columns, np.stack([r[c] for c in columns]).mean(axis=1).tolist(), strict=True))
         track = tracking_error(r)
-        # After the start's transient: the figure the offset-free control is judged by.
-        row["late_tracking_error"] = float(track[r["time"] >= LATE_FROM].max(initial=0.0))
         if (why := lost_the_arm(s, r, m, track)) is not None:
             row.update(status="diverged", message=why)
         grid = grid_points(len(track))
