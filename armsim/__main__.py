@@ -11,7 +11,10 @@ python -m armsim compare [--out docs]                      run every scenario, w
 python -m armsim ssp [scenarios/<name>.toml] [--name N]    the scenario's SSP file (default: the
                                                            default scenario's, target/fmu/ArmLoop.ssp)
 python -m armsim identify SCENARIO --out FILE.toml         the controller's model from the plant
-run, sweep, ssp and identify take --plant FILE.fmu (another plant; [plant.names] maps its names)
+python -m armsim tune SCENARIO --out FILE.toml [--trials N] [--workers W | --scheduler ADDRESS]
+                   [--resume]                              weights for the scenario's [tune] table
+                                                           (objective, seeds, limits), on Dask
+run, sweep, ssp, identify and tune take --plant FILE.fmu (another plant; [plant.names] maps its names)
 and --controller FILE.toml (a [controller] table merged over the scenario's) or FILE.fmu.
 """
 
@@ -88,6 +91,12 @@ def _check(args) -> int:
 
 def _sweep(args) -> int:
     from armsim.sweep.cli import main
+
+    return main(args)
+
+
+def _tune(args) -> int:
+    from armsim.tune.cli import main
 
     return main(args)
 
@@ -306,6 +315,11 @@ def main(argv=None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_options(p, "plant", "controller")
     p.set_defaults(func=_identify)
+    from armsim.tune.cli import add_parser
+
+    p = add_parser(sub, _positive)
+    add_options(p, "backend", "plant", "controller")
+    p.set_defaults(func=_tune)
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what `sweep` prints to resume
     try:

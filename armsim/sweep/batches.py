@@ -30,7 +30,7 @@ class Interrupted(Exception):
     """SIGINT stopped the sweep: the rows given to on_rows are complete, the rest not run."""
 
 
-class _Guard:
+class Guard:
     """SIGINT raises KeyboardInterrupt at once, except inside `with guard:` (a batch's rows being
     written and merged), where it is raised at the end of the block."""
 
@@ -98,7 +98,7 @@ def stream(
     per_run = None
     rows_done, bad = 0, 0
     line, text = ProgressLine(), ""
-    guard = _Guard()
+    guard = Guard()
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, guard.handler) if main_thread else None
     started = time.monotonic()

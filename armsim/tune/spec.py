@@ -164,7 +164,7 @@ def _elements(s: Scenario, key: str, table: ParameterTable) -> list[str]:
             _fail(s, f"space {key}", f"{base} has the elements {names[0]} to {names[-1]}")
         names = [key]
     if base == "R_obs":
-        measured = [n for n in names if _own(s, table, "measured" + n.removeprefix("R_obs"))]
+        measured = [n for n in names if own_value(s, table, "measured" + n.removeprefix("R_obs"))]
         if not measured:
             why = "weights only unmeasured states ([controller] measured), which the controller ignores"
             _fail(s, f"space {key}", why)
@@ -172,8 +172,9 @@ def _elements(s: Scenario, key: str, table: ParameterTable) -> list[str]:
     return names
 
 
-def _own(s: Scenario, table: ParameterTable, name: str):
-    """The scenario's value of a controller start value, else the controller's default."""
+def own_value(s: Scenario, table: ParameterTable, name: str):
+    """The scenario's value of a controller start value (a [controller] parameter or a
+    [reference] one), else the controller's default."""
     given = {**s.controller, **s.reference}
     return given[name] if name in given else table.starts[name]
 
@@ -189,7 +190,7 @@ def _space(s: Scenario, data, table: ParameterTable) -> tuple[Dimension, ...]:
         if log and low <= 0:
             _fail(s, f"space {key}", f"searched log-uniformly, so its bounds must be > 0 (got low = {low:g})")
         if key == TIMING:
-            t_start = float(_own(s, table, "t_start"))
+            t_start = float(own_value(s, table, "t_start"))
             if not t_start < low or high > s.stop_time:
                 _fail(
                     s,
@@ -201,7 +202,7 @@ def _space(s: Scenario, data, table: ParameterTable) -> tuple[Dimension, ...]:
         if maximum is not None and high > float(maximum):
             _fail(s, f"space {key}", f"above the parameter's maximum {float(maximum):g}")
         for name in names:
-            own = float(_own(s, table, name))
+            own = float(own_value(s, table, name))
             if not low <= own <= high:
                 _fail(
                     s,
@@ -302,19 +303,19 @@ def bryson(s: Scenario, controller_fmu) -> tuple[dict[str, float], str] | None:
     if s.reference_kind != "quintic":
         return None
     table = ParameterTable(controller_fmu)
-    vector = lambda base: np.array([float(_own(s, table, f"{base}[{k}]")) for k in range(1, 4)])  # noqa: E731
+    vector = lambda base: np.array([float(own_value(s, table, f"{base}[{k}]")) for k in range(1, 4)])  # noqa: E731
     excursion = np.abs(vector("q_goal") - vector("q_start"))
     if excursion.max() == 0:
         return None
     excursion = np.where(excursion > 0, excursion, excursion.max())
-    duration = float(_own(s, table, "t_final")) - float(_own(s, table, "t_start"))
+    duration = float(own_value(s, table, "t_final")) - float(own_value(s, table, "t_start"))
     speed = 15 / 8 * excursion / duration
     u_max = vector("tau_peak")
     weights = {}
     for k in range(3):
-        weights[f"Q[{2 * k + 1}]"] = 1 / excursion[k] ** 2
-        weights[f"Q[{2 * k + 2}]"] = 1 / speed[k] ** 2
-        weights[f"R[{k + 1}]"] = 1 / u_max[k] ** 2
+        weights[f"Q[{2 * k + 1}]"] = float(1 / excursion[k] ** 2)
+        weights[f"Q[{2 * k + 2}]"] = float(1 / speed[k] ** 2)
+        weights[f"R[{k + 1}]"] = float(1 / u_max[k] ** 2)
     how = (
         f"Q from the excursion {', '.join(f'{x:.4g}' for x in excursion)} rad and the peak speed "
         f"{', '.join(f'{v:.4g}' for v in speed)} rad/s, R from tau_peak {', '.join(f'{u:g}' for u in u_max)}"
