@@ -377,8 +377,8 @@ def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, c
 
 
 def test_armsim_installs_as_a_package(tmp_path):
-    """`pip install .` gives `import armsim` outside the checkout, with the coupling table, and the
-    `armsim` console script (built from a copy: setuptools writes build/ into its source)."""
+    """`pip install .` gives `import armsim` outside the checkout, with its subpackages and the
+    coupling table, and the `armsim` console script (built from a copy: setuptools writes build/ into its source)."""
     source, target = tmp_path / "source", tmp_path / "site"
     shutil.copytree(ROOT / "armsim", source / "armsim", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", source)
@@ -386,6 +386,9 @@ def test_armsim_installs_as_a_package(tmp_path):
     subprocess.run([*pip, "--target", str(target), str(source)], check=True, cwd=tmp_path)
     table = (ROOT / "arm-interface" / "coupling.toml").read_text()
     assert (target / "armsim" / "coupling.toml").read_text() == table
+    # The subpackages too: `armsim sweep` and `armsim tune` run from an installed armsim.
+    for module in ("sweep/cli.py", "tune/cli.py"):
+        assert (target / "armsim" / module).exists(), module
     check = "import armsim.coupling as c, armsim; print(armsim.__file__); print(len(c.table().connections))"
     env = {"PYTHONPATH": str(target)}
     run = subprocess.run([sys.executable, "-c", check], cwd=tmp_path, env=env, capture_output=True, text=True)
