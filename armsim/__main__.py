@@ -85,6 +85,15 @@ def _check(args) -> int:
             print(f"error: {e}", file=sys.stderr)
             bad += 1
             continue
+        if s.tune is not None:  # the [tune] table, as `armsim tune` reads it
+            from armsim.tune.spec import read
+
+            try:
+                read(s, CONTROLLER)
+            except ScenarioError as e:
+                print(f"error: {e}", file=sys.stderr)
+                bad += 1
+                continue
         print(f"{s.path}: ok ({s.title})")
     return 2 if bad else 0
 

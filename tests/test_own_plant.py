@@ -378,7 +378,8 @@ def test_own_plant_scenario_runs_identify_run_sweep_and_ssp(foreign, tmp_path, c
 
 def test_armsim_installs_as_a_package(tmp_path):
     """`pip install .` gives `import armsim` outside the checkout, with its subpackages and the
-    coupling table, and the `armsim` console script (built from a copy: setuptools writes build/ into its source)."""
+    coupling table, and the `armsim` console script (built from a copy: setuptools writes build/
+    into its source)."""
     source, target = tmp_path / "source", tmp_path / "site"
     shutil.copytree(ROOT / "armsim", source / "armsim", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", source)

@@ -4,6 +4,7 @@ rule on the tuning and the held-out seeds, the report and the plots."""
 
 from __future__ import annotations
 
+import json
 import shlex
 import sys
 from dataclasses import asdict, replace
@@ -81,10 +82,15 @@ def open_study(spec: TuneSpec, journal: Path, identity: dict, resume: bool):
     return study
 
 
-def options_of(spec: TuneSpec, backend: str) -> dict:
+def identity_of(s, spec: TuneSpec, backend: str, files) -> dict:
+    """What the study's trials depend on, as JSON: the sweep's identity of the loaded scenario
+    and the files (armsim.sweep.output.describe) with the [tune] table's options but its budget.
+    The scenario file's text is not part of it (its settings are): a file whose [tune] trials
+    grew, or whose comments changed, still resumes."""
     keep = {k: v for k, v in asdict(spec).items() if k not in IDENTITY_SKIP}
-    keep["space"] = [asdict(d) for d in spec.space]
-    return {**keep, "backend": backend}
+    identity = json.loads(json.dumps(describe(s, {**keep, "backend": backend}, files)))
+    identity["scenario_sha256"] = identity["settings_sha256"]
+    return identity
 
 
 def main(args) -> int:
@@ -108,7 +114,7 @@ def main(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     journal = journal_of(out)
     try:
-        study = open_study(spec, journal, describe(s, options_of(spec, backend), files), args.resume)
+        study = open_study(spec, journal, identity_of(s, spec, backend, files), args.resume)
     except ValueError as e:
         return _error(str(e))
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"

@@ -17,7 +17,7 @@ import numpy as np
 
 from armsim.progress import ProgressLine
 from armsim.scenario import Scenario
-from armsim.sweep.batches import IN_FLIGHT_PER_WORKER, Guard, Interrupted
+from armsim.sweep.batches import IN_FLIGHT_PER_WORKER, Guard, Interrupted, failed_row
 from armsim.sweep.cluster import run_batch
 from armsim.tune.spec import TIMING, TuneSpec
 
@@ -183,13 +183,7 @@ def run_study(
         while tasks:
             future = next(queue)
             trial = tasks.pop(future)
-            try:
-                rows = future.result()["rows"]
-            except Exception as e:  # noqa: BLE001 - a lost task (a killed worker) scores as failed
-                rows = [
-                    {"seed": seed, "status": "failed", "message": f"{type(e).__name__}: {e}"}
-                    for seed in spec.seeds
-                ]
+            rows = _rows_of(future, spec.seeds)
             result = score(spec, rows)
             with guard:  # a trial is told whole, or not at all
                 for name, value in result.attrs().items():
@@ -229,6 +223,14 @@ def run_study(
     }
 
 
+def _rows_of(future, seeds) -> list[dict]:
+    """A batch's rows; a lost task's (its worker killed twice) as failed rows with Dask's error."""
+    try:
+        return future.result()["rows"]
+    except Exception as e:  # noqa: BLE001 - a lost task: its runs are failed, with the reason
+        return [failed_row(seed, e) for seed in seeds]
+
+
 def evaluate(client, keys, s: Scenario, spec: TuneSpec, configs: dict[str, dict], seeds) -> dict[str, list]:
     """Each configuration (label -> parameters) on `seeds`, in batches of a few seeds on the
     cluster: the rows by label, ordered by seed."""
@@ -238,10 +240,11 @@ def evaluate(client, keys, s: Scenario, spec: TuneSpec, configs: dict[str, dict]
     for label, params in configs.items():
         for i in range(0, len(seeds), chunk):
             batch = seeds[i : i + chunk]
-            futures[client.submit(run_batch, variant(s, params), batch, spec.noise, keys, pure=False)] = label
+            task = client.submit(run_batch, variant(s, params), batch, spec.noise, keys, pure=False)
+            futures[task] = (label, batch)
     out: dict[str, list] = {label: [] for label in configs}
-    for future, label in futures.items():
-        out[label].extend(future.result()["rows"])
+    for future, (label, batch) in futures.items():
+        out[label].extend(_rows_of(future, batch))
     return {label: sorted(rows, key=lambda r: r["seed"]) for label, rows in out.items()}
 
 
