@@ -48,10 +48,12 @@ def journal_of(out: Path) -> Path:
 
 def open_study(spec: TuneSpec, journal: Path, identity: dict, resume: bool):
     """The study in `journal`: new (its first trial the scenario's own values), or resumed when
-    the identity agrees. ValueError with what to do otherwise."""
+    the identity agrees; with the function that writes its waiting operations to the file
+    (armsim.tune.journal). ValueError with what to do otherwise."""
     import optuna
     from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
+
+    from armsim.tune.journal import TrialJournal
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if journal.exists() and not resume:
@@ -60,7 +62,8 @@ def open_study(spec: TuneSpec, journal: Path, identity: dict, resume: bool):
         )
     if resume and not journal.exists():
         raise ValueError(f"--resume: there is no study to continue ({journal} does not exist)")
-    storage = JournalStorage(JournalFileBackend(str(journal)))
+    backend = TrialJournal(journal)
+    storage = JournalStorage(backend)
     directions = ["minimize"] * len(spec.objectives)
     if resume:
         study = optuna.load_study(study_name=STUDY, storage=storage, sampler=sampler_of(spec))
@@ -79,7 +82,8 @@ def open_study(spec: TuneSpec, journal: Path, identity: dict, resume: bool):
     )
     if not has_own:
         study.enqueue_trial(spec.own(), user_attrs={"role": "own"})
-    return study
+    backend.flush()
+    return study, backend.flush
 
 
 def identity_of(s, spec: TuneSpec, backend: str, files) -> dict:
@@ -114,7 +118,7 @@ def main(args) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     journal = journal_of(out)
     try:
-        study = open_study(spec, journal, identity_of(s, spec, backend, files), args.resume)
+        study, commit = open_study(spec, journal, identity_of(s, spec, backend, files), args.resume)
     except ValueError as e:
         return _error(str(e))
     where = f"scheduler {args.scheduler}" if args.scheduler else f"a local cluster of {args.workers} workers"
@@ -134,7 +138,7 @@ def main(args) -> int:
     except KeyboardInterrupt:
         return _interrupted(args, out, "while the cluster started, no trial run")
     try:
-        summary = run_study(study, s, spec, client, keys, progress=not args.quiet)
+        summary = run_study(study, s, spec, client, keys, commit, progress=not args.quiet)
         summary["workers"] = len(client.scheduler_info()["workers"])
         summary["trials_total"] = sum(counted(t) for t in study.get_trials(deepcopy=False))
         if len(spec.objectives) == 1:
@@ -217,11 +221,21 @@ def _single(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, co
         study, spec, objective_series(study, spec), own, picture, f"{s.name}: {spec.sampler}"
     )
     text = report.markdown(s, spec, results, found.params, summary, [picture], notes)
-    markdown = out.with_suffix(".md")
-    markdown.write_text(text)
-    print("\n".join(line for line in text.splitlines() if not line.startswith("![")))
-    print(f"  wrote {out} (run with --controller {out}), {markdown} and {picture}")
+    written = _write_report(out, text, results, found.params, summary)
+    print(f"  wrote {out} (run with --controller {out}), {', '.join(map(str, written))} and {picture}")
     return 0
+
+
+def _write_report(out: Path, text: str, results: dict, params: dict, summary: dict) -> list[Path]:
+    """The report as Markdown (printed too, without its pictures) and as JSON for scripts:
+    FILE.md and FILE.json beside FILE.toml."""
+    markdown, data = out.with_suffix(".md"), out.with_suffix(".json")
+    markdown.write_text(text)
+    data.write_text(
+        json.dumps({"results": results, "parameters": params, "summary": summary}, indent=1) + "\n"
+    )
+    print("\n".join(line for line in text.splitlines() if not line.startswith("![")))
+    return [markdown, data]
 
 
 def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, controller) -> int:
@@ -264,10 +278,8 @@ def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, con
         f"The front's {len(front)} points: {', '.join(p.name for p in written)}; {out.name} is point 1.",
     ]
     text = report.markdown(s, spec, results, front[0].params, summary, [picture], notes)
-    markdown = out.with_suffix(".md")
-    markdown.write_text(text)
-    print("\n".join(line for line in text.splitlines() if not line.startswith("![")))
-    print(f"  wrote {out}, {len(written)} front tables, {markdown} and {picture}")
+    reports = _write_report(out, text, results, front[0].params, summary)
+    print(f"  wrote {out}, {len(written)} front tables, {', '.join(map(str, reports))} and {picture}")
     return 0
 
 

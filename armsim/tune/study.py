@@ -109,6 +109,10 @@ def sampler_of(spec: TuneSpec):
     if spec.sampler == "nsga2":
         population = max(8, min(50, spec.trials // 5))
         return optuna.samplers.NSGAIISampler(population_size=population, seed=spec.sampler_seed)
+    # Optuna imports cmaes at the first CMA-ES trial (about 1.3 s here): now, before the first
+    # submission, as part of the start rather than of the first trials' time.
+    import cmaes  # noqa: F401
+
     with warnings.catch_warnings():
         # x0 is deprecated from Optuna 4.9 for removal in 6.0 (requirements.txt pins 5.1): it is
         # how the issue's "CMA-ES's mean at the scenario's own weights" is said to Optuna today.
@@ -150,12 +154,13 @@ def give_up_unfinished(study):
 
 
 def run_study(
-    study, s: Scenario, spec: TuneSpec, client, keys: dict[str, str], progress: bool = True
+    study, s: Scenario, spec: TuneSpec, client, keys: dict[str, str], commit, progress: bool = True
 ) -> dict:
     """Runs trials on the client's cluster until the study holds `spec.trials` scored ones, a
-    bounded number in flight (a worker never waits for the client). SIGINT cancels the trials in
-    flight (marked failed, not counted) and raises Interrupted after the last scored trial.
-    Returns the trials and runs done now, their wall time and rates."""
+    bounded number in flight (a worker never waits for the client); `commit()` writes the study's
+    file after each trial is told. SIGINT cancels the trials in flight (marked failed, not
+    counted) and raises Interrupted after the last scored trial. Returns the trials and runs done
+    now, their wall time and rates."""
     from dask.distributed import as_completed
 
     dists = distributions(spec)
@@ -191,6 +196,7 @@ def run_study(
                 if len(spec.objectives) == 2:
                     trial.set_constraint("limits", result.violation if not result.failed else 1e300)
                 study.tell(trial, result.values(spec))
+                commit()
             done, trials_now, runs_now = done + 1, trials_now + 1, runs_now + len(rows)
             submit()
             if progress:
@@ -208,6 +214,7 @@ def run_study(
         for trial in tasks.values():
             trial.set_user_attr("message", "interrupted (Ctrl-C) before its runs finished")
         give_up_unfinished(study)
+        commit()
         raise Interrupted(f"{done} of {spec.trials} trials done") from None
     finally:
         if main_thread:
