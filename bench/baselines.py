@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 from reference_model import ReferenceArm, _christoffel, controller_sdc, damping, gravity  # noqa: E402
+from tune_bench import splice, tune_section  # noqa: E402
 
 from armsim.cosim import closed_loop  # noqa: E402
 from armsim.run import simulate  # noqa: E402
@@ -299,6 +300,10 @@ def sweep_section(quick: bool) -> tuple[list[str], list[tuple]]:
     return lines, bounds
 
 
+def tune_section_lines(lines: list[str], bounds: list[tuple]) -> list[str]:
+    return [*lines, "", "## Issue 33's bounds (this run)", "", *bounds_table(bounds)]
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="short timings (smoke test)")
@@ -308,7 +313,17 @@ def main():
         action="store_true",
         help="only the sweep throughput section: printed, BENCHMARKS.md left as it is",
     )
+    parser.add_argument(
+        "--tune-only",
+        action="store_true",
+        help="only armsim tune's section (about 12 min): spliced into --out, the rest left as it is",
+    )
     args = parser.parse_args()
+    if args.tune_only:
+        lines, bounds = tune_section(args.quick)
+        splice(args.out, tune_section_lines(lines, bounds))
+        print("\n".join(lines))
+        return
     if args.sweeps_only:
         lines, bounds = sweep_section(args.quick)
         print("\n".join(lines))
@@ -512,8 +527,9 @@ def main():
             label += f", gain_update_every {every}" if every > 1 else ""
             tradeoff.append((label, float(np.median(walls)), float(deviation), float(tracking)))
 
-    # Monte-Carlo sweep throughput and issue 23's bounds.
+    # Monte-Carlo sweep throughput and issue 23's bounds; armsim tune's and issue 33's.
     sweep_lines, sweep_bounds = sweep_section(args.quick)
+    tune_lines, tune_bounds = tune_section(args.quick)
 
     # Issue 22's bounds, measured in this run: the loop's speed-up over the configuration the
     # defaults replaced, the deviation from it on every sampled scenario file, and a point where
@@ -619,6 +635,8 @@ def main():
     lines += ["", "## Issue 23's bounds (this run)", ""]
     lines += bounds_table(sweep_bounds)
     bounds += sweep_bounds
+    lines += tune_section_lines(tune_lines, tune_bounds)
+    bounds += tune_bounds
     # Shares of the step of the configuration before (both gains at every point, plain
     # Dormand-Prince), where every part below runs at every point.
     budget = in_process_before / 3000

@@ -3,12 +3,11 @@ sweep, side by side in slices on fresh local clusters of 2 workers, and the opti
 the worked example (scenarios/tune-default.toml): CMA-ES against plain random search over the same
 space at the same budget, 3 sampler seeds each, the medians compared.
 
-`python bench/tune_bench.py [--quick]` prints the section; bench/baselines.py writes it.
+bench/baselines.py writes the section (`--tune-only`: this section alone, spliced into BENCHMARKS.md).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -74,12 +73,14 @@ def throughput(quick: bool) -> tuple[list[float], list[float]]:
     return tune_rates, sweep_rates
 
 
-def study_result(sampler: str, seed: int, folder: Path) -> dict:
-    """One study of the example through the command line, at the example's budget: the figures
-    it writes in FILE.json and its wall time, cluster start and held-out runs included."""
+def study_result(sampler: str, seed: int, folder: Path, trials: int | None) -> dict:
+    """One study of the example through the command line, at the example's budget (or `trials`):
+    the figures it writes in FILE.json and its wall time, cluster start and held-out runs
+    included."""
     out = folder / f"{sampler}-{seed}.toml"
     command = [sys.executable, "-m", "armsim", "tune", str(EXAMPLE), "--out", str(out), "--quiet"]
     command += ["--sampler", sampler, "--sampler-seed", str(seed)]
+    command += [] if trials is None else ["--trials", str(trials)]
     started = time.monotonic()
     p = subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=3600)
     if p.returncode != 0:
@@ -102,7 +103,7 @@ def quality(quick: bool) -> dict[str, list[dict]]:
         for seed in (1,) if quick else (1, 2, 3):
             for sampler in samplers:
                 print(f"tune bench: {sampler}, sampler seed {seed}", file=sys.stderr)
-                samplers[sampler].append(study_result(sampler, seed, Path(tmp)))
+                samplers[sampler].append(study_result(sampler, seed, Path(tmp), 10 if quick else None))
     return samplers
 
 
@@ -196,15 +197,15 @@ def tune_section(quick: bool) -> tuple[list[str], list[tuple]]:
     return lines, bounds
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="short timings (smoke test)")
-    args = parser.parse_args()
-    lines, bounds = tune_section(args.quick)
-    print("\n".join(lines))
-    for what, req, ok, shown in bounds:
-        print(f"bound: {what}: {req}, measured {shown}, {'held' if ok else 'NOT held'}")
+# Where the section goes in BENCHMARKS.md: from its heading to the next section after its bounds.
+HEADING = "## Tuning (`armsim tune`"
+AFTER = "## Where the time of a step goes"
 
 
-if __name__ == "__main__":
-    main()
+def splice(benchmarks: Path, section: list[str]):
+    """Replaces the tuning section of BENCHMARKS.md (or puts it before AFTER)."""
+    text = benchmarks.read_text()
+    start = text.find(HEADING)
+    end = text.index(AFTER)
+    start = end if start < 0 else start
+    benchmarks.write_text(text[:start] + "\n".join(section).lstrip("\n") + "\n\n" + text[end:])
