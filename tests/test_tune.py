@@ -164,6 +164,13 @@ def test_armsim_tune_and_check_exit_2_on_a_bad_table_before_any_run(tmp_path):
     assert armsim("check", EXAMPLE).returncode == 0
 
 
+def test_the_format_documentation_lists_every_tune_key():
+    doc = (ROOT / "scenarios" / "README.md").read_text().split("## `[tune]`")[1].split("\n## ")[0]
+    for key in spec_module.KEYS:
+        name = f"[tune.{key}]" if key in ("space", "constraints") else key
+        assert f"| `{name}` |" in doc, key
+
+
 def test_the_example_searches_every_weight_and_rObs_only_where_measured():
     s = load(EXAMPLE)
     spec = spec_module.read(s, CONTROLLER)
