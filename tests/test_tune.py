@@ -225,6 +225,21 @@ def test_brysons_rule_uses_the_quintics_excursion_and_peak_speed():
     assert weights["R[3]"] == pytest.approx(1 / 2.3**2) and "tau_peak" in how
 
 
+def test_a_searched_t_final_goes_to_the_reference_of_the_table_and_back(tmp_path):
+    from armsim.tune import report
+
+    tune = SMALL_TUNE.format(trials=2).replace("Q_obs = [1e-2, 1e8]", "t_final = [1.5, 2.5]")
+    path = scenario_file(tmp_path, tune, stop_time=3.0)
+    s, spec = read_case(tmp_path, tune, stop_time=3.0)
+    params = {**spec.own(), "t_final": 2.25, "R[2]": 0.125}
+    table = tmp_path / "t.toml"
+    table.write_text(report.table_text(s, spec, params, CONTROLLER, "a test"))
+    tuned = load(path, controller_file=table)
+    assert tuned.reference["t_final"] == 2.25 and tuned.controller["R[2]"] == 0.125
+    assert tuned.controller["Q[1]"] == 2000 and s.reference["t_final"] == 2.0
+    assert study_module.variant(s, params).reference["t_final"] == 2.25
+
+
 # --- the figures of merit tuning adds ---
 
 
@@ -330,6 +345,19 @@ def test_a_trial_that_kills_its_worker_is_infeasible_with_its_message(tmp_path, 
     p = armsim("tune", path, "--out", tmp_path / "t.toml", "--workers", 1)
     assert p.returncode == 1, p.stdout + p.stderr
     assert "no trial met the constraints" in p.stderr and "KilledWorker" in p.stderr, p.stderr
+    assert not (tmp_path / "t.toml").exists()
+
+
+def test_a_study_where_no_trial_meets_the_constraints_reports_the_least_violating(tmp_path):
+    path = scenario_file(tmp_path, SMALL_TUNE.format(trials=3).replace("peak_i = 1.4544", "peak_i = 0.5"))
+    p = armsim("tune", path, "--out", tmp_path / "t.toml")
+    assert p.returncode == 1 and "no trial met the constraints in 3 trials" in p.stderr, p.stderr
+    found = re.search(
+        r"the least violating: trial \d+: total relative violation ([\d.]+) \(peak_i ([\d.]+)\)", p.stderr
+    )
+    assert found, p.stderr
+    violation, peak = map(float, found.groups())
+    assert violation == pytest.approx((peak - 0.5) / 0.5, abs=1e-2) and violation > 0  # printed to 3 digits
     assert not (tmp_path / "t.toml").exists()
 
 

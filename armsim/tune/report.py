@@ -196,6 +196,7 @@ def plot_front(spec: TuneSpec, feasible: list, front: list, own: tuple, path: Pa
     ax.set_xlabel(f"{a} [{_unit(a)}]")
     ax.set_ylabel(f"{b} [{_unit(b)}]")
     ax.set_xscale("log")
+    ax.xaxis.set_minor_formatter(plt.NullFormatter())  # the decades' labels only: no overlaps
     ax.set_title(title, fontsize=9)
     ax.grid(True, which="both", alpha=0.4)
     ax.legend(fontsize=8)
