@@ -152,6 +152,16 @@ def _plt():
     return plt
 
 
+def _finish(plt, fig, ax, title: str, path: Path):
+    """A plot's title, grid and legend, written to `path`."""
+    ax.set_title(title, fontsize=9)
+    ax.grid(True, which="both", alpha=0.4)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
 def plot_convergence(study, spec: TuneSpec, best_series: np.ndarray, own: float, path: Path, title: str):
     """The best feasible objective by trial (the line), each feasible trial (dots) and the
     scenario's own weights (the dashed line)."""
@@ -174,12 +184,7 @@ def plot_convergence(study, spec: TuneSpec, best_series: np.ndarray, own: float,
     ax.set_xlabel("trial (in the order scored)")
     objective = spec.objectives[0]
     ax.set_ylabel(f"{objective} [{_unit(objective)}], {spec.over_seeds} over {len(spec.seeds)} seeds")
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.4)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _finish(plt, fig, ax, title, path)
 
 
 def plot_front(spec: TuneSpec, feasible: list, front: list, own: tuple, path: Path, title: str):
@@ -197,9 +202,4 @@ def plot_front(spec: TuneSpec, feasible: list, front: list, own: tuple, path: Pa
     ax.set_ylabel(f"{b} [{_unit(b)}]")
     ax.set_xscale("log")
     ax.xaxis.set_minor_formatter(plt.NullFormatter())  # the decades' labels only: no overlaps
-    ax.set_title(title, fontsize=9)
-    ax.grid(True, which="both", alpha=0.4)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    _finish(plt, fig, ax, title, path)
