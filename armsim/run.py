@@ -272,7 +272,8 @@ def rms(t: np.ndarray, err: np.ndarray) -> float:
 
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     """The run's figures of merit (scenarios/README.md [merit]): the tracking error over the
-    joints' max (its max, final value, RMS over time and max from [merit] late_from), the
+    joints' max (its max, final value, RMS over time and max from [merit] late_from, NaN for a
+    run that ends before), the
     actuators' peaks and the electrical energy ∫ Σ_j V_j i_j dt (in torque mode of the
     steady-state motor equivalents of `actuator_signals`), the observer's settling, the gains'
     health."""
@@ -299,7 +300,7 @@ def merit(s: Scenario, r: dict, motors: dict) -> Merit:
         max_tracking_error=float(track.max()),
         final_tracking_error=float(track[-1]),
         rms_tracking_error=rms(t, track),
-        late_tracking_error=float(track[t >= s.late_from].max(initial=0.0)),
+        late_tracking_error=float(late.max()) if (late := track[t >= s.late_from]).size else nan,
         set_point_settling_time=set_point_settling_time(r) if s.reference_kind == "fixed_point" else nan,
         estimation_settling_time=settle,
         peak_V=float(np.abs(act["V"]).max()),

@@ -75,6 +75,11 @@ BAD = [
     ('objective = "max_trackng_error"', "[tune] objective", "did you mean 'max_tracking_error'"),
     ('objective = "saturated_fraction"\n[tune.space]\nR = [1e-3, 1]', None, None),  # motor mode: fine
     ('objective = "set_point_settling_time"', "[tune] objective", "fixed point"),
+    (
+        'objective = "late_tracking_error"\n[merit]\nlate_from = 4.0',
+        "[tune] objective",
+        "after the run's end",
+    ),
     ('objective = "max_tracking_error"\nover_seeds = "p150"', "[tune] over_seeds", "a quantile"),
     ('objective = "max_tracking_error"\nover_seeds = "q90"', "[tune] over_seeds", "a quantile"),
     ('objective = "max_tracking_error"\nheld_out_first_seed = 3', "[tune] held_out_first_seed", "overlap"),

@@ -116,6 +116,8 @@ def figure_does_not_apply(s: Scenario, name: str) -> str | None:
         return "the scenario runs without the observer"
     if name == "saturated_fraction" and s.mode != "motor":
         return "it is motor mode's"
+    if name == "late_tracking_error" and s.late_from > s.stop_time:
+        return f"[merit] late_from = {s.late_from:g} s is after the run's end ({s.stop_time:g} s)"
     if name in ("energy_dissipated", "max_energy_rise"):
         return "it is the open loop's"
     return None
