@@ -126,6 +126,17 @@ BAD = [
         "[tune] constraints peak_i",
         "finite",
     ),
+    ('objective = "energy"', "[tune] objective", "did you mean 'electrical_energy'"),
+    (
+        'objective = "max_tracking_error"\n[tune.space]\n"t_final[1]" = [1, 2.5]',
+        "[tune] space t_final[1]",
+        "one number",
+    ),
+    (
+        'objective = "max_tracking_error"\n[tune.space]\nR = [1e-3, 1]\n"R[2]" = [1e-2, 1]',
+        "[tune] space R[2]",
+        "twice",
+    ),
 ]
 
 
@@ -143,7 +154,8 @@ def test_a_bad_tune_table_names_its_key(tmp_path, table, where, why):
 
 
 def test_a_space_the_scenario_fixes_for_its_mode_is_refused(tmp_path):
-    """The observer's weights without the observer, the quintic's end with a fixed point."""
+    """The observer's weights without the observer, the quintic's end with a fixed point, a
+    motor's constant in torque mode, the current limit's peak with the limit off."""
     tune = '\n[tune]\nobjective = "max_tracking_error"\n[tune.space]\nQ_obs = [1e-2, 1e8]\n'
     without = BASE.replace("use_observer = true", "use_observer = false").replace(
         'panels = ["angles", "speeds", "tracking_error", "estimation"]', 'panels = ["angles"]'
@@ -156,6 +168,13 @@ def test_a_space_the_scenario_fixes_for_its_mode_is_refused(tmp_path):
     tune = '\n[tune]\nobjective = "max_tracking_error"\n[tune.space]\nt_final = [0.5, 0.9]\n'
     with pytest.raises(ScenarioError, match=r"\[tune\] space t_final: a fixed point has no quintic"):
         read_case(tmp_path, tune, base=fixed)
+    tune = '\n[tune]\nobjective = "max_tracking_error"\n[tune.space]\nR_a = [1, 10]\n'
+    with pytest.raises(ScenarioError, match=r"\[tune\] space R_a: in torque mode .* R_a does nothing"):
+        read_case(tmp_path, tune, base=BASE.replace('mode = "motor"', 'mode = "torque"'))
+    tune = '\n[tune]\nobjective = "max_tracking_error"\n[tune.space]\ni_peak = [1, 2]\n'
+    unlimited = BASE.replace("use_observer = true", "use_observer = true\nlimit_current = false")
+    with pytest.raises(ScenarioError, match=r"\[tune\] space i_peak: the scenario turns limit_current off"):
+        read_case(tmp_path, tune, base=unlimited)
 
 
 def test_armsim_tune_and_check_exit_2_on_a_bad_table_before_any_run(tmp_path):
@@ -211,6 +230,14 @@ def test_scores_aggregate_the_seeds_and_rank_feasible_infeasible_failed(tmp_path
     failed = study_module.score(spec, [*rows((1e-4, 1.4)), *rows((1, 1), status="diverged")])
     assert failed.failed and "1 of 2 runs not ok" in failed.message
     assert ok.values(spec)[0] < over.values(spec)[0] < failed.values(spec)[0]
+    # The infeasible rank by violation, however small or large, and stay before the failed.
+    slight, slighter = (study_module.score(spec, rows((1e-4, 1.4544 * (1 + v)))) for v in (5e-5, 1e-5))
+    endless = study_module.score(spec, rows((1e-4, math.inf)))
+    assert slighter.values(spec) < slight.values(spec) < over.values(spec) < endless.values(spec)
+    assert endless.values(spec) < failed.values(spec) and not endless.feasible
+    # A NaN figure on any seed, wherever it is, is no value (Python's max would skip it).
+    for values in (((1e-4, math.nan), (1e-4, 1.0)), ((1e-4, 1.0), (1e-4, math.nan))):
+        assert "peak_i is NaN" in study_module.score(spec, rows(*values)).message
     values = [1.0, 2.0, 3.0, 4.0, 10.0]
     for over_seeds, expected in (("max", 10.0), ("mean", 4.0), ("p50", 3.0), ("p100", 10.0), ("p0", 1.0)):
         assert (

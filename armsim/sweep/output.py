@@ -250,6 +250,9 @@ def report(table: Path) -> tuple[dict, list[str]]:
         lines.append(f"  worst max tracking error {max(values['max_tracking_error']):.3e} rad")
         for field, label, unit in PERCENTILE_FIELDS:
             data = np.frombuffer(values[field], dtype=float)
+            data = data[~np.isnan(data)]  # a figure a run has none of (late_from after its end)
+            if not len(data):
+                continue
             cells = ", ".join(f"p{q} {np.percentile(data, q):.4g}" for q in (50, 90, 99))
             lines.append(f"  {label}: {cells}, worst {data.max():.4g} {unit}")
     lines += bad

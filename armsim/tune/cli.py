@@ -13,6 +13,7 @@ from pathlib import Path
 from armsim.arguments import controller_fmu_of, scenario_of
 from armsim.masters import choose, loop_files
 from armsim.paths import CONTROLLER
+from armsim.scenario import load
 from armsim.sweep.batches import ClusterUnavailable, Interrupted
 from armsim.sweep.cluster import connect, disconnect
 from armsim.sweep.draws import draws_itself, has_noise
@@ -33,7 +34,7 @@ from armsim.tune.study import (
 STUDY = "armsim-tune"
 # What a study's trials depend on beyond the scenario and the files: a resumed study must agree
 # on all of these (the budget `trials` may grow).
-IDENTITY_SKIP = ("trials",)
+IDENTITY_SKIP = ("trials", "held_out")  # the held-out seeds are the report's, not the trials'
 
 
 def _error(message: str) -> int:
@@ -56,25 +57,28 @@ def open_study(spec: TuneSpec, journal: Path, identity: dict, resume: bool):
     from armsim.tune.journal import TrialJournal
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    if journal.exists() and not resume:
+    sampler = sampler_of(spec)  # before the file is opened: it takes a second (cmaes's import)
+    held = journal.exists() and journal.stat().st_size > 0  # (an empty file: a start cut short)
+    if held and not resume:
         raise ValueError(
             f"{journal} holds a study: --resume continues it; remove it (or give another --out) to start anew"
         )
-    if resume and not journal.exists():
-        raise ValueError(f"--resume: there is no study to continue ({journal} does not exist)")
+    if resume and not held:
+        raise ValueError(f"--resume: there is no study to continue ({journal} does not exist or is empty)")
     backend = TrialJournal(journal)
     storage = JournalStorage(backend)
     directions = ["minimize"] * len(spec.objectives)
     if resume:
-        study = optuna.load_study(study_name=STUDY, storage=storage, sampler=sampler_of(spec))
+        try:
+            study = optuna.load_study(study_name=STUDY, storage=storage, sampler=sampler)
+        except KeyError:
+            raise ValueError(f"--resume: {journal} holds no study of armsim tune") from None
         changed = differences(study.user_attrs.get("identity", {}), identity)
         if changed:
             raise ValueError(f"--resume: {journal} is a study of other settings: {'; '.join(changed)}")
         give_up_unfinished(study)  # left running by a client that was killed
     else:
-        study = optuna.create_study(
-            study_name=STUDY, storage=storage, sampler=sampler_of(spec), directions=directions
-        )
+        study = optuna.create_study(study_name=STUDY, storage=storage, sampler=sampler, directions=directions)
         study.set_user_attr("identity", identity)
     trials = study.get_trials(deepcopy=False)
     has_own = any(
@@ -104,6 +108,7 @@ def main(args) -> int:
         s = replace(s, tune={**s.tune, **{k: v for k, v in given.items() if v is not None}})
     controller = controller_fmu_of(args) or CONTROLLER
     spec = read(s, controller)
+    told = _told(args, s, controller)
     plant = s.plant_spec.fmu.name
     if spec.noise and not has_noise(s):
         return _error(f"[tune] noise: {plant} draws no measurement noise (it has no noise_seed)")
@@ -142,10 +147,15 @@ def main(args) -> int:
         summary["workers"] = len(client.scheduler_info()["workers"])
         summary["trials_total"] = sum(counted(t) for t in study.get_trials(deepcopy=False))
         if len(spec.objectives) == 1:
-            return _single(s, spec, study, client, keys, out, summary, controller)
-        return _front(s, spec, study, client, keys, out, summary, controller)
+            return _single(s, spec, study, client, keys, out, summary, (controller, told))
+        return _front(s, spec, study, client, keys, out, summary, (controller, told))
     except Interrupted as e:
         return _interrupted(args, out, str(e))
+    except KeyboardInterrupt:  # in the reference runs after the study: the study is whole
+        return _interrupted(args, out, "during the runs of the report, the study complete")
+    except ClusterUnavailable as e:
+        print(f"error: Dask: {e}; {journal} holds every trial scored: --resume continues", file=sys.stderr)
+        return 1
     finally:
         disconnect(client, cluster)
 
@@ -193,27 +203,41 @@ def _header(s, spec: TuneSpec, what: str) -> str:
     return f"armsim tune {s.path}: {what}\n{', '.join(spec.objectives)}, {spec.over_seeds} over {seeds}"
 
 
-def _single(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, controller) -> int:
+def _told(args, s, controller) -> tuple[str, ...]:
+    """The parameters (base names) the --controller table set beyond the scenario's own."""
+    if not any(p.suffix != ".fmu" for p in getattr(args, "controller", [])):
+        return ()
+    plain = load(args.scenario, plant_fmu=getattr(args, "plant", None), controller_fmu=controller)
+    return tuple(
+        dict.fromkeys(k.split("[")[0] for k, v in s.controller.items() if plain.controller.get(k) != v)
+    )
+
+
+def _none_feasible(study, summary: dict) -> int:
+    """No trial met the constraints: the least violating one, and exit status 1."""
+    nearest = least_violating(study)
+    print(f"error: no trial met the constraints in {summary['trials_total']} trials.", file=sys.stderr)
+    if nearest is not None:
+        attrs = nearest.user_attrs
+        figures = ", ".join(f"{k} {v:.4g}" for k, v in attrs["constraints"].items())
+        why = attrs["message"] or f"total relative violation {attrs['violation']:.3g} ({figures})"
+        print(f"  the least violating: trial {nearest.number}: {why}", file=sys.stderr)
+        params = ", ".join(f"{k} = {v:.4g}" for k, v in nearest.params.items())
+        print(f"  its parameters: {params}", file=sys.stderr)
+    print("  widen [tune.space] or loosen [tune.constraints]", file=sys.stderr)
+    return 1
+
+
+def _single(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, model: tuple) -> int:
+    controller, told = model  # the controller's FMU, the parameters its --controller table set
     found = best(study, spec)
     if found is None:
-        nearest = least_violating(study)
-        print(f"error: no trial met the constraints in {summary['trials_total']} trials.", file=sys.stderr)
-        if nearest is not None:
-            attrs = nearest.user_attrs
-            figures = ", ".join(f"{k} {v:.4g}" for k, v in attrs["constraints"].items())
-            why = attrs["message"] or f"total relative violation {attrs['violation']:.3g} ({figures})"
-            print(f"  the least violating: trial {nearest.number}: {why}", file=sys.stderr)
-            print(
-                f"  its parameters: {', '.join(f'{k} = {v:.4g}' for k, v in nearest.params.items())}",
-                file=sys.stderr,
-            )
-        print("  widen [tune.space] or loosen [tune.constraints]", file=sys.stderr)
-        return 1
+        return _none_feasible(study, summary)
     references, notes = _configurations(s, spec, controller)
     configs = {"tuned": found.params, **references}
     results = _evaluated(s, spec, client, keys, configs)
     out.write_text(
-        report.table_text(s, spec, found.params, controller, _header(s, spec, f"trial {found.number}"))
+        report.table_text(s, spec, found.params, controller, _header(s, spec, f"trial {found.number}"), told)
     )
     picture = out.with_name(f"{out.stem}-convergence.png")
     own = results["the scenario's own"]["tuning"]["objectives"][0]
@@ -238,11 +262,11 @@ def _write_report(out: Path, text: str, results: dict, params: dict, summary: di
     return [markdown, data]
 
 
-def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, controller) -> int:
+def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, model: tuple) -> int:
+    controller, told = model  # the controller's FMU, the parameters its --controller table set
     front = sorted(study.best_trials, key=lambda t: t.values[0])
     if not front:
-        print(f"error: no trial met the constraints in {summary['trials_total']} trials.", file=sys.stderr)
-        return 1
+        return _none_feasible(study, summary)
     references, notes = _configurations(s, spec, controller)
     configs = {f"front {k + 1}": t.params for k, t in enumerate(front)}
     results = _evaluated(s, spec, client, keys, {**configs, **references})
@@ -252,7 +276,7 @@ def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, con
         what = f"front point {k + 1} of {len(front)}, trial {t.number}: " + ", ".join(
             f"{v:.4g}" for v in t.values
         )
-        path.write_text(report.table_text(s, spec, t.params, controller, _header(s, spec, what)))
+        path.write_text(report.table_text(s, spec, t.params, controller, _header(s, spec, what), told))
         written.append(path)
     out.write_text(
         report.table_text(
@@ -261,6 +285,7 @@ def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, con
             front[0].params,
             controller,
             _header(s, spec, "front point 1 (the lowest first objective)"),
+            told,
         )
     )
     feasible = [

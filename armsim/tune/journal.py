@@ -4,10 +4,13 @@ fsync: a trial of the worked example is 27 of them (its 18 parameters, its score
 state), and they took a tenth of a trial's time in the client, which shares the 2 cores with the
 workers. Here the operations wait in memory until `flush`, which the study calls once a trial is
 told: then they go to the file in one append, so a trial is in the file whole or not at all (a
-trial asked but not yet told is lost with a killed client, and asked anew on --resume)."""
+trial asked but not yet told is lost with a killed client, and asked anew on --resume; a power
+cut in the middle of an append, as with Optuna's own backend, can leave a last line the journal
+cannot read)."""
 
 from __future__ import annotations
 
+import fcntl
 from pathlib import Path
 
 from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
@@ -18,6 +21,14 @@ class TrialJournal(BaseJournalBackend):
     file's (one client writes a study: `armsim tune`)."""
 
     def __init__(self, path: Path):
+        # One writer: an exclusive lock on the file for this process's life (a second `armsim
+        # tune` on the same study would read the other's lines where it counts its own).
+        self.held = open(path, "ab")  # noqa: SIM115 - kept open: the lock lives with it
+        try:
+            fcntl.flock(self.held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self.held.close()
+            raise ValueError(f"{path}: another armsim tune is running this study") from None
         self.file = JournalFileBackend(str(path))
         self.written = sum(1 for _ in self.file.read_logs(0))
         self.pending: list[dict] = []

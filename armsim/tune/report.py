@@ -16,13 +16,20 @@ from armsim.tune.spec import TIMING, TuneSpec, own_value
 from armsim.tune.study import score
 
 
-def table_text(s: Scenario, spec: TuneSpec, params: dict[str, float], controller_fmu, header: str) -> str:
+def table_text(
+    s: Scenario, spec: TuneSpec, params: dict[str, float], controller_fmu, header: str, told: tuple = ()
+) -> str:
     """The parameters as a table `--controller FILE.toml` merges: each searched vector whole (its
-    other elements as the scenario has them), t_final under [reference]."""
+    other elements as the scenario has them), t_final under [reference]; `told`: the parameters
+    (base names) a --controller table gave the tuned loop, its model, written whole after them,
+    since --controller takes one table."""
     table = ParameterTable(controller_fmu)
     lines = [f"# {line}" for line in header.splitlines()]
     lines.append("[controller]")
-    for base in dict.fromkeys(d.key.partition("[")[0] for d in spec.space if not d.reference):
+    searched = list(dict.fromkeys(d.key.partition("[")[0] for d in spec.space if not d.reference))
+    for k, base in enumerate([*searched, *(b for b in dict.fromkeys(told) if b not in searched)]):
+        if k == len(searched):
+            lines.append("# the --controller table's parameters, which the weights were tuned with")
         names = [v.name for v in table.arrays[base]]
         values = [params.get(n, own_value(s, table, n)) for n in names]
         lines.append(f"{base} = {toml_value(values if len(names) > 1 else values[0])}")
@@ -48,7 +55,9 @@ def figures(spec: TuneSpec, rows: list[dict]) -> dict:
     objectives = result.objectives
     if bad and ok:  # the figures of the runs that finished, beside the count of those that did not
         objectives = tuple(spec.aggregate([r[name] for r in ok]) for name in spec.objectives)
-    constraints = {name: max((r[name] for r in ok), default=math.nan) for name in spec.constraints}
+    constraints = {
+        name: float(np.max([r[name] for r in ok])) if ok else math.nan for name in spec.constraints
+    }
     return {"objectives": objectives, "constraints": constraints, "feasible": result.feasible, "not_ok": bad}
 
 
@@ -103,7 +112,10 @@ def markdown(
         for name in sets:
             f = by_set.get(name)
             cells += [_cell(v) for v in f["objectives"]]
-            cells += [_cell(f["constraints"][c]) + ("" if f["feasible"] else " ✗") for c in spec.constraints]
+            cells += [
+                _cell(f["constraints"][c]) + (" ✗" if f["constraints"][c] > spec.constraints[c] else "")
+                for c in spec.constraints
+            ]
             cells += [str(f["not_ok"])]
         lines.append("| " + " | ".join(cells) + " |")
     tuned = next(iter(results))
@@ -112,9 +124,11 @@ def markdown(
         t = results[tuned]["held-out"]["objectives"][0]
         for other in list(results)[1:]:
             o = results[other]["held-out"]["objectives"][0]
+            r = ratio(o, t)
+            how = f"{r:.3g}× lower" if r >= 1 else f"{1 / r:.3g}× higher"
             lines.append(
                 f"On the held-out seeds the {tuned} weights' {objective} is {_cell(t)} {unit} against "
-                f"{_cell(o)} {unit} with {other}: {ratio(o, t):.3g}× lower."
+                f"{_cell(o)} {unit} with {other}: {how}."
             )
         kept = results[tuned]["held-out"]["feasible"]
         lines.append(

@@ -43,6 +43,10 @@ TIMING = "t_final"
 LINEAR = (TIMING,)
 # Weights of the observer, which a scenario without it does not use.
 OBSERVER = ("Q_obs", "R_obs")
+# The motors' constants: the controller's model in motor mode only (docs/model.md §7).
+MOTOR_ONLY = ("b_v", "J_m", "K_m", "K_g", "R_a", "L_a", "N_gear", "V_max", "i_peak")
+# Parameters of a feature the scenario may turn off: the feature's switch.
+SWITCHED = {"i_peak": "limit_current", "T_dist": "estimate_disturbance"}
 
 
 @dataclass(frozen=True)
@@ -95,7 +99,10 @@ def _fail(s: Scenario, key: str, message: str):
 
 
 def _close(word: str, choices) -> str:
+    """A hint at the name meant: the closest spelling, else one that holds the word
+    ("energy": electrical_energy)."""
     close = difflib.get_close_matches(word, list(choices), n=1)
+    close = close or [c for c in choices if word and word.lower() in c.lower()][:1]
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
@@ -147,6 +154,8 @@ def _elements(s: Scenario, key: str, table: ParameterTable) -> list[str]:
     `Q_obs[2]` alone), R_obs's of the measured states only (the controller ignores the others)."""
     base, bracket, _ = key.partition("[")
     if base == TIMING:
+        if bracket:
+            _fail(s, f"space {key}", f"{TIMING} is one number: name it {TIMING!r}")
         if s.reference_kind == "fixed_point":
             _fail(s, f"space {key}", "a fixed point has no quintic to time ([reference] kind)")
         return [TIMING]
@@ -160,6 +169,11 @@ def _elements(s: Scenario, key: str, table: ParameterTable) -> list[str]:
     if base in OBSERVER and not s.uses_observer:
         why = "the scenario runs without the observer (use_observer = false): its weights do nothing"
         _fail(s, f"space {key}", why)
+    if base in MOTOR_ONLY and s.mode == "torque":
+        why = f"in torque mode the controller's model is the bare arm (docs/model.md §7): {base} does nothing"
+        _fail(s, f"space {key}", why)
+    if base in SWITCHED and not own_value(s, table, SWITCHED[base]):
+        _fail(s, f"space {key}", f"the scenario turns {SWITCHED[base]} off, which {base} is for")
     names = [v.name for v in variables]
     if bracket:
         if key not in names:
@@ -200,10 +214,14 @@ def _space(s: Scenario, data, table: ParameterTable) -> tuple[Dimension, ...]:
                     f"the quintic's end must lie after t_start = {t_start:g} s and within the run's "
                     f"{s.stop_time:g} s, got [{low:g}, {high:g}]",
                 )
-        maximum = table.arrays[key.partition("[")[0]][0].max if key != TIMING else None
-        if maximum is not None and high > float(maximum):
-            _fail(s, f"space {key}", f"above the parameter's maximum {float(maximum):g}")
+        variable = table.arrays[key.partition("[")[0]][0] if key != TIMING else None
+        if variable is not None and variable.max is not None and high > float(variable.max):
+            _fail(s, f"space {key}", f"above the parameter's maximum {float(variable.max):g}")
+        if variable is not None and variable.min is not None and low < float(variable.min):
+            _fail(s, f"space {key}", f"below the parameter's minimum {float(variable.min):g}")
         for name in names:
+            if name in (d.name for d in out):
+                _fail(s, f"space {key}", f"{name} is searched twice: name it in one key of [tune.space]")
             own = float(own_value(s, table, name))
             if not low <= own <= high:
                 _fail(

@@ -17,13 +17,15 @@ import numpy as np
 
 from armsim.progress import ProgressLine
 from armsim.scenario import Scenario
-from armsim.sweep.batches import IN_FLIGHT_PER_WORKER, Guard, Interrupted, failed_row
+from armsim.sweep.batches import IN_FLIGHT_PER_WORKER, ClusterUnavailable, Guard, Interrupted, failed_row
 from armsim.sweep.cluster import run_batch
 from armsim.tune.spec import TIMING, TuneSpec
 
-# The value a single-objective study gives a trial that breaks a constraint: above every feasible
-# objective, plus its total relative violation. CMA-ES ranks the values of a generation, so an
-# infeasible trial ranks behind every feasible one and among the infeasible by how far they are.
+# The values a single-objective study gives a trial that breaks a constraint: from INFEASIBLE,
+# above every feasible objective, to 2 INFEASIBLE, rising with its total relative violation v as
+# INFEASIBLE (1 + v/(1 + v)) (an infinite v at the top; at 1e12 a float resolves v to about 1e-12).
+# CMA-ES ranks the values of a generation, so an infeasible trial ranks behind every feasible one
+# and among the infeasible by how far they are.
 INFEASIBLE = 1e12
 # The value of a trial whose run failed or lost the arm on some seed: behind every infeasible one.
 FAILED = 1e13
@@ -57,7 +59,8 @@ class Score:
         if self.failed:
             return [FAILED] * len(spec.objectives)
         if len(spec.objectives) == 1 and self.violation > 0:
-            return [INFEASIBLE + self.violation]
+            share = 1.0 if math.isinf(self.violation) else self.violation / (1 + self.violation)
+            return [INFEASIBLE * (1 + share)]
         return list(self.objectives)
 
     def attrs(self) -> dict:
@@ -79,7 +82,8 @@ def score(spec: TuneSpec, rows: list[dict]) -> Score:
         why = f"seed {first['seed']}: {first['status']}: {first['message']}"
         return Score(nan, {}, math.inf, f"{len(bad)} of {len(rows)} runs not ok; {why}", len(rows))
     objectives = tuple(spec.aggregate([r[name] for r in rows]) for name in spec.objectives)
-    constraints = {name: float(max(r[name] for r in rows)) for name in spec.constraints}
+    # np.max: a NaN on any seed is the figure's value (Python's max would skip it by its place).
+    constraints = {name: float(np.max([r[name] for r in rows])) for name in spec.constraints}
     undefined = [
         name
         for name, v in (*zip(spec.objectives, objectives, strict=True), *constraints.items())
@@ -117,7 +121,9 @@ def sampler_of(spec: TuneSpec):
         # x0 is deprecated from Optuna 4.9 for removal in 6.0 (requirements.txt pins 5.1): it is
         # how the issue's "CMA-ES's mean at the scenario's own weights" is said to Optuna today.
         warnings.filterwarnings("ignore", message=".*x0.*", category=FutureWarning)
-        return optuna.samplers.CmaEsSampler(x0=spec.own(), seed=spec.sampler_seed)
+        # n_startup_trials = 0: the trials asked before the first is told (two a worker) are
+        # CMA-ES's draws around x0 too, not the independent sampler's random ones.
+        return optuna.samplers.CmaEsSampler(x0=spec.own(), seed=spec.sampler_seed, n_startup_trials=0)
 
 
 def distributions(spec: TuneSpec) -> dict:
@@ -187,8 +193,8 @@ def run_study(
         submit()
         while tasks:
             future = next(queue)
+            rows = _rows_of(future, spec.seeds)  # ClusterUnavailable: the trial stays in tasks
             trial = tasks.pop(future)
-            rows = _rows_of(future, spec.seeds)
             result = score(spec, rows)
             with guard:  # a trial is told whole, or not at all
                 for name, value in result.attrs().items():
@@ -197,7 +203,7 @@ def run_study(
                     trial.set_constraint("limits", result.violation if not result.failed else 1e300)
                 study.tell(trial, result.values(spec))
                 commit()
-            done, trials_now, runs_now = done + 1, trials_now + 1, runs_now + len(rows)
+                done, trials_now, runs_now = done + 1, trials_now + 1, runs_now + len(rows)
             submit()
             if progress:
                 if len(spec.objectives) == 1 and (b := best(study, spec)) is not None:
@@ -209,12 +215,16 @@ def run_study(
                 rate = trials_now / (time.monotonic() - started)
                 text = f"  {done}/{spec.trials} trials, {best_text}, {rate:.2f} trials/s"
                 line.show(done / spec.trials, text)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ClusterUnavailable) as e:
         client.cancel(list(tasks))
+        lost = isinstance(e, ClusterUnavailable)
+        why = f"the cluster failed before its runs finished: {e}" if lost else "interrupted (Ctrl-C)"
         for trial in tasks.values():
-            trial.set_user_attr("message", "interrupted (Ctrl-C) before its runs finished")
+            trial.set_user_attr("message", why)
         give_up_unfinished(study)
         commit()
+        if lost:
+            raise
         raise Interrupted(f"{done} of {spec.trials} trials done") from None
     finally:
         if main_thread:
@@ -231,11 +241,18 @@ def run_study(
 
 
 def _rows_of(future, seeds) -> list[dict]:
-    """A batch's rows; a lost task's (its worker killed twice) as failed rows with Dask's error."""
+    """A batch's rows. A task the scheduler gave up because its workers died while running it
+    (KilledWorker: a run that crashes its process) is its runs' own failure: failed rows with
+    Dask's error. Any other error is the cluster's (a lost scheduler, a cancelled task), not the
+    trial's: ClusterUnavailable."""
+    from distributed import KilledWorker
+
     try:
         return future.result()["rows"]
-    except Exception as e:  # noqa: BLE001 - a lost task: its runs are failed, with the reason
+    except KilledWorker as e:
         return [failed_row(seed, e) for seed in seeds]
+    except Exception as e:  # noqa: BLE001 - Dask's and the connection's errors, all of them
+        raise ClusterUnavailable(f"{type(e).__name__}: {e}") from e
 
 
 def evaluate(client, keys, s: Scenario, spec: TuneSpec, configs: dict[str, dict], seeds) -> dict[str, list]:
