@@ -19,6 +19,7 @@ import pytest
 from support import ROOT, armsim
 
 from armsim import run as run_module
+from armsim.masters import loop_files
 from armsim.paths import CONTROLLER
 from armsim.scenario import ScenarioError, load
 from armsim.tune import spec as spec_module
@@ -270,6 +271,38 @@ def test_a_searched_t_final_goes_to_the_reference_of_the_table_and_back(tmp_path
     assert tuned.reference["t_final"] == 2.25 and tuned.controller["R[2]"] == 0.125
     assert tuned.controller["Q[1]"] == 2000 and s.reference["t_final"] == 2.0
     assert study_module.variant(s, params).reference["t_final"] == 2.25
+
+
+def test_the_table_carries_the_model_a_controller_table_told(tmp_path):
+    """Tuned with --controller FILE (identify's model, say), the tuned table holds that model
+    too: --controller takes one table."""
+    from armsim.tune import report
+
+    path = scenario_file(tmp_path, SMALL_TUNE.format(trials=2))
+    model = tmp_path / "model.toml"
+    model.write_text("[controller]\nm = [0.3, 0.28, 0.25]\n")
+    s = load(path, controller_file=model)
+    spec = spec_module.read(s, CONTROLLER)
+    table = tmp_path / "t.toml"
+    table.write_text(report.table_text(s, spec, {**spec.own(), "R[1]": 0.5}, CONTROLLER, "test", ("m",)))
+    tuned = load(path, controller_file=table)
+    assert [tuned.controller[f"m[{k}]"] for k in (1, 2, 3)] == [0.3, 0.28, 0.25]
+    assert tuned.controller["R[1]"] == 0.5
+
+
+def test_the_study_file_has_one_writer_and_an_empty_one_is_no_study(tmp_path):
+    from armsim.tune.cli import identity_of, open_study
+    from armsim.tune.journal import TrialJournal
+
+    s, spec = read_case(tmp_path, SMALL_TUNE.format(trials=2))
+    journal = tmp_path / "t.optuna.log"
+    journal.touch()  # a start cut short before its first write
+    study, commit = open_study(spec, journal, {"scenario": "x"}, resume=False)
+    with pytest.raises(ValueError, match="another armsim tune is running this study"):
+        TrialJournal(journal)
+    (first,) = study.trials  # the scenario's own values, waiting to be asked first
+    assert first.state.name == "WAITING" and first.system_attrs["fixed_params"] == spec.own()
+    assert identity_of(s, spec, "fmpy", loop_files(s, "fmpy"))["options"]["seeds"] == [1, 2]
 
 
 # --- the figures of merit tuning adds ---
