@@ -121,9 +121,7 @@ def sampler_of(spec: TuneSpec):
         # x0 is deprecated from Optuna 4.9 for removal in 6.0 (requirements.txt pins 5.1): it is
         # how the "CMA-ES's mean at the scenario's own weights" is said to Optuna today.
         warnings.filterwarnings("ignore", message=".*x0.*", category=FutureWarning)
-        # n_startup_trials = 0: the trials asked before the first is told (two a worker) are
-        # CMA-ES's draws around x0 too, not the independent sampler's random ones.
-        return optuna.samplers.CmaEsSampler(x0=spec.own(), seed=spec.sampler_seed, n_startup_trials=0)
+        return optuna.samplers.CmaEsSampler(x0=spec.own(), seed=spec.sampler_seed)
 
 
 def distributions(spec: TuneSpec) -> dict:
@@ -181,8 +179,13 @@ def run_study(
     best_text = "none feasible yet"
 
     def submit():
+        # The first trial (the scenario's own values) alone until it is told: CMA-ES learns its
+        # search space from the trials told, so the others are its draws around x0, not the
+        # independent sampler's random ones.
         workers = max(1, sum(client.nthreads().values()))
         while len(tasks) < IN_FLIGHT_PER_WORKER * workers and done + len(tasks) < spec.trials:
+            if done == 0 and tasks:
+                break
             trial = study.ask(dists)
             trial_scenario = variant(s, trial.params)
             future = client.submit(run_batch, trial_scenario, list(spec.seeds), spec.noise, keys, pure=False)
