@@ -273,10 +273,9 @@ def rms(t: np.ndarray, err: np.ndarray) -> float:
 def merit(s: Scenario, r: dict, motors: dict) -> Merit:
     """The run's figures of merit (scenarios/README.md [merit]): the tracking error over the
     joints' max (its max, final value, RMS over time and max from [merit] late_from, NaN for a
-    run that ends before), the
-    actuators' peaks and the electrical energy ∫ Σ_j V_j i_j dt (in torque mode of the
-    steady-state motor equivalents of `actuator_signals`), the observer's settling, the gains'
-    health."""
+    run that ends before), the actuators' peaks and the electrical energy ∫ Σ_j V_j i_j dt (in
+    torque mode of the steady-state motor equivalents of `actuator_signals`), the observer's
+    settling, the gains' health."""
     t = r["time"]
     nan = float("nan")
     finite = bool(np.all(np.isfinite(joint_matrix(r, angles(r)))))

@@ -24,9 +24,9 @@ from armsim.tune.study import (
     best,
     counted,
     evaluate,
+    feasible,
     give_up_unfinished,
     least_violating,
-    objective_series,
     run_study,
     sampler_of,
 )
@@ -241,9 +241,7 @@ def _single(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, mo
     )
     picture = out.with_name(f"{out.stem}-convergence.png")
     own = results["the scenario's own"]["tuning"]["objectives"][0]
-    report.plot_convergence(
-        study, spec, objective_series(study, spec), own, picture, f"{s.name}: {spec.sampler}"
-    )
+    report.plot_convergence(study, spec, own, picture, f"{s.name}: {spec.sampler}")
     text = report.markdown(s, spec, results, found.params, summary, [picture], notes)
     written = _write_report(out, text, results, found.params, summary)
     print(f"  wrote {out} (run with --controller {out}), {', '.join(map(str, written))} and {picture}")
@@ -288,15 +286,16 @@ def _front(s, spec: TuneSpec, study, client, keys, out: Path, summary: dict, mod
             told,
         )
     )
-    feasible = [
-        tuple(t.values)
-        for t in study.get_trials(deepcopy=False)
-        if counted(t) and t.user_attrs["violation"] == 0 and not t.user_attrs["message"]
-    ]
+    feasible_values = [tuple(t.values) for t in study.get_trials(deepcopy=False) if feasible(t)]
     own = tuple(results["the scenario's own"]["tuning"]["objectives"])
     picture = out.with_name(f"{out.stem}-pareto.png")
     report.plot_front(
-        spec, feasible, [tuple(t.values) for t in front], own, picture, f"{s.name}: NSGA-II, tuning seeds"
+        spec,
+        feasible_values,
+        [tuple(t.values) for t in front],
+        own,
+        picture,
+        f"{s.name}: NSGA-II, tuning seeds",
     )
     notes = [
         *notes,

@@ -176,22 +176,18 @@ def _finish(plt, fig, ax, title: str, path: Path):
     plt.close(fig)
 
 
-def plot_convergence(study, spec: TuneSpec, best_series: np.ndarray, own: float, path: Path, title: str):
+def plot_convergence(study, spec: TuneSpec, own: float, path: Path, title: str):
     """The best feasible objective by trial (the line), each feasible trial (dots) and the
     scenario's own weights (the dashed line)."""
-    from armsim.tune.study import counted
+    from armsim.tune.study import feasible, objective_series, scored_in_order
 
     plt = _plt()
-    trials = sorted(
-        (t for t in study.get_trials(deepcopy=False) if counted(t)), key=lambda t: t.datetime_complete
-    )
+    trials = scored_in_order(study)
+    best_series = objective_series(trials)
     fig, ax = plt.subplots(figsize=(8, 4))
-    feasible = [
-        (i, t.user_attrs["objectives"][0]) for i, t in enumerate(trials, 1) if t.user_attrs["violation"] == 0
-    ]
-    feasible = [(i, v) for i, v in feasible if math.isfinite(v)]
-    if feasible:
-        ax.plot(*zip(*feasible, strict=True), ".", color="0.6", ms=4, label="a feasible trial")
+    dots = [(i, t.user_attrs["objectives"][0]) for i, t in enumerate(trials, 1) if feasible(t)]
+    if dots:
+        ax.plot(*zip(*dots, strict=True), ".", color="0.6", ms=4, label="a feasible trial")
     ax.step(np.arange(1, len(best_series) + 1), best_series, where="post", color="C0", label="best so far")
     ax.axhline(own, color="C3", ls="--", lw=1, label="the scenario's own weights")
     ax.set_yscale("log")

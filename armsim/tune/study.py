@@ -135,11 +135,22 @@ def counted(trial) -> bool:
     return trial.state.name == "COMPLETE"
 
 
+def feasible(trial) -> bool:
+    """Whether a trial is scored, its runs all ok and within every constraint."""
+    return counted(trial) and trial.user_attrs["violation"] == 0 and not trial.user_attrs["message"]
+
+
+def scored_in_order(study) -> list:
+    """The scored trials in the order they were scored."""
+    return sorted(
+        (t for t in study.get_trials(deepcopy=False) if counted(t)), key=lambda t: t.datetime_complete
+    )
+
+
 def best(study, spec: TuneSpec):
     """The best feasible trial of a single-objective study (lowest objective), else None."""
-    feasible = [t for t in study.get_trials(deepcopy=False) if counted(t) and t.user_attrs["violation"] == 0]
-    feasible = [t for t in feasible if not t.user_attrs["message"]]
-    return min(feasible, key=lambda t: t.user_attrs["objectives"][0], default=None)
+    trials = [t for t in study.get_trials(deepcopy=False) if feasible(t)]
+    return min(trials, key=lambda t: t.user_attrs["objectives"][0], default=None)
 
 
 def least_violating(study):
@@ -176,7 +187,11 @@ def run_study(
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGINT, guard.handler) if main_thread else None
     started, trials_now, runs_now = time.monotonic(), 0, 0
-    best_text = "none feasible yet"
+    # The progress line's best: the study's so far (a resumed one's too), then each trial's.
+    found = best(study, spec) if len(spec.objectives) == 1 else None
+    best_value = found.user_attrs["objectives"][0] if found else math.inf
+    n_feasible = sum(feasible(t) for t in study.get_trials(deepcopy=False))
+    best_text = "none feasible yet" if found is None else f"best {spec.objectives[0]} {best_value:.4g}"
 
     def submit():
         # The first trial (the scenario's own values) alone until it is told: CMA-ES learns its
@@ -208,13 +223,14 @@ def run_study(
                 commit()
                 done, trials_now, runs_now = done + 1, trials_now + 1, runs_now + len(rows)
             submit()
-            if progress:
-                if len(spec.objectives) == 1 and (b := best(study, spec)) is not None:
-                    best_text = (
-                        f"best {spec.objectives[0]} {b.user_attrs['objectives'][0]:.4g} (trial {b.number})"
-                    )
+            if result.feasible:
+                n_feasible += 1
+                if len(spec.objectives) == 1 and result.objectives[0] < best_value:
+                    best_value = result.objectives[0]
+                    best_text = f"best {spec.objectives[0]} {best_value:.4g} (trial {trial.number})"
                 elif len(spec.objectives) == 2:
-                    best_text = f"{len(study.best_trials)} on the front"
+                    best_text = f"{n_feasible} feasible"
+            if progress:
                 rate = trials_now / (time.monotonic() - started)
                 text = f"  {done}/{spec.trials} trials, {best_text}, {rate:.2f} trials/s"
                 line.show(done / spec.trials, text)
@@ -275,15 +291,12 @@ def evaluate(client, keys, s: Scenario, spec: TuneSpec, configs: dict[str, dict]
     return {label: sorted(rows, key=lambda r: r["seed"]) for label, rows in out.items()}
 
 
-def objective_series(study, spec: TuneSpec) -> np.ndarray:
-    """The best feasible objective after each scored trial, in the order they were scored (NaN
-    before the first feasible one): the convergence plot's curve."""
-    trials = sorted(
-        (t for t in study.get_trials(deepcopy=False) if counted(t)), key=lambda t: t.datetime_complete
-    )
+def objective_series(trials: list) -> np.ndarray:
+    """The best feasible objective after each of the scored `trials` (NaN before the first
+    feasible one): the convergence plot's curve."""
     best_so_far, out = math.inf, []
     for t in trials:
-        if not t.user_attrs["message"] and t.user_attrs["violation"] == 0:
+        if feasible(t):
             best_so_far = min(best_so_far, t.user_attrs["objectives"][0])
         out.append(best_so_far if math.isfinite(best_so_far) else math.nan)
     return np.array(out)
